@@ -1,0 +1,125 @@
+"""Command-line entry point ``ldp``.
+
+``ldp evaluate --data DIR --scenario {single,group} [--split eval] (--baseline frozen |
+--model DIR) [--out results.json] [--save-predictions DIR] [--by-label]`` evaluates a
+predictor on FZJ Push (metrics in m, FSE in cm; see ``ldp_core.metrics``). Results go to
+stdout as a table, progress to stderr. Errors a user can cause (``LDPError``) are printed
+without traceback and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from .data import load_trials, resolve_data_dir
+from .errors import DataError, LDPError, ModelError
+from .evaluate import FrozenPredictor, Predictor, evaluate
+
+BASELINES = {"frozen": FrozenPredictor}
+_COLUMNS = (
+    ("MPJPE m", "mpjpe"),
+    ("hipADE m", "hip_ade"),
+    ("hipFDE m", "hip_fde"),
+    ("MBLE m", "mble"),
+    ("FSE cm", "fse"),
+    ("GT FSE cm", "fse_ground_truth"),
+)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ldp", description="LDP motion prediction tools.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    ev = commands.add_parser("evaluate", help="Evaluate a predictor on FZJ Push (spec section 7).")
+    ev.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
+    ev.add_argument("--scenario", required=True, choices=("single", "group"))
+    ev.add_argument("--split", default="eval", choices=("train", "eval", "all"))
+    which = ev.add_mutually_exclusive_group(required=True)
+    which.add_argument("--baseline", choices=sorted(BASELINES), help="A built-in baseline.")
+    which.add_argument("--model", help="Model folder, loaded by ldp_core.runtime.predictor.")
+    ev.add_argument("--out", help="Write the results as JSON to this file.")
+    ev.add_argument("--save-predictions", metavar="DIR", help="Write predicted BVHs under DIR.")
+    ev.add_argument("--by-label", action="store_true", help="Also print weak/medium/strong rows.")
+    return parser
+
+
+def _load_model(model_dir: str) -> Predictor:
+    try:
+        from .runtime.predictor import load_predictor
+    except ImportError as exc:
+        raise ModelError(
+            f"--model needs ldp_core.runtime.predictor, which could not be imported: {exc}"
+        ) from None
+    return load_predictor(model_dir)
+
+
+def _progress(done: int, total: int, name: str) -> None:
+    print(f"[{done}/{total}] {name}", file=sys.stderr, flush=True)
+
+
+def format_table(results: dict, by_label: bool = False) -> str:
+    """A fixed-width table of ``evaluate`` results: one row overall (+ one per push label)."""
+    head = f"{'':<8}" + "".join(f"{title:>11}" for title, _ in _COLUMNS)
+    head += f"{'trials':>8}{'people':>8}{'frames':>8}"
+    rows = [("all", results["metrics"])]
+    if by_label:
+        rows += list(results["by_label"].items())
+    lines = [head]
+    for label, m in rows:
+        line = f"{label:<8}" + "".join(f"{m[key]:>11.4f}" for _, key in _COLUMNS)
+        lines.append(line + f"{m['trials']:>8}{m['sequences']:>8}{m['person_frames']:>8}")
+    return "\n".join(lines)
+
+
+def _write_json(path: Path, payload: dict) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            json.dump(payload, handle, indent=2)
+            handle.write("\n")
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise DataError(f"cannot write results to {path}: {exc}") from None
+
+
+def _evaluate_command(args: argparse.Namespace) -> int:
+    data_dir = resolve_data_dir(args.data)
+    split = None if args.split == "all" else args.split
+    predictor = BASELINES[args.baseline]() if args.baseline else _load_model(args.model)
+    print(f"loading {args.scenario} trials ({args.split}) from {data_dir}", file=sys.stderr)
+    trials = load_trials(data_dir, args.scenario, split)
+    results = evaluate(trials, predictor, save_dir=args.save_predictions, progress=_progress)
+    results.update(
+        data_dir=str(data_dir),
+        split=args.split,
+        predictor=f"baseline:{args.baseline}" if args.baseline else f"model:{args.model}",
+    )
+    print(f"{args.scenario} / {args.split} — {results['predictor']}")
+    print(format_table(results, by_label=args.by_label))
+    if args.out:
+        _write_json(Path(args.out), results)
+        print(f"wrote {args.out}", file=sys.stderr)
+    if args.save_predictions:
+        print(f"wrote predictions under {args.save_predictions}", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``ldp`` command; returns the exit status (2 for a user error)."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "evaluate":
+            return _evaluate_command(args)
+    except LDPError as exc:
+        print(f"ldp: error: {exc}", file=sys.stderr)
+        return 2
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Inverted-pendulum-on-a-cart physics of LDP (numpy or torch, one implementation)."""

@@ -1,0 +1,167 @@
+"""Forces without learned parameters (spec §5), generalized 4-vectors on ``[x, y, θ, φ]``.
+
+Shapes: one person's state ``q, qd`` is (..., 4); a group is (N, 4) or (B, N, 4).
+Units: N on x, y; N·m on θ, φ. Works on numpy arrays and torch tensors.
+"""
+
+from __future__ import annotations
+
+from . import constants as K
+from .backend import namespace
+from .dynamics import gravity
+
+
+def pd_balance(s, s_prev, target, l, mass, kp=K.KP, kd=K.KD):
+    """PD balance recovery towards ``target`` with gravity compensation.
+
+    ``s = [ẋ, ẏ, θ, φ]`` now and one step before (..., 4); ``target`` (..., 4), the
+    standing state (``[0, 0, θ₀, φ₀]``: people lean ≈ +0.05 rad when standing).
+    ``F = K_p e + K_d (e_t − e_{t−1}) + G(target)`` with ``e = target − s``; the
+    difference is per step (not divided by dt), as the paper's gains assume. The
+    gravity term makes the target an equilibrium, so an unpushed person stays still.
+    """
+    xp = namespace(s, target)
+    kp = xp.asarray(kp, like=s)
+    kd = xp.asarray(kd, like=s)
+    e = target - s
+    de = s_prev - s
+    t = xp.stack([xp.zeros_like(target[..., 0])] * 2 + [target[..., 2], target[..., 3]], axis=-1)
+    return kp * e + kd * de + gravity(t, l, mass)
+
+
+def friction(qd, mu):
+    """Ground friction ``−μ [ẋ, ẏ, 0, 0]`` (μ in N·s/m): qd (..., 4) → (..., 4)."""
+    xp = namespace(qd)
+    z = xp.zeros_like(qd[..., 0])
+    return xp.stack([-mu * qd[..., 0], -mu * qd[..., 1], z, z], axis=-1)
+
+
+def push_to_generalized(force, distance, q):
+    """Cartesian push ``F`` (..., 3) N at ``distance`` (...) m up the rod → ``Q = Jᵀ F`` (..., 4).
+
+    ``J = ∂p/∂q`` for ``p = c + s·d(θ, φ)``.
+    """
+    xp = namespace(force, q)
+    st, ct = xp.sin(q[..., 2]), xp.cos(q[..., 2])
+    sp, cp = xp.sin(q[..., 3]), xp.cos(q[..., 3])
+    fx, fy, fz = force[..., 0], force[..., 1], force[..., 2]
+    s = distance
+    return xp.stack(
+        [
+            fx + 0 * s,
+            fy + 0 * s,
+            s * (fx * ct + fy * st * sp - fz * st * cp),
+            -s * (fy * ct * cp + fz * ct * sp),
+        ],
+        axis=-1,
+    )
+
+
+def pairwise(a):
+    """Differences ``a_n − a_j`` for every ordered pair: (..., N, k) → (..., N, N, k)."""
+    return a[..., :, None, :] - a[..., None, :, :]
+
+
+def neighbours(q, radius=K.NEIGHBOUR_RADIUS):
+    """Neighbour mask (..., N, N): cart distance < radius, self excluded."""
+    xp = namespace(q)
+    r = pairwise(q[..., :2])
+    dist = xp.sqrt(xp.sum(r * r, axis=-1))
+    n = q.shape[-2]
+    eye = xp.asarray([[i == j for j in range(n)] for i in range(n)], like=dist) > 0.5
+    return (dist < radius) & ~eye
+
+
+def repulsion(q, qd, mask, dt, u=K.REPULSION_U, sigma=K.REPULSION_SIGMA, gated=True):
+    """Analytic xy repulsion on each person from its neighbours, summed: (..., N, 4).
+
+    ``F = −∇_r U(b)``, ``U = u·exp(−b/σ)``, ``b = ½√((|r| + |r − w|)² − |w|²)``,
+    ``r = r_n − r_j``, ``w = dt·(ṙ_j − ṙ_n)``. With ``gated`` (default) it acts only
+    when the neighbour's cart moves faster than 0.1 m/s and is scaled by
+    ``clamp(|ṙ_j − ṙ_n|, 0.8, 10) · min(1, 0.5 + (0.5 − |r|)·0.5/0.4)``, as in the
+    original code: ungated, people standing 0.2–0.45 m apart repel each other.
+    """
+    xp = namespace(q, qd)
+    eps = 1e-9
+    r = pairwise(q[..., :2])
+    rel_vel = -pairwise(qd[..., :2])  # ṙ_j − ṙ_n
+    w = dt * rel_vel
+    rn = xp.sqrt(xp.sum(r * r, axis=-1) + eps)
+    rw = r - w
+    rwn = xp.sqrt(xp.sum(rw * rw, axis=-1) + eps)
+    wn2 = xp.sum(w * w, axis=-1)
+    b = 0.5 * xp.sqrt(xp.clip((rn + rwn) ** 2 - wn2, eps, None))
+    grad_b = ((rn + rwn) / (4 * b))[..., None] * (r / rn[..., None] + rw / rwn[..., None])
+    f = (u / sigma) * xp.exp(-b / sigma)[..., None] * grad_b  # (..., N, N, 2)
+    weight = mask * 1.0
+    if gated:
+        speed_j = xp.sqrt(xp.sum(qd[..., None, :, :2] ** 2, axis=-1) + eps)  # (..., 1, N)
+        rel_speed = xp.sqrt(xp.sum(rel_vel * rel_vel, axis=-1) + eps)
+        scale = xp.clip(rel_speed, 0.8, 10.0) * xp.clip(0.5 + (0.5 - rn) * 0.5 / 0.4, None, 1.0)
+        weight = weight * (speed_j > 0.1) * scale
+    fxy = xp.sum(weight[..., None] * f, axis=-2)
+    z = xp.zeros_like(fxy[..., 0])
+    return xp.stack([fxy[..., 0], fxy[..., 1], z, z], axis=-1)
+
+
+def _labels(angle, positive_label):
+    xp = namespace(angle)
+    small = xp.abs(angle) < K.LABEL_THRESHOLD
+    pos = angle > 0 if positive_label == 1 else angle < 0
+    return xp.where(small, 0 * angle, xp.where(pos, 0 * angle + 1, 0 * angle + 2))
+
+
+def _table_lookup(table, label_n, label_j, fore):
+    """Sum over a 3×3×2 table with one-hot weights (works without integer indexing)."""
+    out = 0 * label_n * label_j
+    for a in range(3):
+        for b in range(3):
+            for loc in range(2):
+                sign = table[a][b][loc]
+                if sign:
+                    hit = (label_n == a) & (label_j == b) & (fore if loc == 0 else ~fore)
+                    out = out + sign * hit
+    return out
+
+
+def interaction_torques(q, mask, k_theta=K.K_THETA, k_phi=K.K_PHI):
+    """Constant-magnitude θ/φ torques from the sign tables, summed over neighbours: (..., N, 4)."""
+    xp = namespace(q)
+    th, ph = q[..., 2], q[..., 3]
+    th_n, th_j = _labels(th, 1)[..., :, None], _labels(th, 1)[..., None, :]
+    ph_n, ph_j = _labels(ph, 2)[..., :, None], _labels(ph, 2)[..., None, :]
+    fore_x = q[..., None, :, 0] > q[..., :, None, 0]
+    fore_y = q[..., None, :, 1] > q[..., :, None, 1]
+    tau_t = k_theta * xp.sum(mask * _table_lookup(K.THETA_SIGNS, th_n, th_j, fore_x), axis=-1)
+    tau_p = k_phi * xp.sum(mask * _table_lookup(K.PHI_SIGNS, ph_n, ph_j, fore_y), axis=-1)
+    z = xp.zeros_like(tau_t)
+    return xp.stack([z, z, tau_t, tau_p], axis=-1)
+
+
+def interaction_features(q, qd):
+    """The 10 interaction-MLP inputs for every ordered pair (n, j): (..., N, N, 10), raw units.
+
+    Order ``[x_nj, y_nj, ẋ_nj, ẏ_nj, θ_n, θ_j, φ_n, φ_j, θ̇_nj, φ̇_nj]``, ``a_nj = a_n − a_j``.
+    """
+    xp = namespace(q, qd)
+    dq, dqd = pairwise(q), pairwise(qd)
+    n = q.shape[-2]
+    th_n = xp.stack([q[..., 2]] * n, axis=-1)
+    ph_n = xp.stack([q[..., 3]] * n, axis=-1)
+    th_j = xp.stack([q[..., 2]] * n, axis=-2)
+    ph_j = xp.stack([q[..., 3]] * n, axis=-2)
+    return xp.stack(
+        [
+            dq[..., 0],
+            dq[..., 1],
+            dqd[..., 0],
+            dqd[..., 1],
+            th_n,
+            th_j,
+            ph_n,
+            ph_j,
+            dqd[..., 2],
+            dqd[..., 3],
+        ],
+        axis=-1,
+    )

@@ -1,0 +1,130 @@
+"""Training of the learned IPM forces through differentiable rollouts (spec §5, §6).
+
+Stage ``single``: LSTM self-force, rod-length MLP and friction μ on single-person
+trials. Stage ``group``: interaction MLP pre-trained on the data's derived
+``interaction_force``, then everything fine-tuned through group rollouts. The loss is
+the paper's Eq. 18 (L1 on x, y, θ, φ, ẋ, ẏ, θ̇ plus λ·|φ̇|) plus an L1 term on the
+hip point, which is what the pose metrics see. A horizon curriculum grows the rollout
+length; the checkpoint with the best validation hip error is kept.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ..physics.inputs import TrialBatch, batch_trials
+from ..physics.mapping import pendulum_to_hip
+from ..physics.rollout import PhysicsConfig, RolloutInput, rollout
+from .ipm_model import IPMNets, TorchLearnedForces
+
+
+@dataclass(frozen=True)
+class IPMTrainConfig:
+    """Optimisation of one IPM stage (paper: Adam, lr 3e-4)."""
+
+    lr: float = 3e-4
+    iterations: int = 400
+    batch_size: int = 16
+    horizons: tuple[int, ...] = (30, 60, 200)  # curriculum: rollout frames per third
+    state_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)  # x, y, θ, φ
+    velocity_weights: tuple[float, ...] = (0.1, 0.1, 0.1, 0.03)  # ẋ, ẏ, θ̇, λ·φ̇ (λ = 0.3)
+    hip_weight: float = 1.0
+    grad_clip: float = 1.0
+    validate_every: int = 25
+    seed: int = 0
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+
+
+def to_torch(batch: TrialBatch) -> TrialBatch:
+    """Convert a numpy batch to float32 tensors (no gradients)."""
+
+    def conv(a):
+        return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+    inputs = RolloutInput(*(conv(a) for a in batch.inputs))
+    return TrialBatch(
+        inputs, conv(batch.q_true), conv(batch.qd_true), conv(batch.rod_true),
+        conv(batch.cart_height), torch.as_tensor(batch.valid), torch.as_tensor(batch.lengths),
+    )  # fmt: skip
+
+
+def frame_mask(batch: TrialBatch, horizon: int):
+    """(B, N, H+1) 1 on real, predicted frames (frame 0 excluded) of real people."""
+    valid = batch.valid[:, : horizon + 1].clone()
+    valid[:, 0] = False
+    return valid[:, None, :].float() * batch.inputs.present[..., None]
+
+
+def rollout_loss(nets: IPMNets, batch: TrialBatch, horizon: int, cfg: IPMTrainConfig):
+    """Mean weighted L1 over the first ``horizon`` predicted frames; returns (loss, hip_err)."""
+    steps = min(horizon, batch.q_true.shape[2] - 1)
+    out = rollout(batch.inputs, steps, TorchLearnedForces(nets), cfg.physics)
+    q_t, qd_t = batch.q_true[:, :, : steps + 1], batch.qd_true[:, :, : steps + 1]
+    mask = frame_mask(batch, steps)
+    sw = torch.tensor(cfg.state_weights)
+    vw = torch.tensor(cfg.velocity_weights)
+    per = (torch.abs(out.q - q_t) * sw).sum(-1) + (torch.abs(out.qd - qd_t) * vw).sum(-1)
+    h = batch.cart_height[..., None]
+    hip = pendulum_to_hip(out.q, out.rod, h)
+    hip_t = pendulum_to_hip(q_t, batch.rod_true[:, :, : steps + 1], h)
+    hip_err = torch.linalg.norm(hip - hip_t, dim=-1)
+    per = per + cfg.hip_weight * torch.abs(hip - hip_t).sum(-1)
+    denom = mask.sum().clamp(min=1.0)
+    return (per * mask).sum() / denom, (hip_err * mask).sum() / denom
+
+
+@torch.no_grad()
+def validation_hip_error(nets: IPMNets, batch: TrialBatch, cfg: IPMTrainConfig) -> float:
+    """Mean hip error (m) of full rollouts over all person-frames of the batch."""
+    _, err = rollout_loss(nets, batch, batch.q_true.shape[2] - 1, cfg)
+    return float(err)
+
+
+def _horizon(cfg: IPMTrainConfig, it: int) -> int:
+    k = min(len(cfg.horizons) - 1, it * len(cfg.horizons) // max(cfg.iterations, 1))
+    return cfg.horizons[k]
+
+
+def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, log=print,
+                   tag: str = "ipm") -> dict:  # fmt: skip
+    """Fit ``nets`` by backpropagating through rollouts of ``fit`` trials; keep the best
+    validation checkpoint (loaded into ``nets`` on return). Returns a history dict."""
+    rng = np.random.default_rng(cfg.seed)
+    torch.manual_seed(cfg.seed)
+    params = list(nets.parameters()) if params is None else list(params)
+    opt = torch.optim.Adam(params, lr=cfg.lr)
+    val_batch = to_torch(batch_trials(val))
+    best = (validation_hip_error(nets, val_batch, cfg), 0, copy.deepcopy(nets.state_dict()))
+    log(f"[{tag}] start: validation hip error {best[0]:.4f} m")
+    history = {"val_hip": [(0, best[0])], "loss": []}
+    start = time.time()
+    # Trials of similar length share a batch, so little compute is spent on padding.
+    order = sorted(range(len(fit)), key=lambda i: fit[i].num_frames)
+    chunks = [order[i : i + cfg.batch_size] for i in range(0, len(order), cfg.batch_size)]
+    batches = [to_torch(batch_trials([fit[i] for i in c])) for c in chunks]
+    for it in range(1, cfg.iterations + 1):
+        batch = batches[rng.integers(len(batches))]
+        loss, hip = rollout_loss(nets, batch, _horizon(cfg, it), cfg)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)
+        opt.step()
+        history["loss"].append(float(loss.detach()))
+        if it % cfg.validate_every == 0 or it == cfg.iterations:
+            v = validation_hip_error(nets, val_batch, cfg)
+            history["val_hip"].append((it, v))
+            if v < best[0]:
+                best = (v, it, copy.deepcopy(nets.state_dict()))
+            log(
+                f"[{tag}] it {it}/{cfg.iterations} horizon {_horizon(cfg, it)} "
+                f"loss {history['loss'][-1]:.4f} train hip {float(hip):.4f} val hip {v:.4f} "
+                f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
+            )
+    nets.load_state_dict(best[2])
+    history.update(best_val_hip=best[0], best_iteration=best[1], seconds=time.time() - start)
+    return history

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Create or update the project's virtual environment in .venv (idempotent).
+# Usage: scripts/setup_env.sh [extras]   e.g. scripts/setup_env.sh train,test
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+extras="${1:-train,test}"
+venv="$root/.venv"
+python="${PYTHON:-python3.11}"
+command -v "$python" >/dev/null 2>&1 || python=python3
+if [ ! -x "$venv/bin/python" ]; then
+  echo "[setup] creating $venv with $("$python" --version)"
+  "$python" -m venv "$venv"
+fi
+stamp="$venv/.ldp-installed-$extras"
+if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
+  echo "[setup] installing ldp-push[$extras] (editable) into $venv"
+  "$venv/bin/python" -m pip install -q --upgrade pip
+  # numpy is pinned below 2: Blender's bundled numpy and the bpy wheel need it.
+  "$venv/bin/python" -m pip install -q -e "$root[$extras]" "numpy==1.26.4"
+  "$venv/bin/python" -m pip check
+  touch "$stamp"
+fi

@@ -1,0 +1,24 @@
+"""Synthetic FZJ-skeleton motions for tests that must run without the data folder."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ldp_core.bvh import Motion
+from ldp_core.rotations import euler_zyx_deg_to_matrix
+from ldp_core.skeleton import NUM_JOINTS
+
+
+def random_offsets(rng: np.random.Generator) -> np.ndarray:
+    """Bone offsets (22, 3) in m of plausible size (5–40 cm), root offset zero."""
+    offsets = rng.uniform(-0.4, 0.4, size=(NUM_JOINTS, 3))
+    offsets[0] = 0.0
+    return offsets
+
+
+def random_motion(rng: np.random.Generator, frames: int = 7, max_deg: float = 170.0) -> Motion:
+    """A random motion: root near 1 m height, local rotations with any Euler angles."""
+    angles = rng.uniform(-max_deg, max_deg, size=(frames, NUM_JOINTS, 3))
+    angles[..., 1] *= 0.5  # keep y inside (-90°, 90°) like real data
+    root = np.array([0.1, -0.2, 1.0]) + rng.normal(scale=0.05, size=(frames, 3))
+    return Motion(random_offsets(rng), root, euler_zyx_deg_to_matrix(angles))

@@ -163,9 +163,12 @@ def _parse_offset(cur: _Lines) -> list[float]:
             f"{cur.name} line {number}: expected 'OFFSET x y z', found '{' '.join(tok)}'"
         )
     try:
-        return [float(v) for v in tok[1:]]
+        values = [float(v) for v in tok[1:]]
     except ValueError:
-        raise DataError(f"{cur.name} line {number}: OFFSET values are not numbers") from None
+        values = []
+    if not values or not np.all(np.isfinite(values)):
+        raise DataError(f"{cur.name} line {number}: OFFSET values are not finite numbers")
+    return values
 
 
 def _parse_motion(cur: _Lines) -> tuple[np.ndarray, float]:
@@ -285,6 +288,9 @@ def write_bvh(path: str | os.PathLike, motion: Motion) -> None:
         with os.fdopen(fd, "w", encoding="ascii", newline="") as handle:
             handle.write(text)
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise DataError(f"cannot write BVH file {path}: {exc}") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

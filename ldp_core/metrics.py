@@ -60,7 +60,8 @@ def foot_skate_terms(positions: np.ndarray) -> np.ndarray:
     toes = _check_sequence(positions, "foot_skate positions")[:, :, list(TOES), :] * CM_PER_M
     step = np.linalg.norm(toes[:, 1:, :, :2] - toes[:, :-1, :, :2], axis=-1)
     height = toes[:, 1:, :, 2]
-    weight = np.where(height < FSE_HEIGHT_CM, 2.0 - np.exp2(height / FSE_HEIGHT_CM), 0.0)
+    capped = np.minimum(height, FSE_HEIGHT_CM)  # the weight is 0 above H; avoids overflow
+    weight = np.where(height < FSE_HEIGHT_CM, 2.0 - np.exp2(capped / FSE_HEIGHT_CM), 0.0)
     return step * weight
 
 

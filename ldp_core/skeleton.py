@@ -14,7 +14,30 @@ from .errors import SceneError
 
 NUM_JOINTS = 22
 JOINT_NAMES: tuple[str, ...] = tuple(f"joint_{i}" for i in range(NUM_JOINTS))
-PARENTS: tuple[int, ...] = (-1, 0, 1, 2, 3, 4, 3, 6, 7, 8, 3, 10, 11, 12, 0, 14, 15, 16, 0, 18, 19, 20)
+PARENTS: tuple[int, ...] = (
+    -1,
+    0,
+    1,
+    2,
+    3,
+    4,
+    3,
+    6,
+    7,
+    8,
+    3,
+    10,
+    11,
+    12,
+    0,
+    14,
+    15,
+    16,
+    0,
+    18,
+    19,
+    20,
+)
 LOWER_BODY: tuple[int, ...] = (0, 14, 15, 16, 17, 18, 19, 20, 21)
 UPPER_BODY: tuple[int, ...] = tuple(range(14))
 #: The 21 bones as (parent, child) pairs, in child order.
@@ -41,7 +64,9 @@ def check_positions(positions: np.ndarray, what: str = "pose") -> np.ndarray:
         raise SceneError(f"{what}: expected joint positions of shape (..., 22, 3), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise SceneError(f"{what}: non-finite value (NaN or inf) at index {tuple(int(i) for i in bad)}")
+        raise SceneError(
+            f"{what}: non-finite value (NaN or inf) at index {tuple(int(i) for i in bad)}"
+        )
     return arr
 
 

@@ -1,8 +1,9 @@
 """Shared pytest fixtures.
 
-``data_dir`` resolves the FZJ Push data folder (env ``LDP_DATA``, else
-``../shared/data/fzj_push`` next to the repository) and skips the test when it is
-absent, so the numpy-only tiers run anywhere. Tests using it carry ``@pytest.mark.data``.
+``data_dir`` resolves the FZJ Push data folder (env ``LDP_DATA`` alone when set, else
+``../shared/data/fzj_push`` next to the repository, as ``ldp_core.data.resolve_data_dir``
+does) and skips the test when it is absent, so the numpy-only tiers run anywhere.
+Tests using it carry ``@pytest.mark.data``.
 """
 
 from __future__ import annotations
@@ -16,14 +17,11 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 def _find_data_dir() -> Path | None:
-    candidates = []
     if os.environ.get("LDP_DATA"):
-        candidates.append(Path(os.environ["LDP_DATA"]))
-    candidates.append(REPO_ROOT.parent / "shared" / "data" / "fzj_push")
-    for candidate in candidates:
-        if (candidate / "split.json").is_file():
-            return candidate.resolve()
-    return None
+        candidate = Path(os.environ["LDP_DATA"])
+    else:
+        candidate = REPO_ROOT.parent / "shared" / "data" / "fzj_push"
+    return candidate.resolve() if (candidate / "split.json").is_file() else None
 
 
 @pytest.fixture(scope="session")

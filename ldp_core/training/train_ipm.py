@@ -28,6 +28,7 @@ class IPMTrainConfig:
     """Optimisation of one IPM stage (paper: Adam, lr 3e-4)."""
 
     lr: float = 3e-4
+    final_lr_fraction: float = 0.1  # linear decay to this fraction of lr
     iterations: int = 400
     batch_size: int = 16
     horizons: tuple[int, ...] = (30, 60, 200)  # curriculum: rollout frames per third
@@ -98,6 +99,9 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
     torch.manual_seed(cfg.seed)
     params = list(nets.parameters()) if params is None else list(params)
     opt = torch.optim.Adam(params, lr=cfg.lr)
+    decay = torch.optim.lr_scheduler.LinearLR(
+        opt, 1.0, cfg.final_lr_fraction, total_iters=max(cfg.iterations, 1)
+    )
     val_batch = to_torch(batch_trials(val))
     best = (validation_hip_error(nets, val_batch, cfg), 0, copy.deepcopy(nets.state_dict()))
     log(f"[{tag}] start: validation hip error {best[0]:.4f} m")
@@ -114,6 +118,7 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
         loss.backward()
         torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)
         opt.step()
+        decay.step()
         history["loss"].append(float(loss.detach()))
         if it % cfg.validate_every == 0 or it == cfg.iterations:
             v = validation_hip_error(nets, val_batch, cfg)
@@ -122,7 +127,8 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
                 best = (v, it, copy.deepcopy(nets.state_dict()))
             log(
                 f"[{tag}] it {it}/{cfg.iterations} horizon {_horizon(cfg, it)} "
-                f"loss {history['loss'][-1]:.4f} train hip {float(hip):.4f} val hip {v:.4f} "
+                f"loss {history['loss'][-1]:.4f} train hip {float(hip.detach()):.4f} "
+                f"val hip {v:.4f} "
                 f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
             )
     nets.load_state_dict(best[2])

@@ -22,3 +22,25 @@ def random_motion(rng: np.random.Generator, frames: int = 7, max_deg: float = 17
     angles[..., 1] *= 0.5  # keep y inside (-90°, 90°) like real data
     root = np.array([0.1, -0.2, 1.0]) + rng.normal(scale=0.05, size=(frames, 3))
     return Motion(random_offsets(rng), root, euler_zyx_deg_to_matrix(angles))
+
+
+def synthetic_trial(rng: np.random.Generator, people: int = 2, frames: int = 5, name="group/s/0"):
+    """A group-like ``Trial`` built from random motions (no data folder needed)."""
+    from ldp_core.data import Trial
+    from ldp_core.kinematics import motion_positions
+
+    motions = tuple(random_motion(rng, frames=frames, max_deg=30.0) for _ in range(people))
+    return Trial(
+        scenario="group",
+        name=name,
+        files=tuple(f"{name}/{n}_X-{n:02d}.bvh" for n in range(people)),
+        subjects=tuple(f"X{n:02d}" for n in range(people)),
+        masses=np.full(people, 70.0),
+        motions=motions,
+        positions=np.stack([motion_positions(m) for m in motions]),
+        push=np.zeros((3, 4)),
+        push_label="medium",
+        split="eval",
+        setting="s",
+        index=0,
+    )

@@ -92,7 +92,9 @@ def test_missing_joint_is_a_skeleton_mismatch(synthetic_file):
 
 def test_other_channel_order_is_a_skeleton_mismatch(synthetic_file):
     _, path = synthetic_file
-    _edit(path, "CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Xrotation Yrotation Zrotation")
+    _edit(
+        path, "CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Xrotation Yrotation Zrotation"
+    )
     with pytest.raises(SkeletonMismatchError, match="CHANNELS 3 Zrotation Yrotation Xrotation"):
         read_bvh(path)
 
@@ -100,7 +102,8 @@ def test_other_channel_order_is_a_skeleton_mismatch(synthetic_file):
 def test_extra_joint_is_a_skeleton_mismatch(synthetic_file):
     _, path = synthetic_file
     text = path.read_bytes().decode("ascii")
-    extra = "\tJOINT joint_22\r\n\t{\r\n\t\tOFFSET 0 0 1\r\n\t\tCHANNELS 3 Zrotation Yrotation Xrotation\r\n"
+    extra = "\tJOINT joint_22\r\n\t{\r\n\t\tOFFSET 0 0 1\r\n"
+    extra += "\t\tCHANNELS 3 Zrotation Yrotation Xrotation\r\n"
     extra += "\t\tEnd Site\r\n\t\t{\r\n\t\t\tOFFSET 0 0 0\r\n\t\t}\r\n\t}\r\n"
     path.write_bytes(text.replace("}\r\nMOTION", extra + "}\r\nMOTION").encode("ascii"))
     with pytest.raises(SkeletonMismatchError, match="no more than 22 joints"):
@@ -145,7 +148,9 @@ def test_motion_validates_its_arrays():
     with pytest.raises(SceneError, match="rotations"):
         Motion(np.zeros((22, 3)), np.zeros((3, 3)), np.zeros((2, 22, 3, 3)))
     with pytest.raises(SceneError, match="NaN"):
-        Motion(np.zeros((22, 3)), np.full((1, 3), np.nan), np.broadcast_to(np.eye(3), (1, 22, 3, 3)))
+        Motion(
+            np.zeros((22, 3)), np.full((1, 3), np.nan), np.broadcast_to(np.eye(3), (1, 22, 3, 3))
+        )
     motion = random_motion(np.random.default_rng(9), frames=2)
     with pytest.raises(ValueError, match="read-only"):
         motion.root_positions[0, 0] = 1.0

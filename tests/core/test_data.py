@@ -58,7 +58,9 @@ def test_split_counts(data_dir, scenario, train, eval_, frames_train, frames_eva
     assert sum(t.num_frames for t in train_trials) == frames_train
     assert sum(t.num_frames for t in eval_trials) == frames_eval
     assert sum(t.num_people for t in everything) == people
-    assert {t.split for t in train_trials} == {"train"} and {t.split for t in eval_trials} == {"eval"}
+    assert {t.split for t in train_trials} == {"train"} and {t.split for t in eval_trials} == {
+        "eval"
+    }
     assert {t.name for t in everything} == {t.name for t in train_trials + eval_trials}
 
 
@@ -74,7 +76,10 @@ def test_single_trials(data_dir):
     for trial in load_trials(data_dir, "single"):
         assert trial.masses.tolist() == [README_MASSES["single"][trial.subjects[0]]]
         assert 2 <= trial.push.shape[0] <= 12 and trial.push.shape[1] == 4
-        assert trial.push_label == {"w": "weak", "m": "medium", "s": "strong"}[trial.name[-7]]
+        assert (
+            trial.push_label
+            == {"w": "weak", "m": "medium", "s": "strong"}[trial.name.split("_")[-2]]
+        )
     assert [t.index for t in trials if t.setting == "X08"] == [0, 2, 9, 11]
 
 

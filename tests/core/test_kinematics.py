@@ -63,7 +63,9 @@ def test_global_rotations_compose_along_parents():
     glob = global_rotations(motion.rotations)
     np.testing.assert_allclose(glob[:, 0], motion.rotations[:, 0])
     for j in range(1, NUM_JOINTS):
-        np.testing.assert_allclose(glob[:, j], glob[:, PARENTS[j]] @ motion.rotations[:, j], atol=1e-12)
+        np.testing.assert_allclose(
+            glob[:, j], glob[:, PARENTS[j]] @ motion.rotations[:, j], atol=1e-12
+        )
 
 
 def test_shape_errors():

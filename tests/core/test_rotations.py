@@ -30,7 +30,9 @@ def test_matrix_is_rz_ry_rx_product():
     rng = np.random.default_rng(0)
     for z, y, x in _random_angles(rng, (20,)):
         expected = _axis_matrix(2, z) @ _axis_matrix(1, y) @ _axis_matrix(0, x)
-        np.testing.assert_allclose(euler_zyx_deg_to_matrix(np.array([z, y, x])), expected, atol=1e-12)
+        np.testing.assert_allclose(
+            euler_zyx_deg_to_matrix(np.array([z, y, x])), expected, atol=1e-12
+        )
 
 
 def test_euler_round_trip_random_angles():
@@ -53,7 +55,11 @@ def test_gimbal_lock_still_reproduces_the_matrix(y):
 def test_matrices_are_orthonormal_rotations():
     rng = np.random.default_rng(2)
     matrices = euler_zyx_deg_to_matrix(_random_angles(rng, (100,)))
-    np.testing.assert_allclose(matrices @ np.swapaxes(matrices, -1, -2), np.broadcast_to(np.eye(3), matrices.shape), atol=1e-12)
+    np.testing.assert_allclose(
+        matrices @ np.swapaxes(matrices, -1, -2),
+        np.broadcast_to(np.eye(3), matrices.shape),
+        atol=1e-12,
+    )
     np.testing.assert_allclose(np.linalg.det(matrices), 1.0, atol=1e-12)
 
 
@@ -71,7 +77,11 @@ def test_gram_schmidt_of_arbitrary_vectors_gives_a_rotation():
     rng = np.random.default_rng(4)
     raw = rng.normal(size=(200, 6))
     matrices = sixd_to_matrix(raw)
-    np.testing.assert_allclose(matrices @ np.swapaxes(matrices, -1, -2), np.broadcast_to(np.eye(3), matrices.shape), atol=1e-12)
+    np.testing.assert_allclose(
+        matrices @ np.swapaxes(matrices, -1, -2),
+        np.broadcast_to(np.eye(3), matrices.shape),
+        atol=1e-12,
+    )
     np.testing.assert_allclose(np.linalg.det(matrices), 1.0, atol=1e-12)
     # The first column keeps the direction of the first input vector.
     unit = raw[:, :3] / np.linalg.norm(raw[:, :3], axis=1, keepdims=True)

@@ -1,0 +1,1 @@
+"""Inference runtime of LDP: ONNX model files run by onnxruntime, numpy only (no torch)."""

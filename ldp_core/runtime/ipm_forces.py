@@ -1,0 +1,51 @@
+"""The learned IPM forces at inference: ONNX graphs run by onnxruntime (no torch).
+
+Implements ``ldp_core.physics.rollout.LearnedForces`` so that inference runs the very
+same ``rollout`` as training. Networks take float32; the physics stays float64.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .model_files import OnnxModel
+
+SELF_FORCE = "ipm_self_force"
+ROD_LENGTH = "ipm_rod_length"
+INTERACTION = "ipm_interaction"
+
+
+class OnnxLearnedForces:
+    """LSTM self-force, rod-length MLP, interaction MLP and friction μ from ONNX files."""
+
+    def __init__(self, self_force: OnnxModel, rod: OnnxModel, interaction: OnnxModel, mu: float):
+        self.self_force_model = self_force
+        self.rod_model = rod
+        self.interaction_model = interaction
+        self.mu = float(mu)
+        self.hidden = int(self_force.meta["lstm_hidden"])
+
+    def initial_hidden(self, like, batch):
+        z = np.zeros((math.prod(batch), self.hidden), dtype=np.float32)
+        return (z, z)
+
+    def self_force(self, features, hidden):
+        shape = features.shape[:-1]
+        out = self.self_force_model.run(
+            {"features": features.reshape(-1, 7), "h": hidden[0], "c": hidden[1]}
+        )
+        force = out["force"].astype(np.float64).reshape(*shape, 4)
+        return force, (out["h_next"], out["c_next"])
+
+    def rod_delta(self, features):
+        out = self.rod_model.run({"features": features.reshape(-1, 13)})
+        return out["delta"].astype(np.float64).reshape(features.shape[:-1])
+
+    def interaction(self, features):
+        out = self.interaction_model.run({"features": features.reshape(-1, 10)})
+        return out["force"].astype(np.float64).reshape(*features.shape[:-1], 4)
+
+    def friction_coefficient(self):
+        return self.mu

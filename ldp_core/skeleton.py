@@ -15,29 +15,8 @@ from .errors import SceneError
 NUM_JOINTS = 22
 JOINT_NAMES: tuple[str, ...] = tuple(f"joint_{i}" for i in range(NUM_JOINTS))
 PARENTS: tuple[int, ...] = (
-    -1,
-    0,
-    1,
-    2,
-    3,
-    4,
-    3,
-    6,
-    7,
-    8,
-    3,
-    10,
-    11,
-    12,
-    0,
-    14,
-    15,
-    16,
-    0,
-    18,
-    19,
-    20,
-)
+    -1, 0, 1, 2, 3, 4, 3, 6, 7, 8, 3, 10, 11, 12, 0, 14, 15, 16, 0, 18, 19, 20,
+)  # fmt: skip
 LOWER_BODY: tuple[int, ...] = (0, 14, 15, 16, 17, 18, 19, 20, 21)
 UPPER_BODY: tuple[int, ...] = tuple(range(14))
 #: The 21 bones as (parent, child) pairs, in child order.

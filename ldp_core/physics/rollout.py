@@ -62,10 +62,10 @@ class LearnedForces(Protocol):
     def initial_hidden(self, like, batch: tuple[int, ...]) -> Any: ...
 
     def self_force(self, features, hidden) -> tuple[Any, Any]:
-        """features (B, N, 7) = [θ, φ, ẋ, ẏ, θ̇, φ̇, M] → (force (B, N, 4), hidden)."""
+        """features (..., 7) = [θ, φ, ẋ, ẏ, θ̇, φ̇, M] → (force (..., 4), hidden)."""
 
     def rod_delta(self, features) -> Any:
-        """features (B, N, 13) = [θ, φ, ẋ, ẏ, θ̇, φ̇, F_self(4), M, l, l₀] → Δl (B, N) m."""
+        """features (..., 13) = [θ, φ, ẋ, ẏ, θ̇, φ̇, F_self(4), M, l, l₀] → Δl (B, N) m."""
 
     def interaction(self, features) -> Any:
         """features (B, N, N, 10) raw pair features → correction force (B, N, N, 4)."""
@@ -86,6 +86,9 @@ class PhysicsConfig:
     dt: float = DT
 
 
+INTERACTION_GATE_SPEED = 0.2  # m/s
+
+
 def self_features(q, qd, mass):
     """LSTM inputs [θ, φ, ẋ, ẏ, θ̇, φ̇, M]: (B, N, 4) → (B, N, 7)."""
     xp = namespace(q, qd)
@@ -94,26 +97,55 @@ def self_features(q, qd, mass):
     )
 
 
+def rod_features(q, qd, f_self, mass, rod, rod0):
+    """Rod-length MLP inputs [θ, φ, ẋ, ẏ, θ̇, φ̇, F_self(4), M, l, l₀]: (B, N, 13)."""
+    xp = namespace(q, f_self)
+    state = self_features(q, qd, mass)[..., :6]
+    return xp.concat([state, f_self, mass[..., None], rod[..., None], rod0[..., None]], axis=-1)
+
+
+def relative_speed_gate(qd, speed=INTERACTION_GATE_SPEED):
+    """min(1, |ṙ_j − ṙ_n| / speed) per pair (B, N, N): the learned interaction correction
+    vanishes between people at rest relative to each other."""
+    xp = namespace(qd)
+    rel = qd[..., None, :, :2] - qd[..., :, None, :2]
+    # sqrt(·+ε) − sqrt(ε): smooth, and exactly 0 at rest
+    norm = xp.sqrt(xp.sum(rel * rel, axis=-1) + 1e-12) - 1e-6
+    return xp.clip(norm / speed, None, 1.0)
+
+
 def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
             config: PhysicsConfig = PhysicsConfig()) -> RolloutOutput:  # fmt: skip
-    """Simulate ``steps`` steps from ``inp``; frame 0 is the input state."""
+    """Simulate ``steps`` steps from ``inp``; frame 0 is the input state.
+
+    The learned self-force and rod change are taken relative to their value for the
+    person standing still in the initial pose (a twin LSTM state fed the rest state),
+    and the learned interaction is gated by relative speed, so that an unpushed
+    person stays exactly still whatever the networks learned.
+    """
     xp = namespace(inp.q0, inp.push)
     q, qd, rod = inp.q0, inp.qd0, inp.rod0
+    zero = xp.zeros_like(q[..., 0])
     s_prev = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
-    target = xp.stack(
-        [xp.zeros_like(q[..., 0]), xp.zeros_like(q[..., 0]), inp.q0[..., 2], inp.q0[..., 3]],
-        axis=-1,
-    )
+    target = xp.stack([zero, zero, inp.q0[..., 2], inp.q0[..., 3]], axis=-1)
     pair_present = inp.present[..., :, None] * inp.present[..., None, :]
-    hidden = learned.initial_hidden(q, tuple(q.shape[:-1])) if learned is not None else None
+    if learned is not None:
+        rest_q = inp.q0
+        rest_self = self_features(rest_q, 0 * rest_q, inp.mass)
+        rest_force = pd_balance(target, target, target, inp.rod0, inp.mass) if config.use_pd else 0
+        rest_rod = learned.rod_delta(
+            rod_features(rest_q, 0 * rest_q, rest_force + 0 * rest_q, inp.mass, inp.rod0, inp.rod0)
+        )
+        hidden = learned.initial_hidden(q, (2, *q.shape[:-1]))
     mu = learned.friction_coefficient() if learned is not None else config.friction
     qs, qds, rods, forces = [q], [qd], [rod], []
     for t in range(steps):
         s = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
         f_self = pd_balance(s, s_prev, target, rod, inp.mass) if config.use_pd else 0 * q
         if learned is not None:
-            f_nn, hidden = learned.self_force(self_features(q, qd, inp.mass), hidden)
-            f_self = f_self + f_nn
+            both = xp.stack([self_features(q, qd, inp.mass), rest_self], axis=0)
+            f_nn, hidden = learned.self_force(both, hidden)
+            f_self = f_self + (f_nn[0] - f_nn[1])
         f_fric = friction(qd, mu)
         f_inta = 0 * q
         if q.shape[-2] > 1:
@@ -124,17 +156,15 @@ def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
                 f_inta = f_inta + interaction_torques(q, mask)
             if learned is not None:
                 corr = learned.interaction(interaction_features(q, qd))
-                f_inta = f_inta + xp.sum(mask[..., None] * corr, axis=-2)
+                weight = mask * relative_speed_gate(qd)
+                f_inta = f_inta + xp.sum(weight[..., None] * corr, axis=-2)
         push = inp.push[..., t, :]
         rep = inp.replace[..., t][..., None]
         kept = f_fric if config.keep_friction_in_window else 0 * f_fric
         f_net = (1 - rep) * (f_self + f_fric + f_inta) + rep * kept + push
         if learned is not None:
-            feats = xp.concat(
-                [self_features(q, qd, inp.mass)[..., :6], f_self, inp.mass[..., None],
-                 rod[..., None], inp.rod0[..., None]], axis=-1,
-            )  # fmt: skip
-            rod = xp.clip(rod + learned.rod_delta(feats), K.ROD_MIN, K.ROD_MAX)
+            delta = learned.rod_delta(rod_features(q, qd, f_self, inp.mass, rod, inp.rod0))
+            rod = xp.clip(rod + delta - rest_rod, K.ROD_MIN, K.ROD_MAX)
         s_prev = s
         q, qd = step(q, qd, rod, inp.mass, f_net, config.dt)
         qs.append(q)

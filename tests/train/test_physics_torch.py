@@ -62,3 +62,17 @@ def test_interaction_mlp_receives_gradients_through_the_rollout():
     grads = [p.grad for p in nets.interaction.parameters() if p.requires_grad]
     assert all(g is not None for g in grads)
     assert sum(float(g.abs().sum()) for g in grads) > 1e-6
+
+
+@pytest.mark.parametrize("people", [1, 4])
+def test_unpushed_people_stay_still_with_learned_forces(people):
+    torch.manual_seed(1)
+    nets = IPMNets().double()
+    for p in nets.parameters():  # arbitrary non-zero networks
+        torch.nn.init.normal_(p, std=0.1)
+    inp = scene(people, 90, "torch")
+    inp = inp._replace(push=torch.zeros_like(inp.push), replace=torch.zeros_like(inp.replace))
+    with torch.no_grad():
+        out = rollout(inp, 90, TorchLearnedForces(nets), PhysicsConfig())
+    assert float((out.q - inp.q0[:, :, None]).abs().max()) < 1e-9
+    assert float((out.rod - inp.rod0[..., None]).abs().max()) < 1e-9

@@ -1,0 +1,150 @@
+"""The whole LDP training, every stage in order, into one model folder.
+
+Stages: (1) single-person IPM forces (LSTM self-force, rod length, μ) through
+rollouts; (2) interaction MLP: pre-training on the derived interaction force, then
+rollout fine-tuning on groups; (3) body restoration (CVAE-lower/upper + samplers);
+(4) ONNX export with sidecars and the ``ldp.json`` manifest. Every choice of
+checkpoint is made on the validation trials carved from the training split.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import torch
+
+from ..data import load_trials, resolve_data_dir
+from ..physics.rollout import PhysicsConfig
+from ..runtime.model_files import data_hash, git_commit
+from ..runtime.predictor import MANIFEST, MANIFEST_VERSION
+from .export_ipm import export_ipm
+from .ipm_model import IPMNetConfig, IPMNets
+from .splits import carve_validation
+from .train_group import pretrain_interaction
+from .train_ipm import IPMTrainConfig, train_rollouts
+from .train_restoration import RestorationConfig, train_restoration
+
+SINGLE_PHYSICS = PhysicsConfig(keep_friction_in_window=False)
+GROUP_PHYSICS = PhysicsConfig(keep_friction_in_window=True)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every stage's settings; defaults are the full training (≈ 1 h on 2 CPU cores)."""
+
+    nets: IPMNetConfig = field(default_factory=IPMNetConfig)
+    single: IPMTrainConfig = field(
+        default_factory=lambda: IPMTrainConfig(iterations=1500, physics=SINGLE_PHYSICS)
+    )
+    group: IPMTrainConfig = field(
+        default_factory=lambda: IPMTrainConfig(
+            iterations=300, batch_size=8, horizons=(200,), validate_every=25, physics=GROUP_PHYSICS
+        )
+    )
+    pretrain_iterations: int = 300
+    restoration: RestorationConfig = field(default_factory=RestorationConfig)
+    fraction: float = 1.0  # share of the fit trials used (data-efficiency experiment)
+    seed: int = 0
+    threads: int = 2
+
+    @classmethod
+    def smoke(cls) -> TrainConfig:
+        """A few steps of every stage (tests)."""
+        return cls(
+            nets=IPMNetConfig(lstm_hidden=16, rod_hidden=8, interaction_hidden=(16, 16)),
+            single=IPMTrainConfig(iterations=2, horizons=(10,), validate_every=1,
+                                  physics=SINGLE_PHYSICS),
+            group=IPMTrainConfig(iterations=2, batch_size=2, horizons=(10,), validate_every=1,
+                                 physics=GROUP_PHYSICS),
+            pretrain_iterations=2,
+            restoration=RestorationConfig.smoke(),
+            threads=1,
+        )  # fmt: skip
+
+
+def _subset(trials, limit):
+    return trials if limit is None else trials[:limit]
+
+
+def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
+              limit_trials: int | None = None) -> dict:  # fmt: skip
+    """Train every stage and export into ``out_dir``; returns (and writes) the summary.
+
+    ``limit_trials`` caps the trials per scenario (smoke tests only).
+    """
+    start = time.time()
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.threads)
+    data_dir = resolve_data_dir(data_dir)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stages: dict[str, dict] = {}
+    split = {}
+    for scenario in ("single", "group"):
+        fit, val = carve_validation(load_trials(data_dir, scenario, "train"), config.fraction)
+        split[scenario] = (_subset(fit, limit_trials), _subset(val, limit_trials))
+        log(f"[data] {scenario}: {len(split[scenario][0])} fit / {len(split[scenario][1])} "
+            "validation trials (validation carved from the training split)")  # fmt: skip
+
+    nets = IPMNets(config.nets)
+    stages["ipm_single"] = train_rollouts(
+        nets, *split["single"], replace(config.single, seed=config.seed), log=log, tag="single"
+    )
+    stages["interaction_pretrain"] = pretrain_interaction(
+        nets, data_dir, *split["group"], GROUP_PHYSICS, config.pretrain_iterations,
+        seed=config.seed, log=log,
+    )  # fmt: skip
+    stages["ipm_group"] = train_rollouts(
+        nets, *split["group"], replace(config.group, seed=config.seed),
+        params=nets.interaction.parameters(), log=log, tag="group",
+    )  # fmt: skip
+
+    fit_all = split["single"][0] + split["group"][0]
+    val_all = split["single"][1] + split["group"][1]
+    stages["restoration"] = train_restoration(
+        fit_all, val_all, config.restoration, out_dir, log=log
+    )
+
+    meta = {
+        "training_config": _jsonable(asdict(config)),
+        "data_hash": data_hash(data_dir),
+        "fit_trials": {s: [t.name for t in split[s][0]] for s in split},
+        "validation_trials": {s: [t.name for t in split[s][1]] for s in split},
+    }
+    export_ipm(nets, out_dir, meta)
+    manifest = {
+        "format_version": MANIFEST_VERSION,
+        "friction_mu": float(nets.mu()),
+        "physics": {"single": asdict(SINGLE_PHYSICS), "group": asdict(GROUP_PHYSICS)},
+        "initial_velocity": "zero",
+        "git_commit": git_commit(),
+        "data_hash": meta["data_hash"],
+    }
+    (out_dir / MANIFEST).write_text(json.dumps(manifest, indent=2))
+    summary = {
+        "seconds": time.time() - start,
+        "machine": f"{platform.machine()} {platform.processor() or ''} "
+        f"{torch.get_num_threads()} torch threads, {platform.system()}",
+        "torch": torch.__version__,
+        "fraction": config.fraction,
+        "stages": _jsonable(stages),
+    }
+    (out_dir / "training_summary.json").write_text(json.dumps(summary, indent=2))
+    log(f"[done] trained and exported to {out_dir} in {summary['seconds'] / 60:.1f} min")
+    return summary
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float | int | str | bool) or obj is None:
+        return obj
+    if hasattr(obj, "item"):
+        return obj.item()
+    return str(obj)

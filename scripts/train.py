@@ -1,0 +1,45 @@
+"""Train the whole LDP model on FZJ Push and export it as ONNX.
+
+    python scripts/train.py --data ../shared/data/fzj_push --out models/
+    python scripts/train.py --fraction 0.25 --out models_25/   # data-efficiency run
+    python scripts/train.py --smoke --out /tmp/ldp_smoke        # a few steps per stage
+
+Progress and losses are printed per stage; ``<out>/training_summary.json`` records
+the timings and validation numbers. Needs the training extra (torch).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+
+from ldp_core.errors import LDPError
+from ldp_core.training.pipeline import TrainConfig, train_all
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default=None, help="FZJ Push folder (default: $LDP_DATA)")
+    parser.add_argument("--out", default="models", help="output model folder")
+    parser.add_argument("--fraction", type=float, default=1.0, help="share of fit trials used")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    parser.add_argument("--smoke", action="store_true", help="tiny config (a few steps)")
+    args = parser.parse_args(argv)
+    if not 0 < args.fraction <= 1:
+        parser.error("--fraction must be in (0, 1]")
+    config = TrainConfig.smoke() if args.smoke else TrainConfig()
+    config = replace(config, fraction=args.fraction, seed=args.seed)
+    if not args.smoke:
+        config = replace(config, threads=args.threads)
+    try:
+        train_all(args.data, args.out, config, log=lambda m: print(m, flush=True))
+    except LDPError as exc:
+        print(f"train: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -38,14 +38,16 @@ class TrainConfig:
 
     nets: IPMNetConfig = field(default_factory=IPMNetConfig)
     single: IPMTrainConfig = field(
-        default_factory=lambda: IPMTrainConfig(iterations=1500, physics=SINGLE_PHYSICS)
+        default_factory=lambda: IPMTrainConfig(
+            iterations=900, batch_size=24, validate_every=20, physics=SINGLE_PHYSICS
+        )
     )
     group: IPMTrainConfig = field(
         default_factory=lambda: IPMTrainConfig(
             iterations=300, batch_size=8, horizons=(200,), validate_every=25, physics=GROUP_PHYSICS
         )
     )
-    pretrain_iterations: int = 300
+    pretrain_iterations: int = 0  # validated off: see train_group.pretrain_interaction
     restoration: RestorationConfig = field(default_factory=RestorationConfig)
     fraction: float = 1.0  # share of the fit trials used (data-efficiency experiment)
     seed: int = 0
@@ -118,7 +120,7 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
     export_ipm(nets, out_dir, meta)
     manifest = {
         "format_version": MANIFEST_VERSION,
-        "friction_mu": float(nets.mu()),
+        "friction_mu": float(nets.mu().detach()),
         "physics": {"single": asdict(SINGLE_PHYSICS), "group": asdict(GROUP_PHYSICS)},
         "initial_velocity": "zero",
         "git_commit": git_commit(),

@@ -1,0 +1,429 @@
+"""Write docs/RESULTS.md from evaluations run now, never from typed numbers.
+
+    .venv/bin/python scripts/make_results.py --data ../shared/data/fzj_push --models models/ \
+        [--models-25 models_25/] [--training-log models/training_summary.json] \
+        --out docs/RESULTS.md
+
+Runs ``ldp_core.evaluate.evaluate`` in-process on the eval split of both scenarios for the
+frozen-pose baseline, the model in ``--models`` (when it holds ``ldp.json``; loaded with
+``ldp_core.runtime.predictor.load_predictor``) and, when given, the 25 % data model. The
+page states the date, the git commit and this command; the only numbers typed here are the
+paper's reference rows of spec §7, labelled as such. Metrics in m, FSE in cm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import hashlib
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.errors import LDPError, ModelError
+from ldp_core.evaluate import FrozenPredictor, Predictor, evaluate
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ("single", "group")
+TITLES = {"single": "Single person", "group": "Group"}
+MANIFEST = "ldp.json"
+METRICS = (
+    ("MPJPE m", "mpjpe"),
+    ("hipADE m", "hip_ade"),
+    ("hipFDE m", "hip_fde"),
+    ("MBLE m", "mble"),
+    ("FSE cm", "fse"),
+)
+#: Reference rows of spec §7 (eval split): MPJPE, hipADE, hipFDE, MBLE, FSE. The paper's FSE
+#: uses an unstated threshold and unit, so it is not comparable with ours.
+PAPER_ROWS = {
+    "single": (
+        ("paper: LDP", (0.097, 0.086, 0.171, 0.002, 0.131)),
+        ("paper: best baseline (siMLPe)", (0.130, 0.117, 0.226, 0.006, 0.182)),
+        ("spec §7: frozen pose (checked on the data)", (0.418, 0.412, 0.798, 0.0, 0.0)),
+    ),
+    "group": (
+        ("paper: LDP", (0.106, 0.092, 0.218, 0.003, 0.069)),
+        ("paper: best baseline (MRT)", (0.162, 0.140, 0.282, 0.010, 0.256)),
+        ("spec §7: frozen pose (checked on the data)", (0.215, 0.199, 0.437, 0.0, 0.0)),
+    ),
+}
+#: Paper: MPJPE of LDP trained on 25 % of the training data.
+PAPER_25 = {"single": 0.207, "group": 0.139}
+PAPER_FULL_MPJPE = {"single": 0.097, "group": 0.106}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="make_results.py", description="Evaluate and write docs/RESULTS.md."
+    )
+    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    parser.add_argument("--models", required=True, help="Model folder of the shipped model.")
+    parser.add_argument("--models-25", help="Model folder trained on 25 %% of the training data.")
+    parser.add_argument("--training-log", help="training_summary.json written by training.")
+    parser.add_argument("--out", required=True, help="Markdown file to write.")
+    parser.add_argument("--save-json", metavar="DIR", help="Also write each evaluation's JSON.")
+    return parser
+
+
+# ----------------------------------------------------------------------------- provenance
+
+
+def git_state(repo: Path = REPO_ROOT) -> str:
+    """``<commit>`` of the repository, with a note when tracked files have local changes."""
+
+    def git(*args: str) -> str | None:
+        try:
+            out = subprocess.run(
+                ["git", *args], cwd=repo, capture_output=True, text=True, timeout=10
+            )
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return out.stdout.strip() if out.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    if not commit:
+        return "unknown (not a git checkout)"
+    dirty = git("status", "--porcelain", "--untracked-files=no")
+    return f"{commit} (with uncommitted changes)" if dirty else commit
+
+
+def data_fingerprint(data_dir: Path) -> str:
+    """SHA-256 of the data folder's MANIFEST.sha256, or a note that it has none."""
+    manifest = data_dir / "MANIFEST.sha256"
+    if not manifest.is_file():
+        return "no MANIFEST.sha256"
+    return hashlib.sha256(manifest.read_bytes()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+
+def _load_model(model_dir: Path) -> Predictor:
+    try:
+        from ldp_core.runtime.predictor import load_predictor
+    except ImportError as exc:
+        raise ModelError(f"cannot import ldp_core.runtime.predictor: {exc}") from None
+    return load_predictor(model_dir)
+
+
+def model_status(model_dir: str | None) -> tuple[Path | None, str]:
+    """(folder, description) of a model folder; folder is None when it holds no model."""
+    if model_dir is None:
+        return None, "not requested"
+    path = Path(model_dir)
+    if not (path / MANIFEST).is_file():
+        return None, f"not available ({path / MANIFEST} not found)"
+    return path, f"{path}"
+
+
+def run_evaluations(data_dir: Path, predictors: dict[str, Predictor], log=None) -> dict:
+    """``{scenario: {name: evaluate(...) result + "seconds"}}`` on the eval split."""
+    results: dict[str, dict] = {}
+    for scenario in SCENARIOS:
+        trials = load_trials(data_dir, scenario, "eval")
+        results[scenario] = {}
+        for name, predictor in predictors.items():
+            start = time.perf_counter()
+            result = evaluate(trials, predictor)
+            result["seconds"] = time.perf_counter() - start
+            result["predictor"] = name
+            results[scenario][name] = result
+            if log is not None:
+                log(f"[{scenario}] {name}: MPJPE {result['metrics']['mpjpe']:.4f} m")
+    return results
+
+
+# ----------------------------------------------------------------------------- rendering
+
+
+def _num(value, digits: int = 3) -> str:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return "—" if value is None else str(value)
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:.{digits}f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def _measured_row(label: str, metrics: dict) -> list[str]:
+    cells = [_num(metrics[key]) for _, key in METRICS]
+    counts = [_num(metrics.get(k)) for k in ("trials", "sequences", "person_frames")]
+    return [label, *cells, *counts]
+
+
+def scenario_section(scenario: str, evals: dict, names: dict[str, str]) -> list[str]:
+    """The main table of one scenario: measured rows, ground-truth FSE, paper rows."""
+    header = ["", *(title for title, _ in METRICS), "trials", "people", "frames"]
+    rows = [_measured_row(names[n], r["metrics"]) for n, r in evals.items()]
+    any_result = next(iter(evals.values()))["metrics"]
+    gt = ["ground truth (recorded motion)", "—", "—", "—", "—"]
+    gt += [_num(any_result["fse_ground_truth"]), "", "", ""]
+    rows.append(gt)
+    for label, values in PAPER_ROWS[scenario]:
+        rows.append([label, *(_num(v) for v in values[:4]), f"{_num(values[4])}*", "", "", ""])
+    if "model" not in evals:
+        rows.insert(0, [names["model"], "not available", *[""] * (len(header) - 2)])
+    return [f"## {TITLES[scenario]}", "", *_table(header, rows), ""]
+
+
+def label_section(scenario: str, evals: dict, names: dict[str, str]) -> list[str]:
+    """Weak / medium / strong breakdown of the measured predictors."""
+    header = ["push", "predictor", *(t for t, _ in METRICS), "GT FSE cm", "trials", "people"]
+    rows = []
+    labels = list(next(iter(evals.values()))["by_label"])
+    for label in labels:
+        for name, result in evals.items():
+            m = result["by_label"].get(label)
+            if m is None:
+                continue
+            cells = [_num(m[key]) for _, key in METRICS]
+            rows.append(
+                [
+                    label,
+                    names[name],
+                    *cells,
+                    _num(m["fse_ground_truth"]),
+                    _num(m["trials"]),
+                    _num(m["sequences"]),
+                ]
+            )
+    if not rows:
+        return [f"No {scenario} eval trial carries a push label.", ""]
+    return [f"### {TITLES[scenario]}: by push strength", "", *_table(header, rows), ""]
+
+
+def efficiency_section(results: dict) -> list[str]:
+    header = [
+        "scenario",
+        "this project: full data",
+        "this project: 25 %",
+        "paper: full data",
+        "paper: 25 %",
+    ]
+    rows = []
+    for scenario in SCENARIOS:
+        evals = results[scenario]
+        full = evals.get("model", {}).get("metrics", {}).get("mpjpe")
+        quarter = evals.get("model_25", {}).get("metrics", {}).get("mpjpe")
+        rows.append(
+            [
+                scenario,
+                _num(full) if full is not None else "not available",
+                _num(quarter) if quarter is not None else "not available",
+                _num(PAPER_FULL_MPJPE[scenario]),
+                _num(PAPER_25[scenario]),
+            ]
+        )
+    return [
+        "## Data efficiency (MPJPE m, eval split)",
+        "",
+        *_table(header, rows),
+        "",
+        "The 25 % model is trained with `scripts/train.py --fraction 0.25` (validation trials "
+        "unchanged).",
+        "",
+    ]
+
+
+def _summarise(value) -> str:
+    """One cell for any JSON value: numbers rounded, long lists summarised."""
+    if isinstance(value, dict):
+        return ", ".join(f"{k}: {_summarise(v)}" for k, v in list(value.items())[:8]) + (
+            ", …" if len(value) > 8 else ""
+        )
+    if isinstance(value, list):
+        if len(value) <= 4:
+            return "[" + ", ".join(_summarise(v) for v in value) + "]"
+        return f"{len(value)} entries, first {_summarise(value[0])}, last {_summarise(value[-1])}"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _scalar(value) -> bool:
+    return value is None or isinstance(value, str | int | float | bool)
+
+
+WALL_KEYS = ("seconds", "wall_seconds", "wall_time_s", "wall_time", "total_seconds")
+#: Bulky entries that are not results (normalisation statistics, model objects, file paths).
+BULK_KEYS = ("stats", "models", "paths")
+
+
+def training_section(summary: dict | None, source: str | None) -> list[str]:
+    """Whatever the training summary holds: wall time, machine, stages, validation numbers."""
+    lines = ["## Training", ""]
+    if summary is None:
+        return lines + ["No training summary given (`--training-log`).", ""]
+    if not isinstance(summary, dict):
+        return lines + [f"`{source}` does not hold a JSON object; nothing to report.", ""]
+    lines += [f"From `{source}`.", ""]
+    wall = next((summary[k] for k in WALL_KEYS if isinstance(summary.get(k), int | float)), None)
+    facts = []
+    if wall is not None:
+        facts.append(["wall time", f"{wall:.0f} s ({wall / 60:.1f} min)"])
+    for key, value in summary.items():
+        if key == "stages" or (key in WALL_KEYS and value == wall):
+            continue
+        facts.append([key, _summarise(value)])
+    if facts:
+        lines += _table(["", "value"], facts) + [""]
+    stages = summary.get("stages")
+    if isinstance(stages, dict) and stages:
+        dicts = {k: v for k, v in stages.items() if isinstance(v, dict)}
+        columns: list[str] = []
+        for stage in dicts.values():
+            columns += [k for k, v in stage.items() if _scalar(v) and k not in columns]
+        columns.sort(key=lambda k: k != "seconds")
+        rows = [
+            [name, *(_summarise(stage.get(c, "—")) for c in columns)]
+            for name, stage in dicts.items()
+        ]
+        lines += ["Per stage:", "", *_table(["stage", *columns], rows), ""]
+        for name, stage in stages.items():
+            if not isinstance(stage, dict):
+                lines.append(f"* {name}: {_summarise(stage)}")
+                continue
+            for key, value in stage.items():
+                if not _scalar(value) and key not in BULK_KEYS:
+                    lines.append(f"* {name} / {key}: {_summarise(value)}")
+        lines.append("")
+    elif stages is not None:
+        lines += [f"Stages: {_summarise(stages)}", ""]
+    return lines
+
+
+def render(results: dict, context: dict) -> str:
+    """The whole RESULTS.md as text. ``context`` holds provenance and model descriptions."""
+    names = {
+        "model": "LDP (this project)",
+        "model_25": "LDP, 25 % data (this project)",
+        "frozen": "frozen pose (measured)",
+    }
+    lines = [
+        "# Results",
+        "",
+        "Generated by `scripts/make_results.py`; do not edit by hand.",
+        "",
+        f"* date: {context['date']}",
+        f"* git commit: {context['commit']}",
+        f"* command: `{context['command']}`",
+        f"* data: `{context['data_dir']}` (MANIFEST sha256 {context['data_hash']})",
+        f"* machine: {context['machine']}",
+        f"* model: {context['model']}",
+        f"* 25 % model: {context['model_25']}",
+        "",
+        "Protocol (spec §7): eval split; from frame 0 of every person with zero initial "
+        "velocity and the dataset's push rows, predict frames 1 … T−1; metrics pooled over all "
+        "person-frames. MPJPE, hipADE, hipFDE, MBLE in m; FSE in cm (toe skating below 2.5 cm, "
+        "velocity in cm per frame).",
+        "",
+        "\\* The paper's FSE threshold and unit are not stated, so the paper's FSE is not "
+        "comparable with ours; compare a model's FSE with the ground truth's row.",
+        "",
+    ]
+    for scenario in SCENARIOS:
+        lines += scenario_section(scenario, results[scenario], names)
+    lines += [
+        "## Breakdown by push strength",
+        "",
+        "Push labels as in the paper; in the group data only wait_2 trials carry one (medium).",
+        "",
+    ]
+    for scenario in SCENARIOS:
+        lines += label_section(scenario, results[scenario], names)
+    lines += efficiency_section(results)
+    times = [
+        [s, names[n], f"{r['seconds']:.2f}", _num(r["metrics"]["person_frames"])]
+        for s in SCENARIOS
+        for n, r in results[s].items()
+    ]
+    lines += [
+        "## Evaluation time",
+        "",
+        "Wall time of each evaluation above on the machine named at the top (prediction "
+        "and metrics, data already loaded).",
+        "",
+        *_table(["scenario", "predictor", "seconds", "person-frames"], times),
+        "",
+    ]
+    lines += training_section(context.get("training"), context.get("training_source"))
+    return "\n".join(lines).rstrip() + "\n"
+
+
+# ----------------------------------------------------------------------------- entry point
+
+
+def _write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+
+
+def _read_summary(path: str) -> dict:
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise LDPError(f"cannot read the training summary {path}: {exc}") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = _parser().parse_args(argv)
+    log = lambda message: print(message, file=sys.stderr, flush=True)  # noqa: E731
+    try:
+        data_dir = resolve_data_dir(args.data)
+        model_dir, model_text = model_status(args.models)
+        model_25_dir, model_25_text = model_status(args.models_25)
+        predictors: dict[str, Predictor] = {}
+        if model_dir is not None:
+            predictors["model"] = _load_model(model_dir)
+        if model_25_dir is not None:
+            predictors["model_25"] = _load_model(model_25_dir)
+        predictors["frozen"] = FrozenPredictor()
+        summary = _read_summary(args.training_log) if args.training_log else None
+        results = run_evaluations(data_dir, predictors, log=log)
+    except LDPError as exc:
+        print(f"make_results: error: {exc}", file=sys.stderr)
+        return 2
+    context = {
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "commit": git_state(),
+        "command": shlex.join(["python", "scripts/make_results.py", *argv]),
+        "data_dir": str(data_dir),
+        "data_hash": data_fingerprint(data_dir),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.system()}, "
+        f"Python {platform.python_version()}",
+        "model": model_text,
+        "model_25": model_25_text,
+        "training": summary,
+        "training_source": args.training_log,
+    }
+    out = Path(args.out)
+    _write_text(out, render(results, context))
+    if args.save_json:
+        for scenario, evals in results.items():
+            for name, result in evals.items():
+                target = Path(args.save_json) / f"{name}_{scenario}.json"
+                _write_text(target, json.dumps({**result, "data_dir": str(data_dir)}, indent=2))
+    log(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,116 @@
+"""scripts/make_results.py: the RESULTS.md page from in-process evaluations (frozen only)."""
+
+import importlib.util
+import json
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = REPO_ROOT / "scripts" / "make_results.py"
+
+
+@pytest.fixture(scope="module")
+def make_results():
+    spec = importlib.util.spec_from_file_location("make_results", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _row(text: str, section: str, label: str) -> list[str]:
+    """Cells of the table row starting with ``label`` inside the section ``## section``."""
+    body = text.split(f"## {section}\n", 1)[1].split("\n## ", 1)[0]
+    for line in body.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[0] == label:
+            return cells[1:]
+    raise AssertionError(f"no row {label!r} in section {section!r}")
+
+
+SUMMARY = {
+    "seconds": 125.0,
+    "machine": "test machine",
+    "stages": {
+        "ipm_single": {"seconds": 60.0, "best_val_hip": 0.1234, "val_hip": [[0, 0.3]] * 9},
+        "odd": [1, 2],
+    },
+}
+
+
+@pytest.mark.data
+def test_frozen_only_page(make_results, data_dir, tmp_path, capsys):
+    summary = tmp_path / "training_summary.json"
+    summary.write_text(json.dumps(SUMMARY))
+    out = tmp_path / "docs" / "RESULTS.md"
+    argv = ["--data", str(data_dir), "--models", str(tmp_path / "no_model")]
+    argv += ["--training-log", str(summary), "--out", str(out)]
+    assert make_results.main(argv) == 0
+    text = out.read_text()
+
+    assert "* model: not available" in text
+    assert _row(text, "Single person", "LDP (this project)")[0] == "not available"
+    # The measured frozen rows reproduce spec §7 (an oracle outside this script).
+    single = _row(text, "Single person", "frozen pose (measured)")
+    group = _row(text, "Group", "frozen pose (measured)")
+    assert [float(c) for c in single[:3]] == pytest.approx([0.418, 0.412, 0.798], abs=0.0015)
+    assert [float(c) for c in group[:3]] == pytest.approx([0.215, 0.199, 0.437], abs=0.0015)
+    assert single[5:] == ["13", "13", "897"] and group[5:7] == ["14", "64"]
+    gt_single = _row(text, "Single person", "ground truth (recorded motion)")[4]
+    assert float(gt_single) == pytest.approx(0.009, abs=0.0015)
+    assert _row(text, "Group", "paper: LDP")[0] == "0.106"
+    assert _row(text, "Single person", "paper: best baseline (siMLPe)")[0] == "0.130"
+    assert _row(text, "Data efficiency (MPJPE m, eval split)", "single")[1:] == [
+        "not available", "0.097", "0.207"
+    ]  # fmt: skip
+    assert "| weak | frozen pose (measured) | 0.236" in text
+
+    commit = subprocess.run(
+        ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    assert f"* git commit: {commit}" in text
+    assert re.search(r"^\* date: \d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00$", text, re.M)
+    assert f"* command: `python scripts/make_results.py --data {shlex.quote(str(data_dir))}" in text
+
+    assert "| wall time | 125 s (2.1 min) |" in text
+    assert "| machine | test machine |" in text
+    assert _row(text, "Training", "ipm_single")[:2] == ["60", "0.1234"]
+    assert "ipm_single / val_hip: 9 entries" in text and "* odd: [1, 2]" in text
+    assert "wrote" in capsys.readouterr().err
+
+
+def test_training_section_tolerates_any_shape(make_results):
+    assert "No training summary" in "\n".join(make_results.training_section(None, None))
+    assert "nothing to report" in "\n".join(make_results.training_section([1], "x.json"))
+    lines = "\n".join(make_results.training_section({"stages": "done", "note": None}, "s"))
+    assert "Stages: done" in lines and "| note | None |" in lines
+    assert "wall time" not in lines
+
+
+@pytest.mark.data
+def test_broken_model_or_log_is_a_clear_error(make_results, data_dir, tmp_path, capsys):
+    model = tmp_path / "model"
+    model.mkdir()
+    (model / "ldp.json").write_text("{not json")
+    out = tmp_path / "RESULTS.md"
+    argv = ["--data", str(data_dir), "--out", str(out)]
+    assert make_results.main([*argv, "--models", str(model)]) == 2
+    assert capsys.readouterr().err.startswith("make_results: error:")
+    missing = str(tmp_path / "none.json")
+    assert make_results.main([*argv, "--models", str(tmp_path), "--training-log", missing]) == 2
+    assert "training summary" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_program_reports_user_errors_without_traceback(tmp_path):
+    argv = ["--data", str(tmp_path / "nowhere"), "--models", "m", "--out", "r.md"]
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), *argv], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert done.returncode == 2
+    assert done.stderr.startswith("make_results: error: FZJ Push data folder not found")
+    assert "Traceback" not in done.stderr and not (tmp_path / "r.md").exists()

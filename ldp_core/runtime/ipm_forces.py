@@ -7,14 +7,20 @@ same ``rollout`` as training. Networks take float32; the physics stays float64.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from .model_files import OnnxModel
 
-SELF_FORCE = "ipm_self_force"
-ROD_LENGTH = "ipm_rod_length"
-INTERACTION = "ipm_interaction"
+SELF_FORCE = "self_force"
+ROD_LENGTH = "rod_length"
+INTERACTION = "interaction"
+
+
+def ipm_file(prefix: str, part: str) -> str:
+    """File stem of one IPM network, e.g. ``ipm_group_self_force``."""
+    return f"{prefix}_{part}"
 
 
 class OnnxLearnedForces:
@@ -26,6 +32,12 @@ class OnnxLearnedForces:
         self.interaction_model = interaction
         self.mu = float(mu)
         self.hidden = int(self_force.meta["lstm_hidden"])
+
+    @classmethod
+    def load(cls, model_dir, prefix: str, mu: float) -> OnnxLearnedForces:
+        """Load and validate the three networks ``<prefix>_*.onnx`` of ``model_dir``."""
+        load = lambda part: OnnxModel.load(Path(model_dir) / f"{ipm_file(prefix, part)}.onnx")  # noqa: E731
+        return cls(load(SELF_FORCE), load(ROD_LENGTH), load(INTERACTION), mu)
 
     def initial_hidden(self, like, batch):
         z = np.zeros((math.prod(batch), self.hidden), dtype=np.float32)

@@ -1,7 +1,10 @@
 """LDP prediction from exported models: IPM rollout + body restoration (numpy + onnxruntime).
 
-``models/ldp.json`` (the manifest written by training) lists the physics settings of
-each scenario and the friction μ; the networks are validated ONNX files beside it.
+``models/ldp.json`` (the manifest written by training) lists, per scenario, the IPM
+network set (file prefix), its friction μ and the physics settings; the networks are
+validated ONNX files beside it. Single people use the single-person set; groups use
+the set fine-tuned on groups (chosen on validation: fine-tuning on groups improves
+groups but worsens single people).
 """
 
 from __future__ import annotations
@@ -15,12 +18,12 @@ from ..bvh import Motion
 from ..errors import ModelError
 from ..physics.inputs import batch_trials
 from ..physics.rollout import PhysicsConfig, rollout
-from .ipm_forces import INTERACTION, ROD_LENGTH, SELF_FORCE, OnnxLearnedForces
-from .model_files import OnnxModel
+from .ipm_forces import OnnxLearnedForces
 from .restoration import Restorer
 
 MANIFEST = "ldp.json"
-MANIFEST_VERSION = 1
+MANIFEST_VERSION = 2
+SCENARIOS = ("single", "group")
 
 
 def read_manifest(model_dir: Path) -> dict:
@@ -39,9 +42,11 @@ def read_manifest(model_dir: Path) -> dict:
             f"{path}: format_version {manifest.get('format_version')!r}, "
             f"expected {MANIFEST_VERSION}"
         )
-    for key in ("friction_mu", "physics"):
-        if key not in manifest:
-            raise ModelError(f"{path}: missing field {key!r}")
+    for scenario in SCENARIOS:
+        entry = manifest.get("ipm", {}).get(scenario)
+        if not isinstance(entry, dict) or not {"prefix", "friction_mu", "physics"} <= set(entry):
+            raise ModelError(f"{path}: missing IPM settings (prefix, friction_mu, physics) "
+                             f"for scenario {scenario!r}")  # fmt: skip
     return manifest
 
 
@@ -51,22 +56,29 @@ class LDPPredictor:
     def __init__(self, model_dir: Path):
         model_dir = Path(model_dir)
         self.manifest = read_manifest(model_dir)
-        load = lambda name: OnnxModel.load(model_dir / f"{name}.onnx")  # noqa: E731
-        self.forces = OnnxLearnedForces(
-            load(SELF_FORCE), load(ROD_LENGTH), load(INTERACTION), self.manifest["friction_mu"]
-        )
+        ipm = self.manifest["ipm"]
+        self.forces = {
+            s: OnnxLearnedForces.load(model_dir, ipm[s]["prefix"], ipm[s]["friction_mu"])
+            for s in SCENARIOS
+        }
         self.restorer = Restorer.load(model_dir)
 
     def physics(self, scenario: str) -> PhysicsConfig:
-        settings = self.manifest["physics"].get(scenario)
-        if settings is None:
-            raise ModelError(f"model has no physics settings for scenario {scenario!r}")
-        return PhysicsConfig(**settings)
+        """Physics settings of ``scenario`` ('single' or 'group')."""
+        if scenario not in SCENARIOS:
+            raise ModelError(f"unknown scenario {scenario!r}, expected one of {SCENARIOS}")
+        try:
+            return PhysicsConfig(**self.manifest["ipm"][scenario]["physics"])
+        except TypeError as exc:
+            raise ModelError(
+                f"invalid physics settings for {scenario!r} in {MANIFEST}: {exc}"
+            ) from None
 
     def rollout_trial(self, trial):
         """IPM states of a recorded trial: q (N, T, 4), rod (N, T), cart height (N,)."""
         batch = batch_trials([trial])
-        out = rollout(batch.inputs, trial.num_frames - 1, self.forces, self.physics(trial.scenario))
+        forces = self.forces[trial.scenario]
+        out = rollout(batch.inputs, trial.num_frames - 1, forces, self.physics(trial.scenario))
         n = trial.num_people
         return out.q[0, :n], out.rod[0, :n], batch.cart_height[0, :n]
 

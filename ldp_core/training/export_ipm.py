@@ -7,7 +7,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from ..runtime.ipm_forces import INTERACTION, ROD_LENGTH, SELF_FORCE
+from ..runtime.ipm_forces import INTERACTION, ROD_LENGTH, SELF_FORCE, ipm_file
 from .export import export_onnx
 from .ipm_model import IPMNets
 
@@ -21,8 +21,8 @@ class _Single(nn.Module):
         return self.module(features)
 
 
-def export_ipm(nets: IPMNets, out_dir: Path, meta: dict) -> list[Path]:
-    """Write the three IPM networks as ONNX + sidecar into ``out_dir``; returns the paths."""
+def export_ipm(nets: IPMNets, out_dir: Path, meta: dict, prefix: str = "ipm") -> list[Path]:
+    """Write the three IPM networks as ``<prefix>_*.onnx`` + sidecars; returns the paths."""
     nets = nets.float().eval()
     hidden = nets.config.lstm_hidden
     b = 3
@@ -35,21 +35,21 @@ def export_ipm(nets: IPMNets, out_dir: Path, meta: dict) -> list[Path]:
                 "c": torch.zeros(b, hidden),
             },
             ["force", "h_next", "c_next"],
-            out_dir / f"{SELF_FORCE}.onnx",
+            out_dir / f"{ipm_file(prefix, SELF_FORCE)}.onnx",
             {**meta, "lstm_hidden": hidden, "description": "LSTM self-force, one step (SI in/out)"},
         ),
         export_onnx(
             _Single(nets.rod),
             {"features": torch.zeros(b, 13)},
             ["delta"],
-            out_dir / f"{ROD_LENGTH}.onnx",
+            out_dir / f"{ipm_file(prefix, ROD_LENGTH)}.onnx",
             {**meta, "description": "rod-length change per frame (m)"},
         ),
         export_onnx(
             _Single(nets.interaction),
             {"features": torch.zeros(b, 10)},
             ["force"],
-            out_dir / f"{INTERACTION}.onnx",
+            out_dir / f"{ipm_file(prefix, INTERACTION)}.onnx",
             {**meta, "description": "interaction correction force on person n from j"},
         ),
     ]

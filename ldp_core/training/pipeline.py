@@ -1,14 +1,16 @@
 """The whole LDP training, every stage in order, into one model folder.
 
 Stages: (1) single-person IPM forces (LSTM self-force, rod length, μ) through
-rollouts; (2) interaction MLP: pre-training on the derived interaction force, then
-rollout fine-tuning on groups; (3) body restoration (CVAE-lower/upper + samplers);
+rollouts; (2) a copy for groups: optional interaction pre-training on the derived
+interaction force (off: it hurt on validation), then the whole copy, interaction MLP
+included, fine-tuned through group rollouts; (3) body restoration (CVAE-lower/upper + samplers);
 (4) ONNX export with sidecars and the ``ldp.json`` manifest. Every choice of
 checkpoint is made on the validation trials carved from the training split.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import platform
 import time
@@ -44,7 +46,12 @@ class TrainConfig:
     )
     group: IPMTrainConfig = field(
         default_factory=lambda: IPMTrainConfig(
-            iterations=300, batch_size=8, horizons=(200,), validate_every=25, physics=GROUP_PHYSICS
+            iterations=300,
+            batch_size=8,
+            lr=1e-4,
+            horizons=(200,),
+            validate_every=20,
+            physics=GROUP_PHYSICS,
         )
     )
     pretrain_iterations: int = 0  # validated off: see train_group.pretrain_interaction
@@ -96,14 +103,16 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
     stages["ipm_single"] = train_rollouts(
         nets, *split["single"], replace(config.single, seed=config.seed), log=log, tag="single"
     )
+    # Groups get their own copy, fine-tuned whole (on validation this beat training only
+    # the interaction MLP, 0.087 vs 0.110 m hip error, but made single people worse).
+    group_nets = copy.deepcopy(nets)
     stages["interaction_pretrain"] = pretrain_interaction(
-        nets, data_dir, *split["group"], GROUP_PHYSICS, config.pretrain_iterations,
+        group_nets, data_dir, *split["group"], GROUP_PHYSICS, config.pretrain_iterations,
         seed=config.seed, log=log,
     )  # fmt: skip
     stages["ipm_group"] = train_rollouts(
-        nets, *split["group"], replace(config.group, seed=config.seed),
-        params=nets.interaction.parameters(), log=log, tag="group",
-    )  # fmt: skip
+        group_nets, *split["group"], replace(config.group, seed=config.seed), log=log, tag="group"
+    )
 
     fit_all = split["single"][0] + split["group"][0]
     val_all = split["single"][1] + split["group"][1]
@@ -117,11 +126,16 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
         "fit_trials": {s: [t.name for t in split[s][0]] for s in split},
         "validation_trials": {s: [t.name for t in split[s][1]] for s in split},
     }
-    export_ipm(nets, out_dir, meta)
+    ipm = {}
+    for scenario, trained, physics in (("single", nets, SINGLE_PHYSICS),
+                                       ("group", group_nets, GROUP_PHYSICS)):  # fmt: skip
+        prefix = f"ipm_{scenario}"
+        export_ipm(trained, out_dir, meta, prefix)
+        mu = float(trained.mu().detach())
+        ipm[scenario] = {"prefix": prefix, "friction_mu": mu, "physics": asdict(physics)}
     manifest = {
         "format_version": MANIFEST_VERSION,
-        "friction_mu": float(nets.mu().detach()),
-        "physics": {"single": asdict(SINGLE_PHYSICS), "group": asdict(GROUP_PHYSICS)},
+        "ipm": ipm,
         "initial_velocity": "zero",
         "git_commit": git_commit(),
         "data_hash": meta["data_hash"],

@@ -42,10 +42,11 @@ def test_smoke_training_runs_every_stage_and_exports(smoke_models):
     for stage in ("ipm_single", "interaction_pretrain", "ipm_group", "restoration"):
         assert stage in summary["stages"]
     manifest = json.loads((out / "ldp.json").read_text())
-    assert manifest["friction_mu"] > 0
-    for name in ("ipm_self_force", "ipm_rod_length", "ipm_interaction"):
-        sidecar = json.loads((out / f"{name}.json").read_text())
-        assert sidecar["sha256"] and sidecar["meta"]["data_hash"]
+    for scenario in ("single", "group"):
+        assert manifest["ipm"][scenario]["friction_mu"] > 0
+        for part in ("self_force", "rod_length", "interaction"):
+            sidecar = json.loads((out / f"ipm_{scenario}_{part}.json").read_text())
+            assert sidecar["sha256"] and sidecar["meta"]["data_hash"]
 
 
 def test_ipm_networks_torch_onnx_parity(tmp_path):
@@ -91,10 +92,7 @@ def test_onnx_rollout_matches_torch_rollout_with_same_weights(tmp_path, data_dir
     for p in nets.self_force.parameters():
         p.data *= 0.3
     export_ipm(nets, tmp_path, {"data_hash": "test"})
-    load = lambda n: OnnxModel.load(tmp_path / f"{n}.onnx")  # noqa: E731
-    forces = OnnxLearnedForces(
-        load("ipm_self_force"), load("ipm_rod_length"), load("ipm_interaction"), float(nets.mu().detach())
-    )
+    forces = OnnxLearnedForces.load(tmp_path, "ipm", float(nets.mu().detach()))
     trial = load_trials(data_dir, "group", "eval")[0]
     batch = batch_trials([trial])
     steps = trial.num_frames - 1
@@ -128,11 +126,11 @@ def test_tampered_model_file_is_refused(tmp_path, smoke_models):
 
     bad = tmp_path / "bad"
     shutil.copytree(out, bad)
-    onnx = bad / "ipm_interaction.onnx"
+    onnx = bad / "ipm_group_interaction.onnx"
     data = bytearray(onnx.read_bytes())
     data[len(data) // 2] ^= 0xFF
     onnx.write_bytes(bytes(data))
-    with pytest.raises(ModelError, match="ipm_interaction"):
+    with pytest.raises(ModelError, match="ipm_group_interaction"):
         load_predictor(bad)
     (bad / "ldp.json").unlink()
     with pytest.raises(ModelError, match="ldp.json"):

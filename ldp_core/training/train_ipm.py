@@ -37,6 +37,7 @@ class IPMTrainConfig:
     hip_weight: float = 1.0
     grad_clip: float = 1.0
     validate_every: int = 25
+    mirror: bool = True  # add left–right mirrored copies of the fit trials
     seed: int = 0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
 
@@ -52,6 +53,15 @@ def to_torch(batch: TrialBatch) -> TrialBatch:
         inputs, conv(batch.q_true), conv(batch.qd_true), conv(batch.rod_true),
         conv(batch.cart_height), torch.as_tensor(batch.valid), torch.as_tensor(batch.lengths),
     )  # fmt: skip
+
+
+def mirror_batch(batch: TrialBatch) -> TrialBatch:
+    """Left–right mirror image (y → −y, φ → −φ, and the same for F_y, τ_φ): people are
+    about symmetric, so this doubles the training data for the IPM forces."""
+    flip = np.array([1.0, -1.0, 1.0, -1.0])
+    inp = batch.inputs
+    inputs = inp._replace(q0=inp.q0 * flip, qd0=inp.qd0 * flip, push=inp.push * flip)
+    return batch._replace(inputs=inputs, q_true=batch.q_true * flip, qd_true=batch.qd_true * flip)
 
 
 def frame_mask(batch: TrialBatch, horizon: int):
@@ -110,7 +120,10 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
     # Trials of similar length share a batch, so little compute is spent on padding.
     order = sorted(range(len(fit)), key=lambda i: fit[i].num_frames)
     chunks = [order[i : i + cfg.batch_size] for i in range(0, len(order), cfg.batch_size)]
-    batches = [to_torch(batch_trials([fit[i] for i in c])) for c in chunks]
+    batches = [batch_trials([fit[i] for i in c]) for c in chunks]
+    if cfg.mirror:
+        batches += [mirror_batch(b) for b in batches]
+    batches = [to_torch(b) for b in batches]
     for it in range(1, cfg.iterations + 1):
         batch = batches[rng.integers(len(batches))]
         loss, hip = rollout_loss(nets, batch, _horizon(cfg, it), cfg)

@@ -113,3 +113,21 @@ def test_pushed_person_moves_forward_and_recovers():
     assert theta.max() > inp.q0[0, 0, 2] + 0.02  # leans forward under the push
     assert out.q[0, 0, -1, 0] > 0.01  # the cart is carried forward
     assert np.all(np.isfinite(out.q)) and abs(theta[-1] - inp.q0[0, 0, 2]) < theta.max() - 0.05
+
+
+def test_group_physics_is_left_right_symmetric():
+    """Mirroring y and φ (and F_y, τ_φ) mirrors the whole group rollout: the basis of the
+    mirror augmentation in training, and a check on the φ sign table."""
+    rng = np.random.default_rng(7)
+    inp = standing_group(4, spacing=0.3)
+    q0 = inp.q0.copy()
+    q0[..., 1] = rng.normal(0, 0.1, 4)
+    q0[..., 2:] += rng.normal(0, 0.15, (1, 4, 2))
+    push = inp.push.copy()
+    push[0, 0, :12] = [250.0, 60.0, 200.0, -40.0]
+    inp = inp._replace(q0=q0, push=push, replace=(push[..., 0] != 0) * 1.0)
+    flip = np.array([1.0, -1.0, 1.0, -1.0])
+    mirrored = inp._replace(q0=q0 * flip, push=push * flip)
+    a, b = rollout(inp, 100), rollout(mirrored, 100)
+    assert np.abs(a.q[..., 3]).max() > 0.1  # the sideways lean matters in this scene
+    np.testing.assert_allclose(b.q, a.q * flip, atol=1e-9)

@@ -49,13 +49,23 @@ def check_positions(positions: np.ndarray, what: str = "pose") -> np.ndarray:
     return arr
 
 
-def check_masses(masses, count: int | None = None) -> np.ndarray:
-    """Validate body masses in kg ``(N,)``: finite and strictly positive."""
-    arr = np.atleast_1d(np.asarray(masses, dtype=np.float64))
+def check_masses(masses, count: int | None = None, what: str = "masses") -> np.ndarray:
+    """Validate body masses in kg ``(N,)``: finite and strictly positive; return float64.
+
+    Raises ``SceneError`` naming ``what`` and the first bad person's index.
+    """
+    try:
+        arr = np.atleast_1d(np.asarray(masses, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise SceneError(f"{what}: expected numbers (kg per person), got {masses!r}") from None
     if arr.ndim != 1:
-        raise SceneError(f"masses: expected a 1-D array of kg per person, got shape {arr.shape}")
+        raise SceneError(f"{what}: expected a 1-D array of kg per person, got shape {arr.shape}")
     if count is not None and arr.shape[0] != count:
-        raise SceneError(f"masses: expected {count} values (one per person), got {arr.shape[0]}")
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise SceneError(f"masses must be finite and > 0 kg, got {arr.tolist()}")
+        raise SceneError(f"{what}: expected {count} values (one per person), got {arr.shape[0]}")
+    bad = np.flatnonzero(~np.isfinite(arr) | (arr <= 0))
+    if bad.size:
+        raise SceneError(
+            f"{what}: mass must be finite and > 0 kg, person {int(bad[0])} has {arr[bad[0]]} "
+            f"(all: {arr.tolist()})"
+        )
     return arr

@@ -9,6 +9,10 @@ frozen-pose baseline, the model in ``--models`` (when it holds ``ldp.json``; loa
 ``ldp_core.runtime.predictor.load_predictor``) and, when given, the 25 % data model. The
 page states the date, the git commit and this command; the only numbers typed here are the
 paper's reference rows of spec §7, labelled as such. Metrics in m, FSE in cm.
+
+When the figures folder (``--figures``, default ``img/`` beside ``--out``) holds PNG files,
+written by ``scripts/plot_results.py``, the page embeds them with relative links, with the
+captions and provenance from that folder's ``index.json``.
 """
 
 from __future__ import annotations
@@ -71,6 +75,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--training-log", help="training_summary.json written by training.")
     parser.add_argument("--out", required=True, help="Markdown file to write.")
     parser.add_argument("--save-json", metavar="DIR", help="Also write each evaluation's JSON.")
+    parser.add_argument(
+        "--figures", metavar="DIR", help="PNG pictures to embed (default: img/ beside --out)."
+    )
     return parser
 
 
@@ -306,6 +313,63 @@ def training_section(summary: dict | None, source: str | None) -> list[str]:
     return lines
 
 
+FIGURE_INDEX = "index.json"
+
+
+def find_figures(folder: Path, page_dir: Path) -> dict:
+    """The PNG files in ``folder`` as relative links from ``page_dir``, with captions.
+
+    Order and captions come from ``folder/index.json`` (written by ``plot_results.py``)
+    where it lists a file; other PNG files follow by name. Returns ``{"items": [{"link",
+    "caption"}], "source": index.json without its figure list, or None}``.
+    """
+    pngs = sorted(folder.glob("*.png")) if folder.is_dir() else []
+    if not pngs:
+        return {"items": [], "source": None}
+    index = None
+    try:
+        index = json.loads((folder / FIGURE_INDEX).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        pass
+    listed = index.get("figures", []) if isinstance(index, dict) else []
+    captions = {
+        f["file"]: str(f.get("caption", ""))
+        for f in listed
+        if isinstance(f, dict) and isinstance(f.get("file"), str)
+    }
+    names = {p.name: p for p in pngs}
+    order = [n for n in captions if n in names] + [n for n in names if n not in captions]
+    items = [
+        {
+            "link": Path(os.path.relpath(names[n], page_dir)).as_posix(),
+            "caption": captions.get(n) or n,
+        }
+        for n in order
+    ]
+    source = {k: v for k, v in index.items() if k != "figures"} if captions else None
+    return {"items": items, "source": source}
+
+
+def figures_section(figures: dict | None) -> list[str]:
+    """Markdown image links with captions; nothing when there are no pictures."""
+    if not figures or not figures["items"]:
+        return []
+    lines = ["## Figures", ""]
+    source = figures["source"]
+    if source:
+        lines += [
+            f"Drawn by `{source.get('command', 'scripts/plot_results.py')}` with the model "
+            f"`{source.get('model', '?')}` at commit {source.get('commit', '?')}.",
+            "",
+        ]
+    else:
+        lines += ["Pictures found beside this page (no index.json with captions).", ""]
+    for item in figures["items"]:
+        alt = item["caption"].split(":", 1)[0][:80].replace("[", "(").replace("]", ")")
+        lines += [f"![{alt}]({item['link']})", "", f"*{item['caption']}*", ""]
+    return lines
+
+
 def render(results: dict, context: dict) -> str:
     """The whole RESULTS.md as text. ``context`` holds provenance and model descriptions."""
     names = {
@@ -345,6 +409,7 @@ def render(results: dict, context: dict) -> str:
     ]
     for scenario in SCENARIOS:
         lines += label_section(scenario, results[scenario], names)
+    lines += figures_section(context.get("figures"))
     lines += efficiency_section(results)
     times = [
         [s, names[n], f"{r['seconds']:.2f}", _num(r["metrics"]["person_frames"])]
@@ -415,6 +480,8 @@ def main(argv: list[str] | None = None) -> int:
         "training_source": args.training_log,
     }
     out = Path(args.out)
+    figures_dir = Path(args.figures) if args.figures else out.parent / "img"
+    context["figures"] = find_figures(figures_dir, out.parent)
     _write_text(out, render(results, context))
     if args.save_json:
         for scenario, evals in results.items():

@@ -6,6 +6,12 @@ Dataset push rows replace the other forces of the pushed person inside the push
 window (they were derived by inverse dynamics and already hold the person's reaction).
 Scenes are padded to a common person count (``present`` = 0 for padding, placed far
 away) and a common length (``valid`` marks real frames).
+
+``batch_trials`` is a public boundary (evaluation, the predictor, artists' scenes): it
+checks every trial once — joint positions ``(N, T, 22, 3)`` finite, masses ``(N,)`` finite
+and > 0 kg, push rows ``(D, 4)`` finite, the hip away from the ankle midpoint — and
+raises ``SceneError`` naming the trial, the person and the frame, instead of letting NaN
+reach the physics.
 """
 
 from __future__ import annotations
@@ -15,6 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import SceneError
+from ..skeleton import JOINT_NAMES, NUM_JOINTS, check_masses
 from .mapping import PendulumTrajectory, backward_velocities, skeleton_to_pendulum
 from .rollout import RolloutInput
 
@@ -42,8 +50,55 @@ def trial_pendulum(trial) -> PendulumTrajectory:
     return skeleton_to_pendulum(trial.positions)
 
 
+def check_trial(trial) -> PendulumTrajectory:
+    """Validate one trial (see module docstring); return its IPM trajectory.
+
+    Raises ``SceneError`` naming the trial and what is wrong (person, frame, joint).
+    """
+    name = getattr(trial, "name", "?")
+    pos = np.asarray(trial.positions, dtype=np.float64)
+    n = trial.num_people
+    if pos.ndim != 4 or pos.shape[0] != n or pos.shape[1] < 1 or pos.shape[2:] != (NUM_JOINTS, 3):
+        raise SceneError(
+            f"trial {name}: expected joint positions of shape (N={n}, T, 22, 3), got {pos.shape}"
+        )
+    bad = np.argwhere(~np.isfinite(pos))
+    if bad.size:
+        person, frame, joint, axis = (int(i) for i in bad[0])
+        what = "NaN" if np.isnan(pos[person, frame, joint, axis]) else "inf"
+        raise SceneError(
+            f"trial {name}: {what} in the pose of person {person} at frame {frame}, "
+            f"joint {joint} ({JOINT_NAMES[joint]}) {'xyz'[axis]} "
+            f"({len(bad)} non-finite values in all)"
+        )
+    check_masses(trial.masses, n, what=f"trial {name}: masses")
+    push = np.asarray(trial.push, dtype=np.float64)
+    if push.ndim != 2 or push.shape[1] != 4:
+        raise SceneError(f"trial {name}: expected push rows of shape (D, 4), got {push.shape}")
+    bad_rows = np.flatnonzero(~np.all(np.isfinite(push), axis=1))
+    if bad_rows.size:
+        row = int(bad_rows[0])
+        raise SceneError(f"trial {name}: push row {row} is not finite: {push[row].tolist()}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pend = skeleton_to_pendulum(pos)
+    degenerate = np.argwhere(~np.isfinite(pend.q).all(axis=-1) | ~(pend.rod_length > 1e-6))
+    if degenerate.size:
+        person, frame = (int(i) for i in degenerate[0])
+        raise SceneError(
+            f"trial {name}: person {person} at frame {frame} has the hip at the ankle midpoint "
+            "(rod length 0), which is not a standing pose"
+        )
+    return pend
+
+
 def batch_trials(trials: Sequence, initial_velocity: str = "zero") -> TrialBatch:
-    """Stack trials into one padded batch (see module docstring)."""
+    """Stack trials into one padded batch (see module docstring).
+
+    Raises ``SceneError`` for an empty list or an invalid trial (``check_trial``).
+    """
+    if len(trials) == 0:
+        raise SceneError("batch_trials: expected at least one trial, got none")
+    pendulums = [check_trial(trial) for trial in trials]
     b = len(trials)
     n = max(t.num_people for t in trials)
     t_max = max(t.num_frames for t in trials)
@@ -61,7 +116,7 @@ def batch_trials(trials: Sequence, initial_velocity: str = "zero") -> TrialBatch
     valid = np.zeros((b, t_max), dtype=bool)
     for i, trial in enumerate(trials):
         k, t = trial.num_people, trial.num_frames
-        pend = trial_pendulum(trial)
+        pend = pendulums[i]
         qd = backward_velocities(pend.q, initial=initial_velocity)
         q0[i, :k], qd0[i, :k], rod0[i, :k] = pend.q[:, 0], qd[:, 0], pend.rod_length[:, 0]
         mass[i, :k] = trial.masses

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import SceneError
 from ..skeleton import ANKLES, DT, HIP, check_positions
 from .backend import namespace
 
@@ -47,7 +48,9 @@ def skeleton_to_pendulum(positions: np.ndarray, cart_height=None) -> PendulumTra
     """
     pos = check_positions(positions, "skeleton_to_pendulum")
     if pos.ndim < 3:
-        raise ValueError("skeleton_to_pendulum expects a sequence (..., T, 22, 3)")
+        raise SceneError(
+            f"skeleton_to_pendulum: expected a pose sequence (..., T, 22, 3), got {pos.shape}"
+        )
     ankle_mid = 0.5 * (pos[..., ANKLES[0], :] + pos[..., ANKLES[1], :])  # (..., T, 3)
     h = ankle_mid[..., 0, 2] if cart_height is None else np.asarray(cart_height, dtype=float)
     cart = np.concatenate(

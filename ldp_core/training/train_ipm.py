@@ -37,7 +37,9 @@ class IPMTrainConfig:
     hip_weight: float = 1.0
     grad_clip: float = 1.0
     validate_every: int = 25
-    mirror: bool = True  # add left–right mirrored copies of the fit trials
+    # Left–right mirrored copies of the fit trials: off, worse on validation (hip 0.145 vs
+    # 0.097 m for the single stage) — the recorded pushes are not side-symmetric.
+    mirror: bool = False
     seed: int = 0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
 

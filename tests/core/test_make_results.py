@@ -114,3 +114,46 @@ def test_program_reports_user_errors_without_traceback(tmp_path):
     assert done.returncode == 2
     assert done.stderr.startswith("make_results: error: FZJ Push data folder not found")
     assert "Traceback" not in done.stderr and not (tmp_path / "r.md").exists()
+
+
+def test_figures_are_embedded_with_relative_links_and_captions(make_results, tmp_path):
+    img = tmp_path / "docs" / "img"
+    img.mkdir(parents=True)
+    for name in ("b_extra.png", "trajectories.png", "forces_group_row_1_1.png"):
+        (img / name).write_bytes(b"\x89PNG\r\n\x1a\n")
+    index = {
+        "model": "models/",
+        "commit": "abc123",
+        "command": "python scripts/plot_results.py --models models/ --out docs/img/",
+        "figures": [
+            {"file": "trajectories.png", "caption": "Hip x(t): predicted vs recorded."},
+            {"file": "forces_group_row_1_1.png", "caption": "group/row_1/1: net force."},
+            {"file": "gone.png", "caption": "a picture that no longer exists"},
+        ],
+    }
+    (img / "index.json").write_text(json.dumps(index))
+    figures = make_results.find_figures(img, tmp_path / "docs")
+    assert [f["link"] for f in figures["items"]] == [
+        "img/trajectories.png", "img/forces_group_row_1_1.png", "img/b_extra.png"
+    ]  # fmt: skip
+    text = "\n".join(make_results.figures_section(figures))
+    assert text.startswith("## Figures")
+    assert "![Hip x(t)](img/trajectories.png)\n\n*Hip x(t): predicted vs recorded.*" in text
+    assert "![b_extra.png](img/b_extra.png)" in text and "gone.png" not in text
+    assert "with the model `models/` at commit abc123" in text
+    # from a page elsewhere, the links still point at the same files
+    elsewhere = make_results.find_figures(img, tmp_path / "out")
+    assert elsewhere["items"][0]["link"] == "../docs/img/trajectories.png"
+
+
+def test_no_figures_means_no_figures_section(make_results, tmp_path):
+    assert make_results.figures_section(make_results.find_figures(tmp_path / "no", tmp_path)) == []
+    (tmp_path / "img").mkdir()
+    (tmp_path / "img" / "index.json").write_text("{}")
+    assert make_results.find_figures(tmp_path / "img", tmp_path)["items"] == []
+    (tmp_path / "img" / "a.png").write_bytes(b"png")
+    (tmp_path / "img" / "index.json").write_text("{broken")
+    text = "\n".join(
+        make_results.figures_section(make_results.find_figures(tmp_path / "img", tmp_path))
+    )
+    assert "no index.json with captions" in text and "![a.png](img/a.png)" in text

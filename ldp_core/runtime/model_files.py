@@ -222,7 +222,8 @@ class OnnxModel:
             arr = np.ascontiguousarray(inputs[spec["name"]], dtype=np.float32)
             want = spec["shape"]
             ok = arr.ndim == len(want) and all(
-                not isinstance(w, int) or w == a for w, a in zip(want[1:], arr.shape[1:])
+                not isinstance(w, int) or w == a
+                for w, a in zip(want[1:], arr.shape[1:], strict=False)
             )
             if not ok:
                 raise ModelError(

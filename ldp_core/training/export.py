@@ -24,7 +24,7 @@ def export_onnx(
     path: Path,
     meta: dict,
 ) -> Path:
-    """Export ``module`` to ``path`` (``.onnx``) and write its sidecar ``path.with_suffix('.json')``.
+    """Export ``module`` to ``path`` (``.onnx``) and write its sidecar (``.json`` beside it).
 
     inputs: ``{name: example tensor (batch, ...)}`` in the order of ``module.forward``'s
     positional arguments; output_names: names of the forward's outputs (a tensor or a

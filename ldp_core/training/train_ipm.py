@@ -29,6 +29,7 @@ class IPMTrainConfig:
 
     lr: float = 3e-4
     final_lr_fraction: float = 0.1  # linear decay to this fraction of lr
+    weight_decay: float = 0.0  # AdamW decoupled weight decay
     iterations: int = 400
     batch_size: int = 16
     horizons: tuple[int, ...] = (30, 60, 200)  # curriculum: rollout frames per third
@@ -110,7 +111,7 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
     rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)
     params = list(nets.parameters()) if params is None else list(params)
-    opt = torch.optim.Adam(params, lr=cfg.lr)
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     decay = torch.optim.lr_scheduler.LinearLR(
         opt, 1.0, cfg.final_lr_fraction, total_iters=max(cfg.iterations, 1)
     )

@@ -117,7 +117,7 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
     fit_all = split["single"][0] + split["group"][0]
     val_all = split["single"][1] + split["group"][1]
     stages["restoration"] = train_restoration(
-        fit_all, val_all, config.restoration, out_dir, log=log
+        fit_all, val_all, config.restoration, out_dir, log=log, data_dir=data_dir
     )
 
     meta = {

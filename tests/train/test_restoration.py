@@ -37,7 +37,7 @@ pytestmark = [pytest.mark.torch, pytest.mark.data]
 #: float32 networks, identical graphs: per-network outputs agree to float32 rounding.
 NET_ATOL, NET_RTOL = 1e-5, 1e-4
 #: Whole restoration: numpy float64 features vs torch float32 features, 60 frames.
-ROLLOUT_ATOL = 1e-4  # m
+ROLLOUT_ATOL = 1e-5  # m (measured: < 1e-6 m after the smoke training)
 
 
 @pytest.fixture(scope="module")

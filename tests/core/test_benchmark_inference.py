@@ -1,7 +1,6 @@
 """scripts/benchmark_inference.py: the synthetic line scene it times (no timing here)."""
 
 import dataclasses
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -12,17 +11,14 @@ from ldp_core.kinematics import motion_positions
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.skeleton import ANKLES
 
-from ._synthetic import synthetic_trial
+from ._synthetic import load_script, synthetic_trial
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "benchmark_inference.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("benchmark_inference", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmark_inference")
 
 
 def _feet(positions):

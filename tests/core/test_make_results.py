@@ -1,6 +1,5 @@
 """scripts/make_results.py: the RESULTS.md page from in-process evaluations (frozen only)."""
 
-import importlib.util
 import json
 import re
 import shlex
@@ -10,16 +9,15 @@ from pathlib import Path
 
 import pytest
 
+from ._synthetic import load_script
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = REPO_ROOT / "scripts" / "make_results.py"
 
 
 @pytest.fixture(scope="module")
 def make_results():
-    spec = importlib.util.spec_from_file_location("make_results", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("make_results")
 
 
 def _row(text: str, section: str, label: str) -> list[str]:

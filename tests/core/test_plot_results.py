@@ -4,7 +4,6 @@ The drawing tests need matplotlib (the ``plots`` extra) and skip without it; no 
 needed: the "prediction" is the recording moved 10 cm forward, with a made-up force.
 """
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -13,17 +12,14 @@ import pytest
 from ldp_core.errors import LDPError
 from ldp_core.physics.mapping import skeleton_to_pendulum
 
-from ._synthetic import synthetic_trial
+from ._synthetic import load_script, synthetic_trial
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "plot_results.py"
 
 
 @pytest.fixture(scope="module")
 def plots():
-    spec = importlib.util.spec_from_file_location("plot_results", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("plot_results")
 
 
 def _stand_in_prediction(trial):

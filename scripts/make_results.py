@@ -74,6 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--models-25", help="Model folder trained on 25 %% of the training data.")
     parser.add_argument("--training-log", help="training_summary.json written by training.")
     parser.add_argument("--out", required=True, help="Markdown file to write.")
+    parser.add_argument("--benchmark", help="JSON of scripts/benchmark_inference.py --json.")
     parser.add_argument("--save-json", metavar="DIR", help="Also write each evaluation's JSON.")
     parser.add_argument(
         "--figures", metavar="DIR", help="PNG pictures to embed (default: img/ beside --out)."
@@ -246,6 +247,59 @@ def efficiency_section(results: dict) -> list[str]:
     ]
 
 
+def targets_section(results: dict) -> list[str]:
+    """The issue's targets (paper's LDP row, FSE within 2× of the ground truth's): met or not."""
+    keys = (("MPJPE", "mpjpe", 0), ("hipADE", "hip_ade", 1), ("hipFDE", "hip_fde", 2),
+            ("MBLE", "mble", 3))  # fmt: skip
+    rows = []
+    for scenario in SCENARIOS:
+        model = results[scenario].get("model")
+        if model is None:
+            continue
+        m = model["metrics"]
+        paper = PAPER_ROWS[scenario][0][1]
+        for title, key, i in keys:
+            ours, target = m[key], paper[i]
+            verdict = "met" if ours <= target + 1e-12 else f"missed by {ours - target:.4f}"
+            better = (target - ours) / target if target else 0.0
+            rows.append([scenario, title, _num(ours, 4), f"≤ {_num(target)}", verdict,
+                         f"{better:+.0%}" if target else "—"])  # fmt: skip
+        fse, gt = m["fse"], m["fse_ground_truth"]
+        verdict = "met" if fse <= 2 * gt else f"missed ({fse / gt:.0f}× the ground truth)"
+        rows.append([scenario, "FSE cm", _num(fse), f"≤ {_num(2 * gt)} (2× GT)", verdict, "—"])
+    if not rows:
+        return []
+    header = ["scenario", "metric", "this project", "target", "verdict", "vs paper"]
+    return ["## Targets", "", *_table(header, rows), "",
+            "\"vs paper\" is the relative improvement over the paper's LDP row (positive = "
+            "better). Aim from the issue: 20 % better than the paper.", ""]  # fmt: skip
+
+
+def speed_section(bench: dict | None, source: str | None) -> list[str]:
+    """Inference speed from ``scripts/benchmark_inference.py --json``, medians."""
+    if not bench:
+        return []
+    rows = []
+    for w in bench.get("workloads", []):
+        sec = w.get("seconds", {})
+        cell = lambda part, sec=sec: _num(sec.get(part, {}).get("per_frame", {}).get("median"), 5)  # noqa: E731
+        rows.append([str(w.get("workload")), _num(w.get("people")), _num(w.get("frames")),
+                     cell("rollout"), cell("restore"), cell("total")])  # fmt: skip
+    machine = bench.get("machine", {})
+    return [
+        "## Inference speed",
+        "",
+        f"From `{source}` (written by `scripts/benchmark_inference.py --json`): median seconds "
+        f"per predicted frame over {bench.get('repeats')} runs, numpy + onnxruntime "
+        f"{machine.get('onnxruntime')} on {machine.get('cpu')} ({machine.get('cores')} cores, "
+        "1 onnxruntime thread). Paper: 0.19 s per frame for 13 people on a GPU.",
+        "",
+        *_table(["workload", "people", "frames", "IPM rollout", "restoration", "total"], rows),
+        f"\nPeak resident memory: {_num(bench.get('peak_memory_mib'), 0)} MiB.",
+        "",
+    ]
+
+
 def _summarise(value) -> str:
     """One cell for any JSON value: numbers rounded, long lists summarised."""
     if isinstance(value, dict):
@@ -401,6 +455,7 @@ def render(results: dict, context: dict) -> str:
     ]
     for scenario in SCENARIOS:
         lines += scenario_section(scenario, results[scenario], names)
+    lines += targets_section(results)
     lines += [
         "## Breakdown by push strength",
         "",
@@ -425,6 +480,7 @@ def render(results: dict, context: dict) -> str:
         *_table(["scenario", "predictor", "seconds", "person-frames"], times),
         "",
     ]
+    lines += speed_section(context.get("benchmark"), context.get("benchmark_source"))
     lines += training_section(context.get("training"), context.get("training_source"))
     return "\n".join(lines).rstrip() + "\n"
 
@@ -462,6 +518,7 @@ def main(argv: list[str] | None = None) -> int:
             predictors["model_25"] = _load_model(model_25_dir)
         predictors["frozen"] = FrozenPredictor()
         summary = _read_summary(args.training_log) if args.training_log else None
+        bench = _read_summary(args.benchmark) if args.benchmark else None
         results = run_evaluations(data_dir, predictors, log=log)
     except LDPError as exc:
         print(f"make_results: error: {exc}", file=sys.stderr)
@@ -478,6 +535,8 @@ def main(argv: list[str] | None = None) -> int:
         "model_25": model_25_text,
         "training": summary,
         "training_source": args.training_log,
+        "benchmark": bench,
+        "benchmark_source": args.benchmark,
     }
     out = Path(args.out)
     figures_dir = Path(args.figures) if args.figures else out.parent / "img"

@@ -44,17 +44,22 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", help="Write the results as JSON to this file.")
     ev.add_argument("--save-predictions", metavar="DIR", help="Write predicted BVHs under DIR.")
     ev.add_argument("--by-label", action="store_true", help="Also print weak/medium/strong rows.")
+    ev.add_argument(
+        "--no-foot-contact",
+        action="store_true",
+        help="With --model: skip the foot-contact cleanup after restoration.",
+    )
     return parser
 
 
-def _load_model(model_dir: str) -> Predictor:
+def _load_model(model_dir: str, foot_contact: bool = True) -> Predictor:
     try:
         from .runtime.predictor import load_predictor
     except ImportError as exc:
         raise ModelError(
             f"--model needs ldp_core.runtime.predictor, which could not be imported: {exc}"
         ) from None
-    return load_predictor(model_dir)
+    return load_predictor(model_dir, foot_contact=foot_contact)
 
 
 def _progress(done: int, total: int, name: str) -> None:
@@ -90,7 +95,10 @@ def _write_json(path: Path, payload: dict) -> None:
 def _evaluate_command(args: argparse.Namespace) -> int:
     data_dir = resolve_data_dir(args.data)
     split = None if args.split == "all" else args.split
-    predictor = BASELINES[args.baseline]() if args.baseline else _load_model(args.model)
+    if args.baseline:
+        predictor = BASELINES[args.baseline]()
+    else:
+        predictor = _load_model(args.model, foot_contact=not args.no_foot_contact)
     print(f"loading {args.scenario} trials ({args.split}) from {data_dir}", file=sys.stderr)
     trials = load_trials(data_dir, args.scenario, split)
     results = evaluate(trials, predictor, save_dir=args.save_predictions, progress=_progress)
@@ -98,6 +106,7 @@ def _evaluate_command(args: argparse.Namespace) -> int:
         data_dir=str(data_dir),
         split=args.split,
         predictor=f"baseline:{args.baseline}" if args.baseline else f"model:{args.model}",
+        foot_contact=None if args.baseline else not args.no_foot_contact,
     )
     print(f"{args.scenario} / {args.split} — {results['predictor']}")
     print(format_table(results, by_label=args.by_label))

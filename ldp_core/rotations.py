@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import numerics as _det
 from .errors import SceneError
 
 #: Below this |cos(y)| the z and x axes are (numerically) aligned: gimbal lock.
@@ -31,8 +32,8 @@ def _check_last(arr: np.ndarray, shape: tuple[int, ...], what: str) -> np.ndarra
 def euler_zyx_deg_to_matrix(angles_deg: np.ndarray) -> np.ndarray:
     """Euler angles ``(..., 3)`` ordered ``[z, y, x]`` (degrees) -> ``Rz·Ry·Rx`` ``(..., 3, 3)``."""
     angles = np.deg2rad(_check_last(angles_deg, (3,), "Euler angles"))
-    cz, cy, cx = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
-    sz, sy, sx = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
+    cz, cy, cx = _det.cos(angles[..., 0]), _det.cos(angles[..., 1]), _det.cos(angles[..., 2])
+    sz, sy, sx = _det.sin(angles[..., 0]), _det.sin(angles[..., 1]), _det.sin(angles[..., 2])
     out = np.empty(angles.shape[:-1] + (3, 3))
     out[..., 0, 0] = cz * cy
     out[..., 0, 1] = cz * sy * sx - sz * cx
@@ -56,12 +57,12 @@ def matrix_to_euler_zyx_deg(matrix: np.ndarray) -> np.ndarray:
     """
     r = _check_last(matrix, (3, 3), "rotation matrices")
     cos_y = np.hypot(r[..., 0, 0], r[..., 1, 0])
-    y = np.arctan2(-r[..., 2, 0], cos_y)
+    y = _det.arctan2(-r[..., 2, 0], cos_y)
     regular = cos_y > _GIMBAL_EPS
     z = np.where(
-        regular, np.arctan2(r[..., 1, 0], r[..., 0, 0]), np.arctan2(-r[..., 0, 1], r[..., 1, 1])
+        regular, _det.arctan2(r[..., 1, 0], r[..., 0, 0]), _det.arctan2(-r[..., 0, 1], r[..., 1, 1])
     )
-    x = np.where(regular, np.arctan2(r[..., 2, 1], r[..., 2, 2]), 0.0)
+    x = np.where(regular, _det.arctan2(r[..., 2, 1], r[..., 2, 2]), 0.0)
     return np.rad2deg(np.stack([z, y, x], axis=-1))
 
 

@@ -115,12 +115,12 @@ def data_fingerprint(data_dir: Path) -> str:
 # ----------------------------------------------------------------------------- evaluation
 
 
-def _load_model(model_dir: Path) -> Predictor:
+def _load_model(model_dir: Path, foot_contact: bool = True) -> Predictor:
     try:
         from ldp_core.runtime.predictor import load_predictor
     except ImportError as exc:
         raise ModelError(f"cannot import ldp_core.runtime.predictor: {exc}") from None
-    return load_predictor(model_dir)
+    return load_predictor(model_dir, foot_contact=foot_contact)
 
 
 def model_status(model_dir: str | None) -> tuple[Path | None, str]:
@@ -428,6 +428,7 @@ def render(results: dict, context: dict) -> str:
     """The whole RESULTS.md as text. ``context`` holds provenance and model descriptions."""
     names = {
         "model": "LDP (this project)",
+        "model_raw": "LDP without foot-contact cleanup",
         "model_25": "LDP, 25 % data (this project)",
         "frozen": "frozen pose (measured)",
     }
@@ -514,6 +515,7 @@ def main(argv: list[str] | None = None) -> int:
         predictors: dict[str, Predictor] = {}
         if model_dir is not None:
             predictors["model"] = _load_model(model_dir)
+            predictors["model_raw"] = _load_model(model_dir, foot_contact=False)
         if model_25_dir is not None:
             predictors["model_25"] = _load_model(model_25_dir)
         predictors["frozen"] = FrozenPredictor()

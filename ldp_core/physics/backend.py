@@ -11,6 +11,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..numerics import cos, exp, sin
+
 
 def _is_torch(x) -> bool:
     return type(x).__module__.startswith("torch")
@@ -19,10 +21,10 @@ def _is_torch(x) -> bool:
 def _numpy_namespace() -> SimpleNamespace:
     return SimpleNamespace(
         name="numpy",
-        sin=np.sin,
-        cos=np.cos,
-        sqrt=np.sqrt,
-        exp=np.exp,
+        sin=sin,
+        cos=cos,
+        sqrt=np.sqrt,  # correctly rounded (IEEE 754): deterministic as it is
+        exp=exp,
         abs=np.abs,
         sign=np.sign,
         where=np.where,

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import numerics
 from ..errors import SceneError
 from ..skeleton import ANKLES, DT, HIP, check_positions
 from .backend import namespace
@@ -59,8 +60,8 @@ def skeleton_to_pendulum(positions: np.ndarray, cart_height=None) -> PendulumTra
     rod = pos[..., HIP, :] - cart
     length = np.linalg.norm(rod, axis=-1)
     d = rod / length[..., None]
-    theta = np.arcsin(np.clip(d[..., 0], -1.0, 1.0))
-    phi = np.arctan2(-d[..., 1], d[..., 2])
+    theta = numerics.arcsin(np.clip(d[..., 0], -1.0, 1.0))
+    phi = numerics.arctan2(-d[..., 1], d[..., 2])
     q = np.stack([cart[..., 0], cart[..., 1], theta, phi], axis=-1)
     return PendulumTrajectory(q=q, rod_length=length, cart_height=np.asarray(h))
 

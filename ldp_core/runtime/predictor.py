@@ -18,6 +18,7 @@ from ..bvh import Motion
 from ..errors import ModelError
 from ..physics.inputs import batch_trials
 from ..physics.rollout import PhysicsConfig, rollout
+from .foot_contact import clean_foot_contacts
 from .ipm_forces import OnnxLearnedForces
 from .restoration import Restorer
 
@@ -51,10 +52,18 @@ def read_manifest(model_dir: Path) -> dict:
 
 
 class LDPPredictor:
-    """Predicts every person's motion of a trial or scene (see ``predict``)."""
+    """Predicts every person's motion of a trial or scene (see ``predict``).
 
-    def __init__(self, model_dir: Path):
+    ``foot_contact``: plant the feet during ground contacts after restoration
+    (``foot_contact.clean_foot_contacts``); independent of the manifest. On by default:
+    on validation it brings foot skating below the ground truth's (single 0.197 → 0.007
+    cm, group 0.157 → 0.002 cm) for a small MPJPE cost (+0.04 cm single, +0.4 cm group;
+    docs/restoration.md, "Foot contact cleanup") — skating feet are what animators see.
+    """
+
+    def __init__(self, model_dir: Path, foot_contact: bool = True):
         model_dir = Path(model_dir)
+        self.foot_contact = bool(foot_contact)
         self.manifest = read_manifest(model_dir)
         ipm = self.manifest["ipm"]
         self.forces = {
@@ -86,7 +95,8 @@ class LDPPredictor:
         """One predicted Motion per person (frame 0 = the trial's frame 0)."""
         q, rod, height = self.rollout_trial(trial)
         first = [_first_frame(m) for m in trial.motions]
-        return self.restorer.restore(first, np.asarray(q), np.asarray(rod), np.asarray(height))
+        motions = self.restorer.restore(first, np.asarray(q), np.asarray(rod), np.asarray(height))
+        return clean_foot_contacts(motions) if self.foot_contact else motions
 
 
 def _first_frame(motion: Motion) -> Motion:
@@ -98,6 +108,7 @@ def _first_frame(motion: Motion) -> Motion:
     )
 
 
-def load_predictor(model_dir) -> LDPPredictor:
-    """Load and validate the exported LDP model in ``model_dir``."""
-    return LDPPredictor(Path(model_dir))
+def load_predictor(model_dir, foot_contact: bool = True) -> LDPPredictor:
+    """Load and validate the exported LDP model in ``model_dir`` (``foot_contact``: see
+    ``LDPPredictor``)."""
+    return LDPPredictor(Path(model_dir), foot_contact=foot_contact)

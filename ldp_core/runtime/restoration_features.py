@@ -32,8 +32,7 @@ import sys
 from collections.abc import Callable
 from typing import NamedTuple
 
-import numpy as np
-
+from .. import numerics as _det
 from ..physics.backend import namespace
 from ..physics.mapping import pendulum_to_hip, rod_direction
 from ..skeleton import LOWER_BODY, PARENTS
@@ -55,11 +54,11 @@ def _is_torch(x) -> bool:
 
 
 def _asin(x):
-    return sys.modules["torch"].asin(x) if _is_torch(x) else np.arcsin(x)
+    return sys.modules["torch"].asin(x) if _is_torch(x) else _det.arcsin(x)
 
 
 def _atan2(y, x):
-    return sys.modules["torch"].atan2(y, x) if _is_torch(x) else np.arctan2(y, x)
+    return sys.modules["torch"].atan2(y, x) if _is_torch(x) else _det.arctan2(y, x)
 
 
 class PoseState(NamedTuple):

@@ -78,9 +78,10 @@ def test_onnx_group_rollout_is_deterministic(data_dir, smoke_models):
     predictor = load_predictor(smoke_models[0])
     trial = load_trials(data_dir, "group", "eval")[0]
     q, rod, _ = predictor.rollout_trial(trial)
-    q2, rod2, _ = predictor.rollout_trial(trial)
-    np.testing.assert_array_equal(q, q2)
-    np.testing.assert_array_equal(rod, rod2)
+    for _ in range(5):  # bitwise: numpy's SIMD sin/cos once made runs differ in the last bit
+        q2, rod2, _ = predictor.rollout_trial(trial)
+        np.testing.assert_array_equal(q, q2)
+        np.testing.assert_array_equal(rod, rod2)
     assert q.shape == (trial.num_people, trial.num_frames, 4) and np.all(np.isfinite(q))
 
 

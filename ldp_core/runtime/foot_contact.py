@@ -1,0 +1,211 @@
+"""Foot-contact cleanup of restored motions (pure numpy post-process).
+
+The restoration networks move the feet a little on every frame, so a foot that should stand
+still slides (foot skating, spec §7 FSE). ``clean_foot_contacts`` finds the frames where a
+foot is on the ground and nearly still, holds the toe and the ankle where they were at the
+onset of that contact, and reaches them by analytic two-bone IK of the leg (hip 14/18 →
+knee 15/19 → ankle 16/20), then turns the ankle so that the toe (17/21) lands on its
+planted position too. Only the *local rotations* of the leg joints 14–16 / 18–20 change:
+the root (position and rotation) stays where the IPM put it, the upper body and bone
+lengths are untouched (positions are still forward kinematics of the person's offsets).
+
+Contact detection, per foot, on the toe: a frame is *strictly* in contact when the toe is
+lower than ``enter_height`` and its horizontal speed is below ``enter_speed``; it is
+*loosely* in contact below ``exit_height`` / ``exit_speed``. A contact is a run of loose
+frames that holds at least one strict frame (hysteresis) and lasts at least
+``min_frames``. The correction is blended in over ``blend_frames`` frames before the
+onset and out over ``blend_frames`` frames after the end (smoothstep weights), so the foot
+does not pop. Frame 0 is never changed. Units: metres in, heights in cm and speeds in cm
+per frame in the settings (as the FSE metric).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bvh import Motion
+from ..kinematics import forward_kinematics, global_rotations
+from ..skeleton import HIP
+
+#: (hip, knee, ankle, toe) joint indices of the right and the left leg.
+LEGS: tuple[tuple[int, int, int, int], ...] = ((14, 15, 16, 17), (18, 19, 20, 21))
+CM_PER_M = 100.0
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class FootContactConfig:
+    """Thresholds of the contact detection and the IK (chosen on validation trials)."""
+
+    enter_height: float = 2.5  # cm, toe height for a strict contact frame
+    enter_speed: float = 1.0  # cm/frame, horizontal toe speed for a strict contact frame
+    exit_height: float = 3.0  # cm, loose contact (hysteresis): the contact ends when the
+    exit_speed: float = float("inf")  # toe rises above 3 cm, whatever its speed
+    min_frames: int = 3  # shortest contact kept
+    blend_frames: int = 4  # frames of blending in before and out after a contact
+    rotate_ankle: bool = True  # also turn the ankle so the toe stays on its planted spot
+    max_reach: float = 0.999  # fraction of thigh + shin length the IK may stretch to
+    anchor: str = "onset"  # planted spot: "onset" (the contact's first frame) or "mean"
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open [start, stop) runs of True in a 1-D boolean array."""
+    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def detect_contacts(toe: np.ndarray, cfg: FootContactConfig) -> list[tuple[int, int]]:
+    """Contact intervals [start, stop) of one toe trajectory ``(T, 3)`` m (see module doc)."""
+    toe_cm = np.asarray(toe, dtype=np.float64) * CM_PER_M
+    speed = np.zeros(len(toe_cm))
+    if len(toe_cm) > 1:
+        speed[1:] = np.linalg.norm(np.diff(toe_cm[:, :2], axis=0), axis=-1)
+        speed[0] = speed[1]
+    height = toe_cm[:, 2]
+    strict = (height < cfg.enter_height) & (speed < cfg.enter_speed)
+    loose = (height < cfg.exit_height) & (speed < cfg.exit_speed)
+    return [
+        (a, b) for a, b in _runs(loose | strict) if b - a >= cfg.min_frames and strict[a:b].any()
+    ]
+
+
+def contact_weights(
+    contacts: list[tuple[int, int]], frames: int, blend: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Blend weight ``(T,)`` in [0, 1] and anchor frame ``(T,)`` (the contact's onset) per
+    frame; weight 1 inside a contact, smoothstep ramps of ``blend`` frames on both sides."""
+    weight = np.zeros(frames)
+    anchor = np.zeros(frames, dtype=np.int64)
+    t = np.arange(frames)
+    for start, stop in contacts:
+        dist = np.maximum(np.maximum(start - t, t - (stop - 1)), 0)  # frames outside
+        x = np.clip(1.0 - dist / (blend + 1), 0.0, 1.0)
+        w = x * x * (3.0 - 2.0 * x)
+        better = w > weight
+        weight[better] = w[better]
+        anchor[better] = start
+    weight[0] = 0.0  # frame 0 is the given frame
+    return weight, anchor
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.maximum(norm, _EPS), norm[..., 0]
+
+
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Shortest-arc rotations ``(..., 3, 3)`` turning direction ``a`` into ``b`` (``(..., 3)``)."""
+    a, _ = _unit(a)
+    b, _ = _unit(b)
+    v = np.cross(a, b)
+    c = np.sum(a * b, axis=-1)
+    k = np.zeros(a.shape[:-1] + (3, 3))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    k[..., 1, 0], k[..., 2, 0], k[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    eye = np.broadcast_to(np.eye(3), k.shape)
+    rot = eye + k + (k @ k) / np.maximum(1.0 + c, _EPS)[..., None, None]
+    # Opposite directions: half turn about an axis perpendicular to a.
+    opposite = c < -1.0 + 1e-9
+    if np.any(opposite):
+        ao = a[opposite]
+        axis = np.cross(ao, np.where(np.abs(ao[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+        axis, _ = _unit(axis)
+        rot[opposite] = 2.0 * axis[:, :, None] * axis[:, None, :] - np.eye(3)
+    return rot
+
+
+def two_bone_ik(
+    hip: np.ndarray,
+    knee: np.ndarray,
+    target: np.ndarray,
+    thigh: float,
+    shin: float,
+    facing: np.ndarray,
+    max_reach: float = 0.999,
+) -> tuple[np.ndarray, np.ndarray]:
+    """New knee and ankle positions ``(F, 3)`` for an ankle ``target`` ``(F, 3)``.
+
+    The knee stays in the plane of the hip, the target and the current knee (pole = the
+    current knee); where that plane is degenerate the knee bends towards ``facing``. The
+    hip–ankle distance is clamped to what the bones can reach.
+    """
+    u, dist = _unit(target - hip)
+    dist = np.clip(dist, abs(thigh - shin) + 1e-6, max_reach * (thigh + shin))
+    pole = knee - hip
+    pole = pole - np.sum(pole * u, axis=-1, keepdims=True) * u
+    fallback = facing - np.sum(facing * u, axis=-1, keepdims=True) * u
+    small = np.linalg.norm(pole, axis=-1) < 1e-6
+    pole = np.where(small[:, None], fallback, pole)
+    n, _ = _unit(pole)
+    cos_a = np.clip((thigh**2 + dist**2 - shin**2) / (2.0 * thigh * dist), -1.0, 1.0)
+    sin_a = np.sqrt(1.0 - cos_a**2)
+    new_knee = hip + thigh * (cos_a[:, None] * u + sin_a[:, None] * n)
+    new_ankle = hip + dist[:, None] * u
+    return new_knee, new_ankle
+
+
+def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion:
+    """One motion with its foot contacts planted (see the module docstring)."""
+    cfg = cfg or FootContactConfig()
+    frames = motion.num_frames
+    if frames < 2:
+        return motion
+    rot = motion.rotations.copy()
+    pos = forward_kinematics(motion.offsets, motion.root_positions, rot)
+    glob = global_rotations(rot)
+    facing = glob[:, HIP, :, 0]
+    for hip_j, knee_j, ankle_j, toe_j in LEGS:
+        contacts = detect_contacts(pos[:, toe_j], cfg)
+        if not contacts:
+            continue
+        weight, anchor = contact_weights(contacts, frames, cfg.blend_frames)
+        idx = np.flatnonzero(weight > 0.0)
+        if idx.size == 0:
+            continue
+        w = weight[idx, None]
+        p = pos[idx]
+        spot = pos[:, [ankle_j, toe_j]].copy()  # planted (ankle, toe) per anchor frame
+        if cfg.anchor == "mean":
+            for start, stop in contacts:
+                if start > 0:  # a contact holding frame 0 stays where the given frame is
+                    spot[start] = pos[start:stop, [ankle_j, toe_j]].mean(axis=0)
+        ankle_target = p[:, ankle_j] + w * (spot[anchor[idx], 0] - p[:, ankle_j])
+        toe_target = p[:, toe_j] + w * (spot[anchor[idx], 1] - p[:, toe_j])
+        thigh = float(np.linalg.norm(motion.offsets[knee_j]))
+        shin = float(np.linalg.norm(motion.offsets[ankle_j]))
+        hip, knee, ankle, toe = p[:, hip_j], p[:, knee_j], p[:, ankle_j], p[:, toe_j]
+        new_knee, new_ankle = two_bone_ik(
+            hip, knee, ankle_target, thigh, shin, facing[idx], cfg.max_reach
+        )
+        g = glob[idx]
+        r1 = rotation_between(knee - hip, new_knee - hip)
+        g_hip = r1 @ g[:, hip_j]
+        shin_dir = (r1 @ (ankle - knee)[..., None])[..., 0]
+        r2 = rotation_between(shin_dir, new_ankle - new_knee)
+        g_knee = r2 @ r1 @ g[:, knee_j]
+        g_ankle = r2 @ r1 @ g[:, ankle_j]
+        if cfg.rotate_ankle:
+            foot_dir = (r2 @ r1 @ (toe - ankle)[..., None])[..., 0]
+            g_ankle = rotation_between(foot_dir, toe_target - new_ankle) @ g_ankle
+        parent = g[:, HIP]
+        rot[idx, hip_j] = np.swapaxes(parent, -1, -2) @ g_hip
+        rot[idx, knee_j] = np.swapaxes(g_hip, -1, -2) @ g_knee
+        rot[idx, ankle_j] = np.swapaxes(g_knee, -1, -2) @ g_ankle
+        # The legs are independent chains under the root: the positions of the other leg
+        # and the globals used above stay valid.
+    return Motion(
+        offsets=motion.offsets,
+        root_positions=motion.root_positions,
+        rotations=rot,
+        frame_time=motion.frame_time,
+    )
+
+
+def clean_foot_contacts(
+    motions: list[Motion], cfg: FootContactConfig | None = None
+) -> list[Motion]:
+    """``clean_motion`` of every person's motion."""
+    return [clean_motion(m, cfg) for m in motions]

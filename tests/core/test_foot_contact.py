@@ -1,0 +1,133 @@
+"""Foot-contact cleanup on synthetic motions (numpy only, no data folder)."""
+
+import numpy as np
+
+from ldp_core.bvh import Motion
+from ldp_core.kinematics import motion_positions
+from ldp_core.metrics import bone_lengths, foot_skate
+from ldp_core.rotations import euler_zyx_deg_to_matrix
+from ldp_core.runtime.foot_contact import (
+    FootContactConfig,
+    clean_foot_contacts,
+    clean_motion,
+    contact_weights,
+    detect_contacts,
+    rotation_between,
+)
+from ldp_core.skeleton import NUM_JOINTS, TOES
+
+from ._synthetic import random_motion
+
+LEG_JOINTS = (14, 15, 16, 18, 19, 20)
+
+
+def _offsets() -> np.ndarray:
+    off = np.zeros((NUM_JOINTS, 3))
+    off[1:6] = [0.0, 0.0, 0.12]  # spine, neck, head upwards
+    off[6:14] = [0.0, 0.0, 0.1]
+    for hip, side in ((14, -1.0), (18, 1.0)):
+        off[hip] = [0.0, 0.1 * side, -0.05]
+        off[hip + 1] = [0.0, 0.0, -0.45]
+        off[hip + 2] = [0.0, 0.0, -0.42]
+        off[hip + 3] = [0.15, 0.0, -0.06]
+    return off
+
+
+def _sliding_motion(frames: int = 30, slide_frames: int = 15, step_m: float = 0.004) -> Motion:
+    """Knees bent, the whole body sliding forward ``step_m`` per frame with the toes 1 cm
+    above the floor for ``slide_frames`` frames, then lifted 20 cm (no contact)."""
+    angles = np.zeros((frames, NUM_JOINTS, 3))
+    for hip in (14, 18):
+        angles[:, hip, 1] = -20.0
+        angles[:, hip + 1, 1] = 40.0
+        angles[:, hip + 2, 1] = -20.0
+    rot = euler_zyx_deg_to_matrix(angles)
+    root = np.zeros((frames, 3))
+    root[:, 0] = step_m * np.arange(frames)
+    probe = motion_positions(Motion(_offsets(), root, rot))
+    root[:, 2] = 0.01 - probe[0, list(TOES), 2].min()
+    root[slide_frames:, 2] += 0.2
+    return Motion(_offsets(), root, rot)
+
+
+def test_a_sliding_planted_foot_gets_pinned():
+    motion = _sliding_motion()
+    before = motion_positions(motion)
+    after = motion_positions(clean_motion(motion))
+    for toe in TOES:
+        drift = np.linalg.norm(after[:15, toe] - after[0, toe], axis=-1).max()
+        assert drift < 1e-6, drift
+        ankle = after[:15, toe - 1]
+        np.testing.assert_allclose(ankle, np.broadcast_to(ankle[0], ankle.shape), atol=1e-6)
+    assert foot_skate(after[None]) < 0.05 * foot_skate(before[None])
+
+
+def test_bone_lengths_root_and_upper_body_unchanged():
+    motion = _sliding_motion()
+    cleaned = clean_motion(motion)
+    np.testing.assert_array_equal(cleaned.root_positions, motion.root_positions)
+    np.testing.assert_array_equal(cleaned.offsets, motion.offsets)
+    others = [j for j in range(NUM_JOINTS) if j not in LEG_JOINTS]
+    np.testing.assert_array_equal(cleaned.rotations[:, others], motion.rotations[:, others])
+    before, after = motion_positions(motion), motion_positions(cleaned)
+    np.testing.assert_allclose(bone_lengths(after), bone_lengths(before), atol=1e-12)
+    np.testing.assert_allclose(after[:, :14], before[:, :14], atol=1e-12)  # hip + upper body
+    eye = np.einsum("...ji,...jk->...ik", cleaned.rotations, cleaned.rotations)
+    np.testing.assert_allclose(eye, np.broadcast_to(np.eye(3), eye.shape), atol=1e-9)
+
+
+def test_frames_without_contact_and_frame_0_unchanged():
+    motion = _sliding_motion()
+    cfg = FootContactConfig()
+    cleaned = clean_motion(motion, cfg)
+    free = 15 + cfg.blend_frames  # contact ends at 15, blended out over the next frames
+    np.testing.assert_array_equal(cleaned.rotations[free:], motion.rotations[free:])
+    np.testing.assert_array_equal(cleaned.rotations[0], motion.rotations[0])
+
+
+def test_no_contact_means_no_change():
+    motion = _sliding_motion(slide_frames=0)
+    cleaned = clean_motion(motion)
+    np.testing.assert_array_equal(cleaned.rotations, motion.rotations)
+
+
+def test_detection_hysteresis_and_minimum_duration():
+    cfg = FootContactConfig(enter_height=2.5, exit_height=3.0, min_frames=3)
+    height_cm = np.array([10, 2, 2, 2.8, 2.8, 10, 2, 2, 10, 2.8, 2.8, 2.8, 10])
+    toe = np.zeros((len(height_cm), 3))
+    toe[:, 2] = height_cm / 100.0
+    # 1–4 (enter at 2 cm, stays in at 2.8 cm); 6–7 too short; 9–11 never below 2.5 cm.
+    assert detect_contacts(toe, cfg) == [(1, 5)]
+    weight, anchor = contact_weights([(3, 6)], 12, blend=2)
+    assert weight[0] == 0.0 and np.all(weight[3:6] == 1.0) and np.all(anchor[3:6] == 3)
+    assert 0.0 < weight[2] < 1.0 and 0.0 < weight[7] < weight[6] < 1.0 and weight[8] == 0.0
+
+
+def test_rotation_between_turns_a_into_b():
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    a[0], b[0] = [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]  # opposite directions
+    rot = rotation_between(a, b)
+    turned = (rot @ a[..., None])[..., 0]
+    unit_b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    np.testing.assert_allclose(turned / np.linalg.norm(a, axis=-1, keepdims=True), unit_b,
+                               atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(np.linalg.det(rot), 1.0, atol=1e-9)
+
+
+def test_random_motions_stay_finite_with_exact_bones():
+    rng = np.random.default_rng(3)
+    motions = []
+    for _ in range(4):
+        m = random_motion(rng, frames=40, max_deg=25.0)
+        pos = motion_positions(m)
+        root = m.root_positions.copy()
+        root[:, 2] -= pos[:, list(TOES), 2].min() - 0.01  # some toes touch the floor
+        motions.append(Motion(m.offsets, root, m.rotations))
+    for before, after in zip(motions, clean_foot_contacts(motions), strict=True):
+        assert np.all(np.isfinite(after.rotations))
+        np.testing.assert_array_equal(after.root_positions, before.root_positions)
+        np.testing.assert_allclose(
+            bone_lengths(motion_positions(after)), bone_lengths(motion_positions(before)),
+            atol=1e-12,
+        )  # fmt: skip

@@ -103,8 +103,8 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
     stages["ipm_single"] = train_rollouts(
         nets, *split["single"], replace(config.single, seed=config.seed), log=log, tag="single"
     )
-    # Groups get their own copy, fine-tuned whole (on validation this beat training only
-    # the interaction MLP, 0.087 vs 0.110 m hip error, but made single people worse).
+    # Groups get their own copy, fine-tuned whole: on validation this beats training only
+    # the interaction MLP (docs/ablation_ipm.json) but makes single people worse.
     group_nets = copy.deepcopy(nets)
     stages["interaction_pretrain"] = pretrain_interaction(
         group_nets, data_dir, *split["group"], GROUP_PHYSICS, config.pretrain_iterations,

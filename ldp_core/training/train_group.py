@@ -60,8 +60,8 @@ def pretrain_interaction(nets: IPMNets, data_dir, fit, val, physics: PhysicsConf
     """Regress the derived interaction force (Huber loss, force units /100).
 
     Off by default (``iterations = 0``): on the validation trials it made group rollouts
-    worse (hip error 0.142 → 0.267 m after 300 iterations), the derived force being a
-    residual of unknown recipe that the MLP can barely fit (Huber 0.64 → 0.58).
+    worse (``scripts/ablate_ipm.py``, docs/ablation_ipm.json); the derived force is a
+    residual of unknown recipe that the MLP barely fits.
     """
     if iterations <= 0:
         return {"skipped": True}

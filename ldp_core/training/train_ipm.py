@@ -38,8 +38,8 @@ class IPMTrainConfig:
     hip_weight: float = 1.0
     grad_clip: float = 1.0
     validate_every: int = 25
-    # Left–right mirrored copies of the fit trials: off, worse on validation (hip 0.145 vs
-    # 0.097 m for the single stage) — the recorded pushes are not side-symmetric.
+    # Left–right mirrored copies of the fit trials: off, worse on validation
+    # (scripts/ablate_ipm.py, docs/ablation_ipm.json).
     mirror: bool = False
     seed: int = 0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)

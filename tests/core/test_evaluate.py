@@ -93,9 +93,14 @@ def test_predictions_are_written_only_when_every_trial_succeeded(tmp_path):
     np.testing.assert_allclose(back.root_positions, expected, atol=1e-8)
 
 
-def test_core_modules_import_neither_torch_nor_bpy():
+def test_runtime_modules_import_neither_torch_nor_bpy():
+    """Every module of ldp_core outside ldp_core.training (the runtime path)."""
     code = (
-        "import sys, ldp_core.cli, ldp_core.evaluate, ldp_core.data, ldp_core.metrics;"
+        "import importlib, pkgutil, sys, ldp_core\n"
+        "names = [m.name for m in pkgutil.walk_packages(ldp_core.__path__, 'ldp_core.')\n"
+        "         if not m.name.startswith('ldp_core.training')]\n"
+        "for name in names: importlib.import_module(name)\n"
+        "assert 'ldp_core.runtime.predictor' in sys.modules and len(names) > 15, names\n"
         "bad = {'torch', 'bpy'} & set(sys.modules); assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

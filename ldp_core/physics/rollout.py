@@ -24,6 +24,7 @@ from .forces import (
     interaction_features,
     interaction_torques,
     neighbours,
+    pairwise,
     pd_balance,
     repulsion,
 )
@@ -108,7 +109,7 @@ def relative_speed_gate(qd, speed=INTERACTION_GATE_SPEED):
     """min(1, |ṙ_j − ṙ_n| / speed) per pair (B, N, N): the learned interaction correction
     vanishes between people at rest relative to each other."""
     xp = namespace(qd)
-    rel = qd[..., None, :, :2] - qd[..., :, None, :2]
+    rel = -pairwise(qd[..., :2])  # ṙ_j − ṙ_n
     # sqrt(·+ε) − sqrt(ε): smooth, and exactly 0 at rest
     norm = xp.sqrt(xp.sum(rel * rel, axis=-1) + 1e-12) - 1e-6
     return xp.clip(norm / speed, None, 1.0)
@@ -130,11 +131,11 @@ def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
     target = xp.stack([zero, zero, inp.q0[..., 2], inp.q0[..., 3]], axis=-1)
     pair_present = inp.present[..., :, None] * inp.present[..., None, :]
     if learned is not None:
-        rest_q = inp.q0
-        rest_self = self_features(rest_q, 0 * rest_q, inp.mass)
+        at_rest = 0 * inp.q0
+        rest_self = self_features(inp.q0, at_rest, inp.mass)
         rest_force = pd_balance(target, target, target, inp.rod0, inp.mass) if config.use_pd else 0
         rest_rod = learned.rod_delta(
-            rod_features(rest_q, 0 * rest_q, rest_force + 0 * rest_q, inp.mass, inp.rod0, inp.rod0)
+            rod_features(inp.q0, at_rest, rest_force + at_rest, inp.mass, inp.rod0, inp.rod0)
         )
         hidden = learned.initial_hidden(q, (2, *q.shape[:-1]))
     mu = learned.friction_coefficient() if learned is not None else config.friction

@@ -100,7 +100,9 @@ def write_sidecar(
     return path
 
 
-def _read_sidecar(onnx_path: Path) -> dict:
+def read_sidecar(onnx_path: str | os.PathLike) -> dict:
+    """The checked sidecar dict of ``onnx_path`` (both files must exist; ``ModelError``)."""
+    onnx_path = Path(onnx_path)
     path = onnx_path.with_suffix(".json")
     if not onnx_path.is_file():
         raise ModelError(f"model file missing: expected {onnx_path}, found no such file")
@@ -117,6 +119,8 @@ def _read_sidecar(onnx_path: Path) -> dict:
         raise ModelError(
             f"model sidecar {path}: expected keys {list(_REQUIRED_KEYS)}, missing {missing}"
         )
+    if not isinstance(sidecar["meta"], dict):
+        raise ModelError(f"model sidecar {path}: expected 'meta' to be an object")
     if sidecar["format_version"] != FORMAT_VERSION:
         raise ModelError(
             f"model sidecar {path}: expected format_version {FORMAT_VERSION}, "
@@ -179,7 +183,7 @@ class OnnxModel:
         path = Path(path)
         if path.suffix != ".onnx":
             path = path.with_suffix(".onnx")
-        sidecar = _read_sidecar(path)
+        sidecar = read_sidecar(path)
         found = sha256_file(path)
         if found != sidecar["sha256"]:
             raise ModelError(

@@ -1,15 +1,14 @@
 """LDP prediction from exported models: IPM rollout + body restoration (numpy + onnxruntime).
 
-``models/ldp.json`` (the manifest written by training) lists, per scenario, the IPM
-network set (file prefix), its friction μ and the physics settings; the networks are
-validated ONNX files beside it. Single people use the single-person set; groups use
-the set fine-tuned on groups (chosen on validation: fine-tuning on groups improves
-groups but worsens single people).
+``models/ldp.json`` (the manifest written by training, ``model_set``) lists every file of
+the set with its SHA-256 and, per scenario, the IPM network set (file prefix), its
+friction μ and the physics settings; the networks are validated ONNX files beside it.
+Single people use the single-person set; groups use the set fine-tuned on groups (chosen
+on validation: fine-tuning on groups improves groups but worsens single people).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -20,35 +19,16 @@ from ..physics.inputs import batch_trials
 from ..physics.rollout import PhysicsConfig, rollout
 from .foot_contact import clean_foot_contacts
 from .ipm_forces import OnnxLearnedForces
+from .model_set import MANIFEST, MANIFEST_VERSION, read_model_set  # noqa: F401 (re-exported)
 from .restoration import Restorer
 
-MANIFEST = "ldp.json"
-MANIFEST_VERSION = 2
 SCENARIOS = ("single", "group")
 
 
 def read_manifest(model_dir: Path) -> dict:
-    """Read and check ``ldp.json``; raises ModelError naming what is wrong."""
-    path = Path(model_dir) / MANIFEST
-    if not path.is_file():
-        raise ModelError(
-            f"no LDP model in {model_dir}: {MANIFEST} is missing (train or copy models/)"
-        )
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ModelError(f"{path} is not valid JSON: {exc}") from None
-    if manifest.get("format_version") != MANIFEST_VERSION:
-        raise ModelError(
-            f"{path}: format_version {manifest.get('format_version')!r}, "
-            f"expected {MANIFEST_VERSION}"
-        )
-    for scenario in SCENARIOS:
-        entry = manifest.get("ipm", {}).get(scenario)
-        if not isinstance(entry, dict) or not {"prefix", "friction_mu", "physics"} <= set(entry):
-            raise ModelError(f"{path}: missing IPM settings (prefix, friction_mu, physics) "
-                             f"for scenario {scenario!r}")  # fmt: skip
-    return manifest
+    """Read ``ldp.json`` and verify that the whole model set belongs together
+    (``model_set.read_model_set``); raises ModelError naming the file that does not."""
+    return read_model_set(model_dir)
 
 
 class LDPPredictor:

@@ -1,13 +1,21 @@
-"""Export the learned IPM forces to ONNX (names match ``ldp_core.runtime.ipm_forces``)."""
+"""Export the learned IPM forces to ONNX (names match ``ldp_core.runtime.ipm_forces``) and
+write the model set's manifest ``ldp.json`` (``ldp_core.runtime.model_set``)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
 from torch import nn
 
+from ..errors import ModelError
+from ..physics.rollout import PhysicsConfig
 from ..runtime.ipm_forces import INTERACTION, ROD_LENGTH, SELF_FORCE, ipm_file
+from ..runtime.model_files import read_sidecar
+from ..runtime.model_set import write_manifest
+from ..runtime.restoration import MODEL_FILES
 from .export import export_onnx
 from .ipm_model import IPMNets
 
@@ -22,8 +30,13 @@ class _Single(nn.Module):
 
 
 def export_ipm(nets: IPMNets, out_dir: Path, meta: dict, prefix: str = "ipm") -> list[Path]:
-    """Write the three IPM networks as ``<prefix>_*.onnx`` + sidecars; returns the paths."""
+    """Write the three IPM networks as ``<prefix>_*.onnx`` + sidecars; returns the paths.
+
+    Every sidecar's meta is ``meta`` plus the set's learned friction μ (``friction_mu``,
+    N·s/m), which ``ldp.json`` must repeat.
+    """
     nets = nets.float().eval()
+    meta = {**meta, "friction_mu": float(nets.mu().detach())}
     hidden = nets.config.lstm_hidden
     b = 3
     paths = [
@@ -54,3 +67,27 @@ def export_ipm(nets: IPMNets, out_dir: Path, meta: dict, prefix: str = "ipm") ->
         ),
     ]
     return paths
+
+
+def export_model_set(
+    out_dir: Path, ipm_sets: Mapping[str, tuple[IPMNets, PhysicsConfig]], meta: dict
+) -> Path:
+    """Export each scenario's IPM networks as ``ipm_<scenario>_*`` and write ``ldp.json``.
+
+    ipm_sets: ``{"single" | "group": (trained nets, physics settings it was trained
+    with)}``; meta: the training facts for every sidecar (``training_config`` with each
+    scenario's ``physics``, ``data_hash``, ...). The restoration networks must already be
+    in ``out_dir``: their ``run_id`` becomes the run id of the IPM sidecars and of the set.
+    Returns the manifest path; ``ModelError`` if the files do not belong together.
+    """
+    out_dir = Path(out_dir)
+    run_id = read_sidecar(out_dir / MODEL_FILES["lower_decoder"])["meta"].get("run_id")
+    if not run_id:
+        raise ModelError(f"{out_dir / MODEL_FILES['lower_decoder']} records no run_id")
+    ipm = {}
+    for scenario, (nets, physics) in ipm_sets.items():
+        prefix = f"ipm_{scenario}"
+        paths = export_ipm(nets, out_dir, {**meta, "run_id": run_id}, prefix)
+        mu = read_sidecar(paths[0])["meta"]["friction_mu"]
+        ipm[scenario] = {"prefix": prefix, "friction_mu": mu, "physics": asdict(physics)}
+    return write_manifest(out_dir, ipm)

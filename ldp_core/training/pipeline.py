@@ -4,7 +4,8 @@ Stages: (1) single-person IPM forces (LSTM self-force, rod length, μ) through
 rollouts; (2) a copy for groups: optional interaction pre-training on the derived
 interaction force (off: it hurt on validation), then the whole copy, interaction MLP
 included, fine-tuned through group rollouts; (3) body restoration (CVAE-lower/upper + samplers);
-(4) ONNX export with sidecars and the ``ldp.json`` manifest. Every choice of
+(4) ONNX export with sidecars and the ``ldp.json`` manifest (every file with its SHA-256
+and the run id, ``runtime.model_set``). Every choice of
 checkpoint is made on the validation trials carved from the training split.
 """
 
@@ -21,9 +22,8 @@ import torch
 
 from ..data import load_trials, resolve_data_dir
 from ..physics.rollout import PhysicsConfig
-from ..runtime.model_files import data_hash, git_commit
-from ..runtime.predictor import MANIFEST, MANIFEST_VERSION
-from .export_ipm import export_ipm
+from ..runtime.model_files import data_hash
+from .export_ipm import export_model_set
 from .ipm_model import IPMNetConfig, IPMNets
 from .splits import carve_validation
 from .train_group import pretrain_interaction
@@ -36,7 +36,8 @@ GROUP_PHYSICS = PhysicsConfig(keep_friction_in_window=True)
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Every stage's settings; defaults are the full training (≈ 1 h on 2 CPU cores)."""
+    """Every stage's settings; defaults are the full training (the shipped run took 28 min
+    with ``threads=1`` on a 2-core x86_64 machine: ``models/training_summary.json``)."""
 
     nets: IPMNetConfig = field(default_factory=IPMNetConfig)
     single: IPMTrainConfig = field(
@@ -126,21 +127,11 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
         "fit_trials": {s: [t.name for t in split[s][0]] for s in split},
         "validation_trials": {s: [t.name for t in split[s][1]] for s in split},
     }
-    ipm = {}
-    for scenario, trained, physics in (("single", nets, SINGLE_PHYSICS),
-                                       ("group", group_nets, GROUP_PHYSICS)):  # fmt: skip
-        prefix = f"ipm_{scenario}"
-        export_ipm(trained, out_dir, meta, prefix)
-        mu = float(trained.mu().detach())
-        ipm[scenario] = {"prefix": prefix, "friction_mu": mu, "physics": asdict(physics)}
-    manifest = {
-        "format_version": MANIFEST_VERSION,
-        "ipm": ipm,
-        "initial_velocity": "zero",
-        "git_commit": git_commit(),
-        "data_hash": meta["data_hash"],
+    ipm_sets = {
+        "single": (nets, config.single.physics),
+        "group": (group_nets, config.group.physics),
     }
-    (out_dir / MANIFEST).write_text(json.dumps(manifest, indent=2))
+    export_model_set(out_dir, ipm_sets, meta)
     summary = {
         "seconds": time.time() - start,
         "machine": f"{platform.machine()} {platform.processor() or ''} "

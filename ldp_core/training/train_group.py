@@ -1,9 +1,16 @@
-"""Group stage: the interaction MLP on top of the single-person model (spec §5).
+"""Group stage helpers: pre-training the interaction MLP (spec §5).
 
-1. Pre-training (optional): the MLP's summed pair forces regress the data's derived
-   ``interaction_force`` minus the analytic interaction, on recorded IPM states.
-2. Rollout fine-tuning: only the interaction MLP is optimised, through full group
-   rollouts (``train_ipm.train_rollouts``), so its gradient flows through the physics.
+The group stage (``pipeline.train_all``) works on a copy of the single-person model:
+
+1. Pre-training (optional, off by default: ``TrainConfig.pretrain_iterations = 0``): the
+   interaction MLP's summed pair forces regress the data's derived ``interaction_force``
+   minus the analytic interaction, on recorded IPM states (``pretrain_interaction``).
+2. Rollout fine-tuning of the *whole* copy (LSTM self-force, rod MLP, μ and interaction
+   MLP) through full group rollouts (``train_ipm.train_rollouts``), so every gradient
+   flows through the physics. On validation this beat training the interaction MLP
+   alone (``docs/ablation_ipm.json``); single people keep the uncopied model.
+
+Forces in N and N·m, positions in m, 60 Hz.
 """
 
 from __future__ import annotations

@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import DataError, SceneError, SkeletonMismatchError
+from .fileio import write_atomic
 from .rotations import euler_zyx_deg_to_matrix, matrix_to_euler_zyx_deg
 from .skeleton import DT, JOINT_NAMES, NUM_JOINTS, PARENTS
 
@@ -279,18 +279,4 @@ def write_bvh(path: str | os.PathLike, motion: Motion) -> None:
     header = _hierarchy_text(motion.offsets * MM_PER_M)
     header += ["MOTION", f"Frames: {motion.num_frames}", f"Frame Time: {motion.frame_time:.6f}"]
     text = "\r\n".join(header) + "\r\n" + body.getvalue()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise DataError(f"cannot write BVH file {path}: {exc}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="ascii", newline="") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise DataError(f"cannot write BVH file {path}: {exc}") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomic(path, text.encode("ascii"), what="BVH file")

@@ -4,21 +4,23 @@
 --model DIR) [--out results.json] [--save-predictions DIR] [--by-label]`` evaluates a
 predictor on FZJ Push (metrics in m, FSE in cm; see ``ldp_core.metrics``). Results go to
 stdout as a table, progress to stderr. Errors a user can cause (``LDPError``) are printed
-without traceback and exit with status 2.
+without traceback and exit with status 2; Ctrl-C prints one line and exits with 130.
+``ldp --version`` prints the package version.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
+from . import __version__
 from .data import load_trials, resolve_data_dir
 from .errors import DataError, LDPError, ModelError
 from .evaluate import FrozenPredictor, Predictor, evaluate
+from .farm.cli import add_farm_parser
+from .fileio import write_atomic
 
 BASELINES = {"frozen": FrozenPredictor}
 _COLUMNS = (
@@ -33,6 +35,7 @@ _COLUMNS = (
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ldp", description="LDP motion prediction tools.")
+    parser.add_argument("--version", action="version", version=f"ldp {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     ev = commands.add_parser("evaluate", help="Evaluate a predictor on FZJ Push (spec section 7).")
     ev.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
@@ -49,6 +52,7 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="With --model: skip the foot-contact cleanup after restoration.",
     )
+    add_farm_parser(commands)
     return parser
 
 
@@ -81,18 +85,14 @@ def format_table(results: dict, by_label: bool = False) -> str:
 
 
 def _write_json(path: Path, payload: dict) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            json.dump(payload, handle, indent=2)
-            handle.write("\n")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise DataError(f"cannot write results to {path}: {exc}") from None
+    write_atomic(path, json.dumps(payload, indent=2) + "\n", what="results")
 
 
 def _evaluate_command(args: argparse.Namespace) -> int:
+    if args.out and Path(args.out).is_dir():
+        raise DataError(
+            f"--out {args.out} is a folder; give a file name, e.g. {args.out}/results.json"
+        )
     data_dir = resolve_data_dir(args.data)
     split = None if args.split == "all" else args.split
     if args.baseline:
@@ -124,9 +124,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "evaluate":
             return _evaluate_command(args)
+        if args.command == "farm":
+            return args.farm_run(args)
     except LDPError as exc:
         print(f"ldp: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("ldp: interrupted", file=sys.stderr)
+        return 130
     return 1
 
 

@@ -3,6 +3,11 @@
     python scripts/benchmark_inference.py --models models/ [--data ../shared/data/fzj_push] \
         [--repeats 5] [--people 13] [--spacing 0.35] [--json out/benchmark.json]
 
+``docs/benchmark_inference.json``, which ``scripts/make_results.py --benchmark`` turns into
+the speed section of docs/RESULTS.md, is refreshed with
+``python scripts/benchmark_inference.py --models models/ --repeats 5 --json
+docs/benchmark_inference.json`` (on an otherwise idle machine).
+
 Three workloads, each run once untimed (warm-up) and then ``--repeats`` times:
 
 * a synthetic line of ``--people`` (13) people, 0.35 m apart along +x (the walking
@@ -38,6 +43,7 @@ import numpy as np
 from ldp_core.bvh import Motion
 from ldp_core.data import Trial, load_trials, resolve_data_dir
 from ldp_core.errors import LDPError, SceneError
+from ldp_core.fileio import write_atomic
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.rollout import rollout
 from ldp_core.skeleton import ANKLES
@@ -294,11 +300,14 @@ def main(argv: list[str] | None = None) -> int:
     print(render(results, info, load_seconds, args))
     if args.json:
         path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
         report = {"models": str(args.models), "repeats": args.repeats, "machine": info}
         report["load_predictor_seconds"] = load_seconds
         report |= {"workloads": results, "peak_memory_mib": peak_memory_mib()}
-        path.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+        try:
+            write_atomic(path, json.dumps(report, indent=1) + "\n", what="the benchmark JSON")
+        except LDPError as exc:
+            print(f"benchmark_inference: error: {exc}", file=sys.stderr)
+            return 2
         log(f"[benchmark] wrote {path}")
     return 0
 

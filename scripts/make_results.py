@@ -1,14 +1,20 @@
-"""Write docs/RESULTS.md from evaluations run now, never from typed numbers.
+"""Write docs/RESULTS.md (and docs/results.json) from evaluations run now, never from typed
+numbers.
 
     .venv/bin/python scripts/make_results.py --data ../shared/data/fzj_push --models models/ \
-        [--models-25 models_25/] [--training-log models/training_summary.json] \
-        --out docs/RESULTS.md
+        [--models-25 models/fraction_25/] [--training-log models/training_summary.json] \
+        [--benchmark docs/benchmark_inference.json] --out docs/RESULTS.md
 
 Runs ``ldp_core.evaluate.evaluate`` in-process on the eval split of both scenarios for the
 frozen-pose baseline, the model in ``--models`` (when it holds ``ldp.json``; loaded with
 ``ldp_core.runtime.predictor.load_predictor``) and, when given, the 25 % data model. The
 page states the date, the git commit and this command; the only numbers typed here are the
 paper's reference rows of spec §7, labelled as such. Metrics in m, FSE in cm.
+
+Beside the page it writes ``results.json`` (``--json`` to put it elsewhere): the same
+evaluation results at full precision with the page's provenance, which
+``tests/core/test_shipped_results.py`` reproduces from the shipped models. The speed
+section needs ``--benchmark``, the JSON written by ``scripts/benchmark_inference.py --json``.
 
 When the figures folder (``--figures``, default ``img/`` beside ``--out``) holds PNG files,
 written by ``scripts/plot_results.py``, the page embeds them with relative links, with the
@@ -26,7 +32,6 @@ import platform
 import shlex
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -34,6 +39,7 @@ from pathlib import Path
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.errors import LDPError, ModelError
 from ldp_core.evaluate import FrozenPredictor, Predictor, evaluate
+from ldp_core.fileio import write_atomic
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ("single", "group")
@@ -76,6 +82,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, help="Markdown file to write.")
     parser.add_argument("--benchmark", help="JSON of scripts/benchmark_inference.py --json.")
     parser.add_argument("--save-json", metavar="DIR", help="Also write each evaluation's JSON.")
+    parser.add_argument(
+        "--json", metavar="FILE", help="Results as JSON (default: results.json beside --out)."
+    )
     parser.add_argument(
         "--figures", metavar="DIR", help="PNG pictures to embed (default: img/ beside --out)."
     )
@@ -123,11 +132,26 @@ def _load_model(model_dir: Path, foot_contact: bool = True) -> Predictor:
     return load_predictor(model_dir, foot_contact=foot_contact)
 
 
+def build_predictors(model_dir: Path | None, model_25_dir: Path | None) -> dict[str, Predictor]:
+    """The page's predictors in table order: the model with and without foot-contact
+    cleanup, the 25 % model (each where its folder is given) and the frozen pose."""
+    predictors: dict[str, Predictor] = {}
+    if model_dir is not None:
+        predictors["model"] = _load_model(model_dir)
+        predictors["model_raw"] = _load_model(model_dir, foot_contact=False)
+    if model_25_dir is not None:
+        predictors["model_25"] = _load_model(model_25_dir)
+    predictors["frozen"] = FrozenPredictor()
+    return predictors
+
+
 def model_status(model_dir: str | None) -> tuple[Path | None, str]:
     """(folder, description) of a model folder; folder is None when it holds no model."""
     if model_dir is None:
         return None, "not requested"
     path = Path(model_dir)
+    if path.is_file():
+        raise ModelError(f"expected a model folder, got the file {path} (give its folder)")
     if not (path / MANIFEST).is_file():
         return None, f"not available ({path / MANIFEST} not found)"
     return path, f"{path}"
@@ -424,14 +448,17 @@ def figures_section(figures: dict | None) -> list[str]:
     return lines
 
 
+PREDICTOR_NAMES = {
+    "model": "LDP (this project)",
+    "model_raw": "LDP without foot-contact cleanup",
+    "model_25": "LDP, 25 % data (this project)",
+    "frozen": "frozen pose (measured)",
+}
+
+
 def render(results: dict, context: dict) -> str:
     """The whole RESULTS.md as text. ``context`` holds provenance and model descriptions."""
-    names = {
-        "model": "LDP (this project)",
-        "model_raw": "LDP without foot-contact cleanup",
-        "model_25": "LDP, 25 % data (this project)",
-        "frozen": "frozen pose (measured)",
-    }
+    names = PREDICTOR_NAMES
     lines = [
         "# Results",
         "",
@@ -489,12 +516,28 @@ def render(results: dict, context: dict) -> str:
 # ----------------------------------------------------------------------------- entry point
 
 
-def _write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
+def display_path(path: Path, base: Path = REPO_ROOT) -> str:
+    """``path`` relative to the repository when it lies next to it (no machine-specific
+    prefix in committed pages), else absolute."""
+    path = Path(path).resolve()
+    try:
+        path.relative_to(base.parent)
+    except ValueError:
+        return str(path)
+    return Path(os.path.relpath(path, base)).as_posix()
+
+
+def results_document(results: dict, context: dict) -> dict:
+    """What ``results.json`` holds: provenance and the full-precision evaluation results
+    ``{scenario: {predictor: evaluate(...) result + "seconds", "predictor"}}``."""
+    keys = ("date", "commit", "command", "data_dir", "data_hash", "model", "model_25")
+    return {
+        "format_version": 1,
+        **{k: context[k] for k in keys},
+        "names": dict(PREDICTOR_NAMES),
+        "precision": {"tables": 3, "targets": 4},
+        "results": results,
+    }
 
 
 def _read_summary(path: str) -> dict:
@@ -512,13 +555,7 @@ def main(argv: list[str] | None = None) -> int:
         data_dir = resolve_data_dir(args.data)
         model_dir, model_text = model_status(args.models)
         model_25_dir, model_25_text = model_status(args.models_25)
-        predictors: dict[str, Predictor] = {}
-        if model_dir is not None:
-            predictors["model"] = _load_model(model_dir)
-            predictors["model_raw"] = _load_model(model_dir, foot_contact=False)
-        if model_25_dir is not None:
-            predictors["model_25"] = _load_model(model_25_dir)
-        predictors["frozen"] = FrozenPredictor()
+        predictors = build_predictors(model_dir, model_25_dir)
         summary = _read_summary(args.training_log) if args.training_log else None
         bench = _read_summary(args.benchmark) if args.benchmark else None
         results = run_evaluations(data_dir, predictors, log=log)
@@ -529,7 +566,7 @@ def main(argv: list[str] | None = None) -> int:
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "commit": git_state(),
         "command": shlex.join(["python", "scripts/make_results.py", *argv]),
-        "data_dir": str(data_dir),
+        "data_dir": display_path(data_dir),
         "data_hash": data_fingerprint(data_dir),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.system()}, "
         f"Python {platform.python_version()}",
@@ -543,13 +580,21 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     figures_dir = Path(args.figures) if args.figures else out.parent / "img"
     context["figures"] = find_figures(figures_dir, out.parent)
-    _write_text(out, render(results, context))
-    if args.save_json:
-        for scenario, evals in results.items():
-            for name, result in evals.items():
-                target = Path(args.save_json) / f"{name}_{scenario}.json"
-                _write_text(target, json.dumps({**result, "data_dir": str(data_dir)}, indent=2))
-    log(f"wrote {out}")
+    json_path = Path(args.json) if args.json else out.parent / "results.json"
+    try:
+        write_atomic(out, render(results, context), what="the results page")
+        document = json.dumps(results_document(results, context), indent=1) + "\n"
+        write_atomic(json_path, document, what="the results JSON")
+        if args.save_json:
+            for scenario, evals in results.items():
+                for name, result in evals.items():
+                    target = Path(args.save_json) / f"{name}_{scenario}.json"
+                    payload = {**result, "data_dir": context["data_dir"]}
+                    write_atomic(target, json.dumps(payload, indent=2), what="results")
+    except LDPError as exc:
+        print(f"make_results: error: {exc}", file=sys.stderr)
+        return 2
+    log(f"wrote {out} and {json_path}")
     return 0
 
 

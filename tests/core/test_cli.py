@@ -1,10 +1,20 @@
-"""The ``ldp evaluate`` command."""
+"""The ``ldp`` command: ``ldp evaluate``, ``--version``, errors, Ctrl-C, output files."""
 
 import json
+import os
+import re
+import signal
+import stat
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import ldp_core
+from ldp_core import cli
 from ldp_core.bvh import read_bvh
 from ldp_core.cli import main
 from ldp_core.data import load_trials
@@ -16,8 +26,15 @@ def test_frozen_evaluation_writes_json_and_predictions(data_dir, tmp_path, capsy
     out = tmp_path / "results" / "frozen.json"
     preds = tmp_path / "preds"
     argv = ["evaluate", "--data", str(data_dir), "--scenario", "group", "--baseline", "frozen"]
-    code = main(argv + ["--out", str(out), "--save-predictions", str(preds), "--by-label"])
+    old_umask = os.umask(0o027)
+    try:
+        code = main(argv + ["--out", str(out), "--save-predictions", str(preds), "--by-label"])
+    finally:
+        os.umask(old_umask)
     assert code == 0
+    # Outputs follow the umask (0o666 & ~0o027), like any file the user's tools write.
+    assert stat.S_IMODE(out.stat().st_mode) == 0o640
+    assert {stat.S_IMODE(p.stat().st_mode) for p in preds.rglob("*.bvh")} == {0o640}
     captured = capsys.readouterr()
     assert "MPJPE m" in captured.out and "medium" in captured.out
     assert "[14/14]" in captured.err
@@ -58,21 +75,70 @@ def test_user_errors_exit_with_status_2_without_traceback(tmp_path, capsys):
 
 
 @pytest.mark.data
-def test_missing_model_is_a_clear_error(data_dir, tmp_path, capsys):
-    code = main(
-        [
-            "evaluate",
-            "--data",
-            str(data_dir),
-            "--scenario",
-            "single",
-            "--model",
-            str(tmp_path / "m"),
-        ]
-    )
-    assert code == 2
+@pytest.mark.parametrize(
+    ("model", "message"),
+    [
+        ("m", r"model folder \S*m does not exist"),
+        (
+            "models/ldp.json",
+            r"expected a model folder, got the file \S*ldp\.json \(give its folder",
+        ),
+        ("empty", r"\S*empty is not an LDP model folder: it has no ldp\.json"),
+    ],
+)
+def test_model_path_errors_say_what_is_wrong(data_dir, tmp_path, capsys, model, message):
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "ldp.json").write_text("{}")
+    argv = ["evaluate", "--data", str(data_dir), "--scenario", "single"]
+    assert main([*argv, "--model", str(tmp_path / model)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("ldp: error:") and "Traceback" not in err
+    assert err.count("\n") == 1 and re.match(r"ldp: error: " + message, err), err
+
+
+def test_out_pointing_at_a_folder_is_refused_and_leaves_no_file(tmp_path, capsys):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    argv = ["evaluate", "--scenario", "single", "--baseline", "frozen", "--out", str(folder)]
+    assert main([*argv, "--data", str(tmp_path / "none")]) == 2
+    assert f"ldp: error: --out {folder} is a folder; give a file name" in capsys.readouterr().err
+    assert list(folder.iterdir()) == []
+
+
+def test_version_matches_the_package_metadata(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    pyproject = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())
+    assert capsys.readouterr().out == f"ldp {pyproject['project']['version']}\n"
+    assert ldp_core.__version__ == pyproject["project"]["version"]
+
+
+def test_ctrl_c_prints_one_line_and_exits_130(monkeypatch, capsys):
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_evaluate_command", interrupted)
+    assert main(["evaluate", "--scenario", "single", "--baseline", "frozen"]) == 130
+    assert capsys.readouterr().err == "ldp: interrupted\n"
+
+
+@pytest.mark.data
+def test_sigint_during_an_evaluation(data_dir):
+    """A real SIGINT while trials are being evaluated: status 130, no traceback."""
+    argv = [sys.executable, "-m", "ldp_core.cli", "evaluate", "--data", str(data_dir)]
+    models = Path(__file__).parents[2] / "models"
+    argv += ["--scenario", "group", "--model", str(models), "--split", "all"]  # ~0.3 s a trial
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lines = []
+    for line in proc.stderr:
+        lines.append(line)
+        if line.startswith("[1/"):
+            proc.send_signal(signal.SIGINT)
+            break
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=60) == 130, "".join(lines) + rest
+    assert rest.endswith("ldp: interrupted\n") and "Traceback" not in rest
 
 
 def test_baseline_and_model_are_exclusive():

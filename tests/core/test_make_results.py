@@ -78,7 +78,20 @@ def test_frozen_only_page(make_results, data_dir, tmp_path, capsys):
     assert "| machine | test machine |" in text
     assert _row(text, "Training", "ipm_single")[:2] == ["60", "0.1234"]
     assert "ipm_single / val_hip: 9 entries" in text and "* odd: [1, 2]" in text
-    assert "wrote" in capsys.readouterr().err
+    assert f"wrote {out} and {out.parent / 'results.json'}" in capsys.readouterr().err
+
+    # results.json: the same numbers at full precision, the page's provenance, and the
+    # page's tables render from it exactly.
+    document = json.loads((out.parent / "results.json").read_text())
+    assert set(document["results"]["single"]) == {"frozen"}
+    frozen = document["results"]["single"]["frozen"]["metrics"]
+    assert f"{frozen['mpjpe']:.3f}" == single[0] and frozen["person_frames"] == 897
+    assert f"* command: `{document['command']}`" in text
+    for scenario in ("single", "group"):
+        evals = document["results"][scenario]
+        block = make_results.scenario_section(scenario, evals, document["names"])
+        assert "\n".join(block) in text
+    assert document["data_dir"] == make_results.display_path(data_dir)
 
 
 def test_training_section_tolerates_any_shape(make_results):
@@ -98,6 +111,8 @@ def test_broken_model_or_log_is_a_clear_error(make_results, data_dir, tmp_path, 
     argv = ["--data", str(data_dir), "--out", str(out)]
     assert make_results.main([*argv, "--models", str(model)]) == 2
     assert capsys.readouterr().err.startswith("make_results: error:")
+    assert make_results.main([*argv, "--models", str(model / "ldp.json")]) == 2
+    assert "expected a model folder, got the file" in capsys.readouterr().err
     missing = str(tmp_path / "none.json")
     assert make_results.main([*argv, "--models", str(tmp_path), "--training-log", missing]) == 2
     assert "training summary" in capsys.readouterr().err
@@ -155,3 +170,13 @@ def test_no_figures_means_no_figures_section(make_results, tmp_path):
         make_results.figures_section(make_results.find_figures(tmp_path / "img", tmp_path))
     )
     assert "no index.json with captions" in text and "![a.png](img/a.png)" in text
+
+
+def test_display_path_hides_the_machine_prefix(make_results, tmp_path):
+    root = make_results.REPO_ROOT
+    assert make_results.display_path(root.parent / "shared" / "data") == "../shared/data"
+    assert make_results.display_path(root / "models") == "models"
+    outside = Path("/") / "opt" / "fzj"
+    if outside.resolve().is_relative_to(root.parent):
+        pytest.skip("the repository lies at the file system root")
+    assert make_results.display_path(outside) == str(outside.resolve())

@@ -6,14 +6,23 @@ Needs numpy + onnxruntime; the tiny test network is built with the ``onnx`` help
 
 from __future__ import annotations
 
+import datetime as dt
+import hashlib
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ldp_core.errors import DataError, ModelError
-from ldp_core.runtime.model_files import OnnxModel, data_hash, tensor_spec, write_sidecar
+from ldp_core.runtime.model_files import (
+    OnnxModel,
+    data_hash,
+    git_commit,
+    tensor_spec,
+    write_sidecar,
+)
 
 onnx = pytest.importorskip("onnx")
 from onnx import TensorProto, helper, numpy_helper  # noqa: E402
@@ -64,8 +73,12 @@ def test_load_and_run(tmp_path):
     np.testing.assert_allclose(out["prediction"], x @ WEIGHT + 1.0, rtol=1e-6)
     sidecar = json.loads(path.with_suffix(".json").read_text())
     assert sidecar["inputs"] == [{"name": "features", "shape": ["batch", 3], "dtype": "float32"}]
-    assert len(sidecar["sha256"]) == 64 and sidecar["format_version"] == 1
-    assert sidecar["git_commit"] and sidecar["created"]
+    assert sidecar["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert sidecar["format_version"] == 1 and sidecar["file"] == "affine.onnx"
+    assert sidecar["git_commit"] == git_commit()
+    assert re.fullmatch(r"[0-9a-f]{40}|unknown", sidecar["git_commit"])
+    created = dt.datetime.fromisoformat(sidecar["created"])
+    assert abs((dt.datetime.now(dt.UTC) - created).total_seconds()) < 300
 
 
 def test_missing_sidecar(tmp_path):
@@ -129,6 +142,6 @@ def test_data_hash(tmp_path):
     with pytest.raises(DataError, match="MANIFEST.sha256"):
         data_hash(tmp_path)
     (tmp_path / "MANIFEST.sha256").write_text("abc  a.bvh\n")
-    first = data_hash(tmp_path)
+    assert data_hash(tmp_path) == hashlib.sha256(b"abc  a.bvh\n").hexdigest()
     (tmp_path / "MANIFEST.sha256").write_text("abd  a.bvh\n")
-    assert len(first) == 64 and data_hash(tmp_path) != first
+    assert data_hash(tmp_path) == hashlib.sha256(b"abd  a.bvh\n").hexdigest()

@@ -19,6 +19,7 @@ import os
 import sys
 from pathlib import Path
 
+from ..errors import SceneError
 from .bake_tasks import RUNNERS, BakeOptions, BakePlan, plan_bake_tasks, shell_command
 from .errors import FarmError
 
@@ -75,8 +76,9 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
 def run_farm(args: argparse.Namespace) -> int:
     """Run ``ldp farm submit`` or ``ldp farm commands``; returns the exit status."""
     plan = plan_bake_tasks(args.scenes, args.out, blend=args.blend)
+    local_root = "{" not in args.ldp_root  # else a Flamenco variable such as {ldp_root}
     options = BakeOptions(
-        ldp_root=args.ldp_root,
+        ldp_root=str(Path(args.ldp_root).resolve()) if local_root else args.ldp_root,
         runner=args.runner,
         blender=getattr(args, "blender", "blender"),
         python=getattr(args, "python", sys.executable),
@@ -129,4 +131,7 @@ def _check_scenes(plan: BakePlan) -> None:
     from ..scene import load_scene
 
     for task in plan.tasks:
-        load_scene(task.scene)
+        try:
+            load_scene(task.scene)
+        except SceneError as exc:
+            raise SceneError(f"scene file {task.scene}: {exc}") from None

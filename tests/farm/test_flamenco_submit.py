@@ -1,0 +1,257 @@
+"""``ldp farm submit`` against a stand-in Flamenco Manager on 127.0.0.1 (fake_manager.py)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from http.server import HTTPServer, SimpleHTTPRequestHandler
+from threading import Thread
+
+import pytest
+from conftest import JOB_SCRIPT, SANDBOX
+from fake_manager import FakeManager
+
+from ldp_core.cli import main
+
+
+def submit(manager_url: str, scenes: list[str], out: str, ldp_root, *extra: str) -> list[str]:
+    return [
+        "farm",
+        "submit",
+        "--manager",
+        manager_url,
+        "--job-type",
+        "ldp-bake",
+        *scenes,
+        "--out",
+        out,
+        "--ldp-root",
+        str(ldp_root),
+        "--poll-interval",
+        "0",
+        *extra,
+    ]
+
+
+def submitted_body(manager: FakeManager) -> dict:
+    (body,) = [body for method, path, body in manager.requests if method == "POST"]
+    return body
+
+
+def test_all_tasks_complete(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json", "crowd/b.json", "crowd/c.json"])
+    with FakeManager() as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    assert manager.submitted_statuses == ["queued"]
+    body = submitted_body(manager)
+    assert body["type"] == "ldp-bake" and body["priority"] == 50
+    assert body["name"] == "ldp-bake of 3 scenes"
+    assert body["submitter_platform"] == "linux" if sys.platform == "linux" else True
+    assert body["type_etag"] == manager.job_types[0]["etag"]
+    assert body["settings"] == {
+        "scene_dir": str(tmp_path / "scenes"),
+        "scenes": json.dumps(["a.json", "crowd/b.json", "crowd/c.json"]),
+        "out_dir": str(tmp_path / "out"),
+        "ldp_root": str(ldp_root),
+        "runner": "blender",
+    }
+    (job_id,) = manager.jobs
+    assert [t["status"] for t in manager.tasks[job_id]] == ["completed"] * 3
+    assert f"job {job_id} completed: 3 scenes baked into {tmp_path / 'out'}" in out
+    assert "bake-crowd/b: active" in err and "bake-crowd/b: completed" in err
+    # The order of the calls is the documented one: version, job types, submit, polls.
+    paths = [path for _, path, _ in manager.requests]
+    assert paths[:3] == ["/api/v3/version", "/api/v3/jobs/types", "/api/v3/jobs"]
+
+
+def test_failed_task_is_reported_by_name(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json", "b.json", "c.json"])
+    with FakeManager(fail=frozenset({"bake-b"})) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    (job_id,) = manager.jobs
+    assert status == 2
+    assert manager.jobs[job_id]["status"] == "failed"  # 1 of 3 is over Flamenco's 10 %
+    assert "bake-b: soft-failed" in err  # the first failure is retried
+    last = err.strip().splitlines()[-1]
+    assert last.startswith(f"ldp: error: job {job_id} ended failed: 1 of 3 bake tasks failed: ")
+    assert f"bake-b (scene {tmp_path / 'scenes' / 'b.json'})" in last
+    assert "1 canceled: bake-c" in last
+    assert f"{manager.url}/app/jobs/{job_id}" in last
+
+
+def test_few_failures_keep_the_job_active_but_the_submitter_stops(
+    write_scenes, ldp_root, tmp_path, capsys
+):
+    """Below 10 % failed tasks Flamenco leaves the job active; every task has ended."""
+    scenes = write_scenes([f"s{i:02d}.json" for i in range(12)])
+    with FakeManager(fail=frozenset({"bake-s04"})) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    (job_id,) = manager.jobs
+    assert status == 2
+    assert manager.jobs[job_id]["status"] == "active"
+    statuses = [t["status"] for t in manager.tasks[job_id]]
+    assert statuses.count("completed") == 11 and statuses[4] == "failed"
+    assert "ended active: 1 of 12 bake tasks failed: bake-s04 (scene" in err
+
+
+def test_soft_failed_task_retried_elsewhere_completes(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json", "b.json"])
+    with FakeManager(flaky=frozenset({"bake-a"})) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    assert status == 0, err
+    assert "bake-a: soft-failed" in err and "bake-a: completed" in err
+
+
+def test_stale_type_etag_is_refused(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    with FakeManager(stale_after_listing=True) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    assert status == 2
+    assert manager.jobs == {}
+    assert "refused the job" in err and "stale type_etag" in err
+
+
+def test_missing_job_type_names_the_scripts_folder(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    other = [{"name": "simple-blender-render", "label": "Render", "settings": []}]
+    with FakeManager(job_types=other) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "has no job type 'ldp-bake' (it has: simple-blender-render)" in err
+    assert "scripts/ folder" in err
+
+
+def test_job_type_with_other_settings_is_not_used(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    old = [
+        {
+            "name": "ldp-bake",
+            "label": "LDP Bake (old)",
+            "settings": [
+                {"key": "scene", "type": "string", "required": True},
+                {"key": "out_dir", "type": "string", "required": True},
+            ],
+        }
+    ]
+    with FakeManager(job_types=old) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    assert status == 2 and manager.jobs == {}
+    assert "does not match this submitter" in err and "'scene'" in err
+
+
+def test_unreachable_manager(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    with socket.socket() as probe:  # a port that nothing listens on once it is closed
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    url = f"http://127.0.0.1:{port}"
+    status = main(submit(url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith(f"ldp: error: cannot reach the Flamenco Manager at {url}: ")
+    assert "refused" in err.lower()
+
+
+def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+
+    class Quiet(SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    server = HTTPServer(("127.0.0.1", 0), lambda *a: Quiet(*a, directory=str(tmp_path)))
+    thread = Thread(target=server.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
+    thread.start()
+    try:
+        url = f"http://127.0.0.1:{server.server_address[1]}"
+        status = main(submit(url, scenes, str(tmp_path / "out"), ldp_root))
+    finally:
+        server.shutdown()
+        server.server_close()
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "GET /api/v3/version" in err or "/api/v3/version failed with HTTP 404" in err
+
+
+def test_busy_manager_is_asked_again(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    with FakeManager(busy_polls=2) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    assert status == 0, capsys.readouterr().err
+    assert manager.busy_polls == 0
+
+
+def test_timeout_leaves_the_job_running(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json", "b.json"])
+    with FakeManager() as manager:
+        extra = ("--timeout", "0", "--poll-interval", "0.01")
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root, *extra))
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "is still" in err and "keeps running on the farm" in err
+
+
+def test_no_wait_prints_the_job(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    with FakeManager() as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root, "--no-wait"))
+    out = capsys.readouterr().out
+    (job_id,) = manager.jobs
+    assert status == 0
+    assert out.strip() == f"job {job_id} queued: {manager.url}/app/jobs/{job_id}"
+    assert [path for _, path, _ in manager.requests][-1] == "/api/v3/jobs"
+
+
+def test_bad_manager_url(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    assert main(submit("manager:8080", scenes, str(tmp_path / "out"), ldp_root)) == 2
+    assert "--manager must be an http(s) URL" in capsys.readouterr().err
+
+
+def test_end_to_end_with_the_job_type_compiled_by_node(
+    node, write_scenes, ldp_root, tmp_path, capsys
+):
+    """The stand-in Manager compiles the submitted job with the real ldp_bake.js."""
+
+    def compile_with_node(settings: dict) -> list[str]:
+        done = subprocess.run(
+            [node, str(SANDBOX), str(JOB_SCRIPT)],
+            input=json.dumps({"name": "e2e", "settings": settings}),
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        result = json.loads(done.stdout)
+        if done.returncode != 0:
+            raise ValueError(result["error"])
+        return [task["name"] for task in result["tasks"]]
+
+    scenes = write_scenes(["x.json", "night/y.json"])
+    with FakeManager(compile_job=compile_with_node, fail=frozenset({"bake-night/y"})) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    assert status == 2
+    assert f"bake-night/y (scene {tmp_path / 'scenes' / 'night' / 'y.json'})" in err
+
+
+@pytest.mark.parametrize("runner_args", [(), ("--runner", "python")])
+def test_python_runner_sends_python_exe(write_scenes, ldp_root, tmp_path, capsys, runner_args):
+    scenes = write_scenes(["a.json"])
+    with FakeManager() as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "o"), ldp_root, *runner_args))
+    assert status == 0, capsys.readouterr().err
+    settings = submitted_body(manager)["settings"]
+    if runner_args:
+        assert settings["runner"] == "python" and settings["python_exe"] == "{ldp_python}"
+    else:
+        assert "python_exe" not in settings

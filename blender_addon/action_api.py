@@ -1,0 +1,92 @@
+"""The adapter's shim over Blender's three Action APIs.
+
+* 4.2–4.3: legacy actions only (``action.fcurves``, ``action.groups``).
+* 4.4–4.5: slotted, layered actions, legacy API still present.
+* 5.x: slotted, layered actions only (``strip.channelbag(slot).fcurves``).
+
+Everything that depends on the version is here; ``adapter.py`` calls these functions and
+never looks at ``action.fcurves`` or slots itself.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+#: Slotted/layered actions exist (Blender 4.4 and later).
+LAYERED = "layers" in bpy.types.Action.bl_rna.properties
+
+
+class CurveSet:
+    """Creates F-curves of one action for one object, grouped by channel group name."""
+
+    def __init__(self, obj, action):
+        if LAYERED:
+            slot = obj.animation_data.action_slot
+            layer = action.layers[0] if action.layers else action.layers.new("Layer")
+            strip = layer.strips[0] if layer.strips else layer.strips.new(type="KEYFRAME")
+            self._curves = strip.channelbag(slot, ensure=True).fcurves
+        else:
+            self._curves = action.fcurves
+            self._groups = action.groups
+
+    def new(self, data_path: str, index: int, group: str):
+        """A new, empty F-curve for ``data_path[index]`` in channel group ``group``."""
+        if LAYERED:
+            return self._curves.new(data_path, index=index, group_name=group)
+        if group not in self._groups:
+            self._groups.new(group)
+        return self._curves.new(data_path, index=index, action_group=group)
+
+
+def slot_identifier(obj) -> str:
+    """Identifier of the object's current action slot ('' before 4.4 or when none)."""
+    adt = obj.animation_data
+    if not LAYERED or adt is None or adt.action_slot is None:
+        return ""
+    return adt.action_slot.identifier
+
+
+def assign(obj, action, slot_id: str = "") -> None:
+    """Make ``action`` (or None) the object's active action, with slot ``slot_id`` if given."""
+    adt = obj.animation_data_create()
+    adt.action = action
+    if LAYERED and action is not None and slot_id:
+        slot = next((s for s in action.slots if s.identifier == slot_id), None)
+        if slot is not None:
+            adt.action_slot = slot
+
+
+def new_action(obj, name: str):
+    """A new empty action, assigned to ``obj`` (with its own object slot on 4.4+)."""
+    action = bpy.data.actions.new(name)
+    adt = obj.animation_data_create()
+    if LAYERED:
+        slot = action.slots.new(id_type="OBJECT", name=obj.name)
+        adt.action = action
+        adt.action_slot = slot
+    else:
+        adt.action = action
+    return action
+
+
+def stash(obj, action, slot_id: str, track_name: str) -> None:
+    """Keep ``action`` on a muted NLA track named ``track_name`` (as Blender's stash does)."""
+    track = obj.animation_data_create().nla_tracks.new()
+    track.name = track_name
+    start = int(action.frame_range[0])
+    strip = track.strips.new(action.name, start, action)
+    if LAYERED and slot_id and hasattr(strip, "action_slot"):
+        slot = next((s for s in action.slots if s.identifier == slot_id), None)
+        if slot is not None:
+            strip.action_slot = slot
+    track.mute = True
+
+
+def unstash(obj, track_name: str) -> None:
+    """Remove the NLA track ``track_name`` made by ``stash`` (no-op when absent)."""
+    adt = obj.animation_data
+    if adt is None:
+        return
+    track = adt.nla_tracks.get(track_name)
+    if track is not None:
+        adt.nla_tracks.remove(track)

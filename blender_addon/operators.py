@@ -1,0 +1,240 @@
+"""Operators (all under ``ldp.``). Each gathers its properties, calls one function, reports;
+they catch only ``ldp_core`` errors (``LDPError``), report them and return CANCELLED with
+the file unchanged."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import mathutils
+from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from . import bake, pushes, rig, runtime
+from .properties import PRESETS, PUSH_KINDS
+from .runtime import LDPError
+
+
+def _failed(op, exc: Exception) -> set:
+    op.report({"ERROR"}, f"LDP: {exc}")
+    return {"CANCELLED"}
+
+
+class LDP_OT_add_character(bpy.types.Operator):
+    """Add a character (22-joint rig with a mannequin) standing at the 3D cursor"""
+
+    bl_idname = "ldp.add_character"
+    bl_label = "Add Character"
+    bl_options = {"REGISTER", "UNDO"}
+
+    name: StringProperty(name="Name", default="Person", description="Name of the new character.")
+    height_m: FloatProperty(
+        name="Height",
+        default=0.0,
+        min=0.0,
+        soft_max=2.2,
+        subtype="DISTANCE",
+        description="Body height in metres; 0 keeps the default body's height.",
+    )
+    mass_kg: FloatProperty(
+        name="Mass", default=75.0, min=0.0, description="Body mass of the character in kilograms."
+    )
+    heading_deg: FloatProperty(
+        name="Heading",
+        default=0.0,
+        description="Direction the character faces, degrees from +x towards +y.",
+    )
+
+    def execute(self, context):
+        try:
+            from ldp_core.scene import default_pose
+
+            motion = default_pose(self.height_m or None)
+            obj = rig.build_character(context, self.name, motion, self.mass_kg)
+        except LDPError as exc:
+            return _failed(self, exc)
+        obj.location += context.scene.cursor.location
+        obj.rotation_euler = (0.0, 0.0, math.radians(self.heading_deg))
+        self.report({"INFO"}, f"LDP: added character '{obj.name}'")
+        return {"FINISHED"}
+
+
+class LDP_OT_import_bvh(bpy.types.Operator, ImportHelper):
+    """Import an FZJ BVH file (millimetres, Z-up, 22 joints) as a character"""
+
+    bl_idname = "ldp.import_bvh"
+    bl_label = "Import FZJ BVH"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".bvh"
+    filter_glob: StringProperty(default="*.bvh", options={"HIDDEN"})
+    mass_kg: FloatProperty(
+        name="Mass", default=75.0, min=0.0, description="Body mass of the character in kilograms."
+    )
+
+    def execute(self, context):
+        try:
+            obj = rig.import_fzj_bvh(context, self.filepath, self.mass_kg)
+        except LDPError as exc:
+            return _failed(self, exc)
+        self.report({"INFO"}, f"LDP: imported character '{obj.name}'")
+        return {"FINISHED"}
+
+
+class LDP_OT_add_push(bpy.types.Operator):
+    """Push the active character, starting at the current frame (direction from the view
+    when invoked in a 3D viewport)"""
+
+    bl_idname = "ldp.add_push"
+    bl_label = "Add Push"
+    bl_options = {"REGISTER", "UNDO"}
+
+    kind: EnumProperty(name="Kind", items=PUSH_KINDS[:2], description="How the push is given.")
+    preset: EnumProperty(
+        name="Strength", items=PRESETS, default="medium", description="Preset push strength."
+    )
+    direction_deg: FloatProperty(
+        name="Direction", default=0.0, description="World azimuth of the push in degrees."
+    )
+    force_N: FloatVectorProperty(
+        name="Force",
+        size=3,
+        default=(350.0, 0.0, 0.0),
+        description="Force vector in newtons (world axes).",
+    )
+    height_m: FloatProperty(
+        name="Height",
+        default=1.3,
+        min=0.0,
+        subtype="DISTANCE",
+        description="Contact height above the floor in metres.",
+    )
+    start_frame: IntProperty(
+        name="Start", default=-1, description="First Blender frame; -1 uses the current frame."
+    )
+    duration_frames: IntProperty(
+        name="Duration", default=12, min=1, description="Length of the push in Blender frames."
+    )
+
+    def invoke(self, context, event):
+        view = getattr(context, "region_data", None)
+        if view is not None:
+            forward = view.view_rotation @ mathutils.Vector((0.0, 0.0, -1.0))
+            self.direction_deg = math.degrees(math.atan2(forward.y, forward.x))
+            force = math.hypot(self.force_N[0], self.force_N[1])
+            angle = math.radians(self.direction_deg)
+            self.force_N = (force * math.cos(angle), force * math.sin(angle), self.force_N[2])
+        return self.execute(context)
+
+    def execute(self, context):
+        scene = context.scene
+        start = scene.frame_current if self.start_frame < 0 else self.start_frame
+        values = self.as_keywords(ignore=("start_frame",))
+        try:
+            push = pushes.add_push(scene.ldp, context.active_object, start_frame=start, **values)
+        except LDPError as exc:
+            return _failed(self, exc)
+        self.report({"INFO"}, f"LDP: added {push.name} on '{push.target.name}' at frame {start}")
+        return {"FINISHED"}
+
+
+class LDP_OT_remove_push(bpy.types.Operator):
+    """Remove the selected push"""
+
+    bl_idname = "ldp.remove_push"
+    bl_label = "Remove Push"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return len(context.scene.ldp.pushes) > 0
+
+    def execute(self, context):
+        settings = context.scene.ldp
+        settings.pushes.remove(min(settings.active_push_index, len(settings.pushes) - 1))
+        settings.active_push_index = max(0, settings.active_push_index - 1)
+        return {"FINISHED"}
+
+
+class LDP_OT_bake(bpy.types.Operator):
+    """Predict how the characters react to the pushes and bake it into a new action per
+    character (their previous actions are kept); Esc cancels"""
+
+    bl_idname = "ldp.bake"
+    bl_label = "Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
+        try:
+            summary = bake.bake(context.scene, runtime.predictor(context), self._progress(wm))
+        except LDPError as exc:
+            return _failed(self, exc)
+        finally:
+            wm.progress_end()
+        self.report({"INFO"}, summary)
+        return {"FINISHED"}
+
+    @staticmethod
+    def _progress(wm):
+        def progress(done: int, total: int) -> bool:
+            wm.progress_update(done / max(total, 1))
+            return True
+
+        return progress
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._job = bake.BakeJob(context.scene, runtime.predictor(context))
+        except LDPError as exc:
+            return _failed(self, exc)
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        self._job.start()
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+        wm = context.window_manager
+        wm.progress_update(self._job.fraction)
+        if not self._job.done:
+            return {"RUNNING_MODAL"}
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        try:
+            summary = self._job.finish()
+        except LDPError as exc:
+            return _failed(self, exc)
+        self.report({"INFO"}, summary)
+        return {"FINISHED"}
+
+
+class LDP_OT_clear_bake(bpy.types.Operator):
+    """Remove the LDP bake and give every character back the action it had before"""
+
+    bl_idname = "ldp.clear_bake"
+    bl_label = "Clear Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        count = bake.clear(context.scene)
+        self.report({"INFO"}, f"LDP: cleared the bake of {count} character(s)")
+        return {"FINISHED"}
+
+
+classes = (
+    LDP_OT_add_character,
+    LDP_OT_import_bvh,
+    LDP_OT_add_push,
+    LDP_OT_remove_push,
+    LDP_OT_bake,
+    LDP_OT_clear_bake,
+)
+register, unregister = bpy.utils.register_classes_factory(classes)

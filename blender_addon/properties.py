@@ -1,0 +1,218 @@
+"""Add-on state stored in the .blend file.
+
+* ``Scene.ldp`` (``LDP_PG_scene``): the pushes, floor friction, sampler seed, arrow display.
+* ``Object.ldp`` (``LDP_PG_object``): per character: whether the armature takes part, its
+  body mass (kg), and what a bake replaced (previous action, NLA stash, bone values), so
+  that Clear Bake restores the file as it was.
+
+Units: frames are Blender frames, forces N, torques N·m, heights and lengths m, angles
+degrees (world azimuth, counter-clockwise from +x seen from above, +z up).
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+PRESETS = (
+    ("weak", "Weak", "A weak push, calibrated on the data's weak trials"),
+    ("medium", "Medium", "A medium push, calibrated on the data's medium trials"),
+    ("strong", "Strong", "A strong push, calibrated on the data's strong trials"),
+)
+PUSH_KINDS = (
+    ("PRESET", "Preset", "A weak, medium or strong push in a horizontal direction"),
+    ("VECTOR", "Force", "A force vector in newtons, in world axes"),
+    (
+        "GENERALIZED",
+        "Generalized",
+        "Generalized pendulum forces per 60 Hz step, as read from a scene file",
+    ),
+)
+
+
+def _is_armature(_self, obj) -> bool:
+    return obj.type == "ARMATURE"
+
+
+class LDP_PG_force_row(bpy.types.PropertyGroup):
+    """One 60 Hz row of a generalized push."""
+
+    value: FloatVectorProperty(
+        name="Row",
+        size=4,
+        description="Generalized force [F_x N, F_y N, tau_theta N·m, tau_phi N·m] of one step.",
+    )
+
+
+class LDP_PG_push(bpy.types.PropertyGroup):
+    """A push on one character."""
+
+    target: PointerProperty(
+        name="Character",
+        type=bpy.types.Object,
+        poll=_is_armature,
+        description="The character (armature) that is pushed.",
+    )
+    start_frame: IntProperty(
+        name="Start",
+        default=10,
+        description="The Blender frame at which the push starts.",
+    )
+    duration_frames: IntProperty(
+        name="Duration",
+        default=12,
+        min=1,
+        description="How many Blender frames the push lasts.",
+    )
+    kind: EnumProperty(
+        name="Kind",
+        items=PUSH_KINDS,
+        default="PRESET",
+        description="How the push is given: a preset strength, a force vector or generalized rows.",
+    )
+    preset: EnumProperty(
+        name="Strength",
+        items=PRESETS,
+        default="medium",
+        description="The preset strength of the push.",
+    )
+    direction_deg: FloatProperty(
+        name="Direction",
+        default=0.0,
+        description="World azimuth the push points to, in degrees (0 = +x, 90 = +y).",
+    )
+    force_N: FloatVectorProperty(
+        name="Force",
+        size=3,
+        default=(350.0, 0.0, 0.0),
+        subtype="XYZ",
+        description="The force vector in newtons, in world axes.",
+    )
+    height_m: FloatProperty(
+        name="Height",
+        default=1.3,
+        min=0.0,
+        soft_max=2.2,
+        subtype="DISTANCE",
+        description="Height above the floor at which the push meets the body, in metres.",
+    )
+    rows: CollectionProperty(
+        type=LDP_PG_force_row,
+        description="Generalized force rows per 60 Hz step (scene files only).",
+    )
+
+
+class LDP_PG_saved_bone(bpy.types.PropertyGroup):
+    """The values of one pose bone before a bake (its name is the bone's)."""
+
+    rotation_mode: StringProperty(description="The bone's rotation mode before the bake.")
+    location: FloatVectorProperty(size=3, description="The bone's location before the bake.")
+    rotation_quaternion: FloatVectorProperty(
+        size=4, description="The bone's quaternion rotation before the bake."
+    )
+    rotation_euler: FloatVectorProperty(
+        size=3, description="The bone's Euler rotation before the bake."
+    )
+    rotation_axis_angle: FloatVectorProperty(
+        size=4, description="The bone's axis-angle rotation before the bake."
+    )
+    scale: FloatVectorProperty(size=3, description="The bone's scale before the bake.")
+
+
+class LDP_PG_object(bpy.types.PropertyGroup):
+    """Per-object LDP settings: character flag, mass, and what a bake replaced."""
+
+    is_character: BoolProperty(
+        name="LDP Character",
+        default=False,
+        description="Include this armature (the 22-joint FZJ skeleton) in LDP bakes.",
+    )
+    mass_kg: FloatProperty(
+        name="Mass",
+        default=75.0,
+        min=0.0,
+        soft_min=30.0,
+        soft_max=150.0,
+        unit="MASS",
+        description="Body mass of the character in kilograms.",
+    )
+    baked: BoolProperty(
+        default=False, description="Whether the current action was written by an LDP bake."
+    )
+    baked_action: PointerProperty(
+        type=bpy.types.Action, description="The action written by the last LDP bake."
+    )
+    previous_action: PointerProperty(
+        type=bpy.types.Action, description="The action the character had before the bake."
+    )
+    previous_slot: StringProperty(
+        description="Identifier of the action slot the character used before the bake."
+    )
+    had_animation_data: BoolProperty(
+        description="Whether the character had animation data before the bake."
+    )
+    saved_bones: CollectionProperty(
+        type=LDP_PG_saved_bone, description="Pose bone values before the bake."
+    )
+
+
+class LDP_PG_scene(bpy.types.PropertyGroup):
+    """Per-scene LDP settings: the pushes and the floor."""
+
+    pushes: CollectionProperty(type=LDP_PG_push, description="The pushes of this scene.")
+    active_push_index: IntProperty(
+        name="Active Push", default=0, min=0, description="The push selected in the list."
+    )
+    use_friction: BoolProperty(
+        name="Custom Friction",
+        default=False,
+        description="Override the floor friction of the model (slippery or sticky floor).",
+    )
+    friction: FloatProperty(
+        name="Friction",
+        default=100.0,
+        min=0.0,
+        description="Floor friction coefficient in N·s/m when Custom Friction is on.",
+    )
+    seed: IntProperty(
+        name="Seed",
+        default=0,
+        min=0,
+        description="Seed of the model's samplers; the same seed gives the same bake.",
+    )
+    show_arrows: BoolProperty(
+        name="Show Arrows",
+        default=True,
+        description="Draw an arrow in the viewport at each push that is active now.",
+    )
+
+
+classes = (
+    LDP_PG_force_row,
+    LDP_PG_push,
+    LDP_PG_saved_bone,
+    LDP_PG_object,
+    LDP_PG_scene,
+)
+_register, _unregister = bpy.utils.register_classes_factory(classes)
+
+
+def register() -> None:
+    _register()
+    bpy.types.Scene.ldp = PointerProperty(type=LDP_PG_scene, description="LDP push settings.")
+    bpy.types.Object.ldp = PointerProperty(type=LDP_PG_object, description="LDP character.")
+
+
+def unregister() -> None:
+    del bpy.types.Object.ldp
+    del bpy.types.Scene.ldp
+    _unregister()

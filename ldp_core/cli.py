@@ -21,6 +21,7 @@ from .errors import DataError, LDPError, ModelError
 from .evaluate import FrozenPredictor, Predictor, evaluate
 from .farm.cli import add_farm_parser
 from .fileio import write_atomic
+from .predict_cli import add_parsers as add_predict_parsers
 
 BASELINES = {"frozen": FrozenPredictor}
 _COLUMNS = (
@@ -53,6 +54,7 @@ def _parser() -> argparse.ArgumentParser:
         help="With --model: skip the foot-contact cleanup after restoration.",
     )
     add_farm_parser(commands)
+    add_predict_parsers(commands)
     return parser
 
 
@@ -124,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "evaluate":
             return _evaluate_command(args)
+        if args.command in ("predict", "scene-from-trial"):
+            return args.run(args)
         if args.command == "farm":
             return args.farm_run(args)
     except LDPError as exc:

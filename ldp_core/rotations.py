@@ -92,3 +92,86 @@ def sixd_to_matrix(sixd: np.ndarray) -> np.ndarray:
     b2 = a2_orth / n2
     b3 = np.cross(b1, b2)
     return np.stack([b1, b2, b3], axis=-1)
+
+
+def matrix_to_quaternion(matrix: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) → unit quaternions (..., 4) ``[w, x, y, z]``, w ≥ 0."""
+    m = _check_last(matrix, (3, 3), "matrix_to_quaternion")
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    cand = np.stack(
+        [
+            np.stack(
+                [
+                    1 + trace,
+                    m[..., 2, 1] - m[..., 1, 2],
+                    m[..., 0, 2] - m[..., 2, 0],
+                    m[..., 1, 0] - m[..., 0, 1],
+                ],
+                axis=-1,
+            ),  # fmt: skip
+            np.stack(
+                [
+                    m[..., 2, 1] - m[..., 1, 2],
+                    1 + 2 * m[..., 0, 0] - trace,
+                    m[..., 0, 1] + m[..., 1, 0],
+                    m[..., 0, 2] + m[..., 2, 0],
+                ],
+                axis=-1,
+            ),  # fmt: skip
+            np.stack(
+                [
+                    m[..., 0, 2] - m[..., 2, 0],
+                    m[..., 0, 1] + m[..., 1, 0],
+                    1 + 2 * m[..., 1, 1] - trace,
+                    m[..., 1, 2] + m[..., 2, 1],
+                ],
+                axis=-1,
+            ),  # fmt: skip
+            np.stack(
+                [
+                    m[..., 1, 0] - m[..., 0, 1],
+                    m[..., 0, 2] + m[..., 2, 0],
+                    m[..., 1, 2] + m[..., 2, 1],
+                    1 + 2 * m[..., 2, 2] - trace,
+                ],
+                axis=-1,
+            ),  # fmt: skip
+        ],
+        axis=-2,
+    )  # (..., 4 candidates, 4); candidate k is 4·q_k·q, best conditioned where |q_k| is largest
+    diag = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], axis=-1)
+    best = np.argmax(diag, axis=-1)
+    q = np.take_along_axis(cand, best[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) ``[w, x, y, z]`` → rotation matrices (..., 3, 3)."""
+    q = _check_last(quat, (4,), "quaternion_to_matrix")
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def interpolate_rotations(r0: np.ndarray, r1: np.ndarray, weight) -> np.ndarray:
+    """Spherical interpolation between rotation matrices (..., 3, 3); weight (...) in [0, 1]
+    (0 gives r0, 1 gives r1)."""
+    q0, q1 = matrix_to_quaternion(r0), matrix_to_quaternion(r1)
+    w = np.asarray(weight, dtype=np.float64)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.clip(np.abs(dot), 0.0, 1.0)
+    angle = np.arccos(dot)
+    small = angle < 1e-6
+    sin_a = np.where(small, 1.0, np.sin(angle))
+    a = np.where(small, 1 - w, np.sin((1 - w) * angle) / sin_a)
+    b = np.where(small, w, np.sin(w * angle) / sin_a)
+    return quaternion_to_matrix(a * q0 + b * q1)

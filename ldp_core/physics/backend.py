@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..numerics import cos, exp, sin
+from ..numerics import arcsin, arctan2, cos, exp, sin
 
 
 def _is_torch(x) -> bool:
@@ -25,6 +25,8 @@ def _numpy_namespace() -> SimpleNamespace:
         cos=cos,
         sqrt=np.sqrt,  # correctly rounded (IEEE 754): deterministic as it is
         exp=exp,
+        arcsin=arcsin,
+        arctan2=arctan2,
         abs=np.abs,
         sign=np.sign,
         where=np.where,
@@ -46,6 +48,8 @@ def _torch_namespace(torch) -> SimpleNamespace:
         cos=torch.cos,
         sqrt=torch.sqrt,
         exp=torch.exp,
+        arcsin=torch.asin,
+        arctan2=torch.atan2,
         abs=torch.abs,
         sign=torch.sign,
         where=torch.where,

@@ -81,10 +81,23 @@ def repulsion(q, qd, mask, dt, u=K.REPULSION_U, sigma=K.REPULSION_SIGMA, gated=T
     ``clamp(|ṙ_j − ṙ_n|, 0.8, 10) · min(1, 0.5 + (0.5 − |r|)·0.5/0.4)``, as in the
     original code: ungated, people standing 0.2–0.45 m apart repel each other.
     """
-    xp = namespace(q, qd)
+    q_n, qd_n, q_j, qd_j = pair_states(q, qd)
+    return repulsion_pairs(q_n, qd_n, q_j, qd_j, mask, dt, u, sigma, gated)
+
+
+def pair_states(q, qd):
+    """Both ends of every ordered pair (n, j) in one frame: (q_n, qd_n) (..., N, 1, 4) and
+    (q_j, qd_j) (..., 1, N, 4), broadcasting to (..., N, N, 4)."""
+    return q[..., :, None, :], qd[..., :, None, :], q[..., None, :, :], qd[..., None, :, :]
+
+
+def repulsion_pairs(q_n, qd_n, q_j, qd_j, mask, dt, u=K.REPULSION_U, sigma=K.REPULSION_SIGMA,
+                    gated=True):  # fmt: skip
+    """``repulsion`` on pair states (see ``pair_states``); mask (..., N, N) → (..., N, 4)."""
+    xp = namespace(q_n, qd_n)
     eps = 1e-9
-    r = pairwise(q[..., :2])
-    rel_vel = -pairwise(qd[..., :2])  # ṙ_j − ṙ_n
+    r = q_n[..., :2] - q_j[..., :2]
+    rel_vel = qd_j[..., :2] - qd_n[..., :2]  # ṙ_j − ṙ_n
     w = dt * rel_vel
     rn = xp.sqrt(xp.sum(r * r, axis=-1) + eps)
     rw = r - w
@@ -95,7 +108,7 @@ def repulsion(q, qd, mask, dt, u=K.REPULSION_U, sigma=K.REPULSION_SIGMA, gated=T
     f = (u / sigma) * xp.exp(-b / sigma)[..., None] * grad_b  # (..., N, N, 2)
     weight = mask * 1.0
     if gated:
-        speed_j = xp.sqrt(xp.sum(qd[..., None, :, :2] ** 2, axis=-1) + eps)  # (..., 1, N)
+        speed_j = xp.sqrt(xp.sum(qd_j[..., :2] ** 2, axis=-1) + eps)  # (..., 1|N, N)
         rel_speed = xp.sqrt(xp.sum(rel_vel * rel_vel, axis=-1) + eps)
         scale = xp.clip(rel_speed, 0.8, 10.0) * xp.clip(0.5 + (0.5 - rn) * 0.5 / 0.4, None, 1.0)
         weight = weight * (speed_j > 0.1) * scale
@@ -126,12 +139,18 @@ def _table_lookup(table, label_n, label_j, fore):
 
 def interaction_torques(q, mask, k_theta=K.K_THETA, k_phi=K.K_PHI):
     """Constant-magnitude θ/φ torques from the sign tables, summed over neighbours: (..., N, 4)."""
-    xp = namespace(q)
-    th, ph = q[..., 2], q[..., 3]
-    th_n, th_j = _labels(th, 1)[..., :, None], _labels(th, 1)[..., None, :]
-    ph_n, ph_j = _labels(ph, 2)[..., :, None], _labels(ph, 2)[..., None, :]
-    fore_x = q[..., None, :, 0] > q[..., :, None, 0]
-    fore_y = q[..., None, :, 1] > q[..., :, None, 1]
+    q_n, _, q_j, _ = pair_states(q, q)
+    return interaction_torques_pairs(q_n, q_j, mask, k_theta, k_phi)
+
+
+def interaction_torques_pairs(q_n, q_j, mask, k_theta=K.K_THETA, k_phi=K.K_PHI):
+    """``interaction_torques`` on pair states in the frame of n: 'fore' means x_j > x_n (θ)
+    and y_j > y_n (φ) in that frame. mask (..., N, N) → (..., N, 4)."""
+    xp = namespace(q_n, q_j)
+    th_n, th_j = _labels(q_n[..., 2], 1), _labels(q_j[..., 2], 1)
+    ph_n, ph_j = _labels(q_n[..., 3], 2), _labels(q_j[..., 3], 2)
+    fore_x = q_j[..., 0] > q_n[..., 0]
+    fore_y = q_j[..., 1] > q_n[..., 1]
     tau_t = k_theta * xp.sum(mask * _table_lookup(K.THETA_SIGNS, th_n, th_j, fore_x), axis=-1)
     tau_p = k_phi * xp.sum(mask * _table_lookup(K.PHI_SIGNS, ph_n, ph_j, fore_y), axis=-1)
     z = xp.zeros_like(tau_t)
@@ -143,25 +162,53 @@ def interaction_features(q, qd):
 
     Order ``[x_nj, y_nj, ẋ_nj, ẏ_nj, θ_n, θ_j, φ_n, φ_j, θ̇_nj, φ̇_nj]``, ``a_nj = a_n − a_j``.
     """
-    xp = namespace(q, qd)
-    dq, dqd = pairwise(q), pairwise(qd)
-    n = q.shape[-2]
-    th_n = xp.stack([q[..., 2]] * n, axis=-1)
-    ph_n = xp.stack([q[..., 3]] * n, axis=-1)
-    th_j = xp.stack([q[..., 2]] * n, axis=-2)
-    ph_j = xp.stack([q[..., 3]] * n, axis=-2)
+    return interaction_features_pairs(*pair_states(q, qd))
+
+
+def interaction_features_pairs(q_n, qd_n, q_j, qd_j):
+    """``interaction_features`` on pair states (see ``pair_states``): (..., N, N, 10)."""
+    xp = namespace(q_n, qd_n)
+    dq, dqd = q_n - q_j, qd_n - qd_j
+    full = 0 * dq[..., 0]
     return xp.stack(
         [
             dq[..., 0],
             dq[..., 1],
             dqd[..., 0],
             dqd[..., 1],
-            th_n,
-            th_j,
-            ph_n,
-            ph_j,
+            q_n[..., 2] + full,
+            q_j[..., 2] + full,
+            q_n[..., 3] + full,
+            q_j[..., 3] + full,
             dqd[..., 2],
             dqd[..., 3],
         ],
         axis=-1,
     )
+
+
+def contact(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, gate, reach=K.CONTACT_DISTANCE,
+            stiffness=K.CONTACT_STIFFNESS, damping=K.CONTACT_DAMPING):  # fmt: skip
+    """Body contact between the point masses (hips) of every pair, in the frame of n.
+
+    A spring-damper on the horizontal hip distance d below ``reach`` (m):
+    ``F = (k·(reach − d) + c·max(0, −ḋ))·û`` at the hip, û from j to n, times ``gate``
+    (the relative-speed gate: people at rest never push each other) — so that bodies do
+    not pass through each other. Returned as generalized force ``Jᵀ F`` (..., N, 4).
+    Cart heights are taken equal (people on one floor); rods (..., N, 1) / (..., 1, N).
+    """
+    xp = namespace(q_n, qd_n)
+    from .mapping import rod_direction
+
+    hip_n = q_n[..., :2] + rod_n[..., None] * rod_direction(q_n[..., 2], q_n[..., 3])[..., :2]
+    hip_j = q_j[..., :2] + rod_j[..., None] * rod_direction(q_j[..., 2], q_j[..., 3])[..., :2]
+    r = hip_n - hip_j
+    d = xp.sqrt(xp.sum(r * r, axis=-1) + 1e-12)
+    u_hat = r / d[..., None]
+    closing = xp.sum((qd_n[..., :2] - qd_j[..., :2]) * u_hat, axis=-1)  # ḋ ≈ cart rate
+    depth = xp.clip(reach - d, 0.0, None)
+    magnitude = (stiffness * depth + damping * xp.clip(-closing, 0.0, None)) * (depth > 0)
+    f = xp.sum((mask * gate * magnitude)[..., None] * u_hat, axis=-2)  # (..., N, 2)
+    z = xp.zeros_like(f[..., 0])
+    q = q_n[..., 0, :]
+    return push_to_generalized(xp.stack([f[..., 0], f[..., 1], z], axis=-1), rod_n[..., 0], q)

@@ -20,14 +20,18 @@ from . import constants as K
 from .backend import namespace
 from .dynamics import step
 from .forces import (
+    contact,
     friction,
-    interaction_features,
-    interaction_torques,
+    interaction_features_pairs,
+    interaction_torques_pairs,
     neighbours,
+    pair_states,
     pairwise,
     pd_balance,
-    repulsion,
+    push_to_generalized,
+    repulsion_pairs,
 )
+from .frames import rotate_xy, state_in_frame
 
 
 class RolloutInput(NamedTuple):
@@ -37,6 +41,11 @@ class RolloutInput(NamedTuple):
     force per step (row t acts in step t → t+1); replace: (B, N, T−1) 1 where the push
     row replaces the other forces, else 0 (the push is then added); present: (B, N)
     1 for real people, 0 for padding (padding never interacts).
+
+    Artist scenes add: push_force (B, N, T−1, 3) Cartesian push (N) in each person's own
+    frame, applied at push_distance (B, N, T−1) m up the rod — its generalized force
+    ``J(q_t)ᵀ F`` is re-evaluated every step and added to the other forces; heading
+    (B, N) ψ (rad) of each person's own frame (``frames``): q, qd are then local to it.
     """
 
     q0: Any
@@ -46,15 +55,24 @@ class RolloutInput(NamedTuple):
     push: Any
     replace: Any
     present: Any
+    push_force: Any = None
+    push_distance: Any = None
+    heading: Any = None
 
 
 class RolloutOutput(NamedTuple):
-    """q, qd: (B, N, T, 4); rod: (B, N, T); force: (B, N, T−1, 4) net force of each step."""
+    """q, qd: (B, N, T, 4); rod: (B, N, T); force: (B, N, T−1, 4) net force of each step;
+    components: with ``record_components``, each part of the force per step (B, N, T−1, 4):
+    ``pd, self_nn, friction, push, interaction`` (``COMPONENTS``), else None."""
 
     q: Any
     qd: Any
     rod: Any
     force: Any
+    components: Any = None
+
+
+COMPONENTS = ("pd", "self_nn", "friction", "push", "interaction")
 
 
 class LearnedForces(Protocol):
@@ -76,7 +94,14 @@ class LearnedForces(Protocol):
 
 @dataclass(frozen=True)
 class PhysicsConfig:
-    """Switches of the force model (defaults = the project's validated choices)."""
+    """Switches of the force model (defaults = the project's validated choices for the
+    dataset protocol; artist scenes use ``ARTIST_PHYSICS`` of ``ldp_core.predict``).
+
+    learned_self_force: add the LSTM correction to the PD balance; gate_torques: scale the
+    sign-table torques by the relative-speed gate (people at rest never twist each other);
+    contact: hip spring-damper contact between neighbours; friction_override: μ (N·s/m)
+    instead of the learned one.
+    """
 
     keep_friction_in_window: bool = False
     use_pd: bool = True
@@ -85,6 +110,10 @@ class PhysicsConfig:
     gated_repulsion: bool = True
     friction: float = K.FRICTION
     dt: float = DT
+    learned_self_force: bool = True
+    gate_torques: bool = False
+    contact: bool = False
+    friction_override: float | None = None
 
 
 INTERACTION_GATE_SPEED = 0.2  # m/s
@@ -115,14 +144,52 @@ def relative_speed_gate(qd, speed=INTERACTION_GATE_SPEED):
     return xp.clip(norm / speed, None, 1.0)
 
 
+def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
+    """Interaction force on every person (B, N, 4), in each person's own frame."""
+    xp = namespace(q, qd)
+    if inp.heading is None:
+        q_n, qd_n, q_j, qd_j = pair_states(q, qd)
+        world = q
+        psi_n = None
+    else:
+        psi_n = inp.heading[..., :, None]
+        q_j, qd_j = state_in_frame(q[..., None, :, :], qd[..., None, :, :],
+                                   inp.heading[..., None, :], psi_n)  # fmt: skip
+        q_n, qd_n = q[..., :, None, :], qd[..., :, None, :]
+        world = rotate_xy(q, inp.heading)
+    mask = neighbours(world) * pair_present
+    f = 0 * q
+    gate = relative_speed_gate_pairs(qd_n, qd_j) if (gate_all or learned is not None) else None
+    if config.use_repulsion:
+        f = f + repulsion_pairs(q_n, qd_n, q_j, qd_j, mask, config.dt, gated=config.gated_repulsion)
+    if config.use_torques:
+        f = f + interaction_torques_pairs(q_n, q_j, mask * gate if config.gate_torques else mask)
+    if config.contact:
+        f = f + contact(q_n, qd_n, rod[..., :, None], q_j, qd_j, rod[..., None, :], mask, gate)
+    if learned is not None:
+        corr = learned.interaction(interaction_features_pairs(q_n, qd_n, q_j, qd_j))
+        f = f + xp.sum((mask * gate)[..., None] * corr, axis=-2)
+    return f
+
+
+def relative_speed_gate_pairs(qd_n, qd_j, speed=INTERACTION_GATE_SPEED):
+    """``relative_speed_gate`` on pair states (see ``forces.pair_states``): (..., N, N)."""
+    xp = namespace(qd_n, qd_j)
+    rel = qd_j[..., :2] - qd_n[..., :2]
+    norm = xp.sqrt(xp.sum(rel * rel, axis=-1) + 1e-12) - 1e-6
+    return xp.clip(norm / speed, None, 1.0)
+
+
 def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
-            config: PhysicsConfig = PhysicsConfig()) -> RolloutOutput:  # fmt: skip
+            config: PhysicsConfig = PhysicsConfig(), record_components: bool = False,
+            on_step=None) -> RolloutOutput:  # fmt: skip
     """Simulate ``steps`` steps from ``inp``; frame 0 is the input state.
 
     The learned self-force and rod change are taken relative to their value for the
     person standing still in the initial pose (a twin LSTM state fed the rest state),
     and the learned interaction is gated by relative speed, so that an unpushed
-    person stays exactly still whatever the networks learned.
+    person stays exactly still whatever the networks learned. ``on_step(t)`` is called
+    after every step (progress; it may raise to stop).
     """
     xp = namespace(inp.q0, inp.push)
     q, qd, rod = inp.q0, inp.qd0, inp.rod0
@@ -130,6 +197,7 @@ def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
     s_prev = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
     target = xp.stack([zero, zero, inp.q0[..., 2], inp.q0[..., 3]], axis=-1)
     pair_present = inp.present[..., :, None] * inp.present[..., None, :]
+    use_lstm = learned is not None and config.learned_self_force
     if learned is not None:
         at_rest = 0 * inp.q0
         rest_self = self_features(inp.q0, at_rest, inp.mass)
@@ -137,44 +205,55 @@ def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
         rest_rod = learned.rod_delta(
             rod_features(inp.q0, at_rest, rest_force + at_rest, inp.mass, inp.rod0, inp.rod0)
         )
-        hidden = learned.initial_hidden(q, (2, *q.shape[:-1]))
-    mu = learned.friction_coefficient() if learned is not None else config.friction
+        hidden = learned.initial_hidden(q, (2, *q.shape[:-1])) if use_lstm else None
+    if config.friction_override is not None:
+        mu = config.friction_override
+    else:
+        mu = learned.friction_coefficient() if learned is not None else config.friction
     qs, qds, rods, forces = [q], [qd], [rod], []
+    parts = {name: [] for name in COMPONENTS} if record_components else None
     for t in range(steps):
         s = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
-        f_self = pd_balance(s, s_prev, target, rod, inp.mass) if config.use_pd else 0 * q
-        if learned is not None:
+        f_pd = pd_balance(s, s_prev, target, rod, inp.mass) if config.use_pd else 0 * q
+        f_nn = 0 * q
+        if use_lstm:
             both = xp.stack([self_features(q, qd, inp.mass), rest_self], axis=0)
-            f_nn, hidden = learned.self_force(both, hidden)
-            f_self = f_self + (f_nn[0] - f_nn[1])
+            out_nn, hidden = learned.self_force(both, hidden)
+            f_nn = out_nn[0] - out_nn[1]
+        f_self = f_pd + f_nn
         f_fric = friction(qd, mu)
         f_inta = 0 * q
         if q.shape[-2] > 1:
-            mask = neighbours(q) * pair_present
-            if config.use_repulsion:
-                f_inta = f_inta + repulsion(q, qd, mask, config.dt, gated=config.gated_repulsion)
-            if config.use_torques:
-                f_inta = f_inta + interaction_torques(q, mask)
-            if learned is not None:
-                corr = learned.interaction(interaction_features(q, qd))
-                weight = mask * relative_speed_gate(qd)
-                f_inta = f_inta + xp.sum(weight[..., None] * corr, axis=-2)
+            f_inta = _interaction(q, qd, rod, inp, pair_present, learned, config, config.contact)
         push = inp.push[..., t, :]
+        if inp.push_force is not None:
+            push = push + push_to_generalized(inp.push_force[..., t, :],
+                                              inp.push_distance[..., t], q)  # fmt: skip
         rep = inp.replace[..., t][..., None]
         kept = f_fric if config.keep_friction_in_window else 0 * f_fric
         f_net = (1 - rep) * (f_self + f_fric + f_inta) + rep * kept + push
         if learned is not None:
             delta = learned.rod_delta(rod_features(q, qd, f_self, inp.mass, rod, inp.rod0))
             rod = xp.clip(rod + delta - rest_rod, K.ROD_MIN, K.ROD_MAX)
+        if parts is not None:
+            keep = 1 - rep
+            for name, value in zip(COMPONENTS, (f_pd, f_nn, f_fric, push, f_inta), strict=True):
+                parts[name].append(value if name == "push" else keep * value)
         s_prev = s
         q, qd = step(q, qd, rod, inp.mass, f_net, config.dt)
         qs.append(q)
         qds.append(qd)
         rods.append(rod)
         forces.append(f_net)
+        if on_step is not None:
+            on_step(t)
+    components = None
+    if parts is not None and forces:
+        components = {name: xp.stack(v, axis=-2) for name, v in parts.items()}
     return RolloutOutput(
         q=xp.stack(qs, axis=-2),
         qd=xp.stack(qds, axis=-2),
         rod=xp.stack(rods, axis=-1),
         force=xp.stack(forces, axis=-2) if forces else None,
+        components=components,
     )

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..bvh import Motion
 from ..errors import ModelError, SceneError
+from ..rotations import interpolate_rotations
 from . import restoration_features as rf
 from .model_files import OnnxModel
 
@@ -35,6 +36,19 @@ _WIDTHS = {
     "lower_next": rf.LOWER_FRAME_DIM,
     "ipm": rf.IPM_DIM,
 }
+
+
+def _damp(before: rf.PoseState, after: rf.PoseState, weight: np.ndarray) -> rf.PoseState:
+    """Apply only ``weight`` (B,) of the step's change of local rotations; the root stays
+    where the step put it (the IPM hip)."""
+    w = np.broadcast_to(np.clip(weight, 0.0, 1.0)[:, None], before.rotations.shape[:2])
+    rot = interpolate_rotations(before.rotations, after.rotations, w)
+    rot = np.where((w == 1.0)[..., None, None], after.rotations, rot)
+    rot = np.where((w == 0.0)[..., None, None], before.rotations, rot)
+    root = after.positions[:, 0] - after.offsets[:, 0]
+    positions = rf.forward_kinematics(after.offsets, root, rot)
+    return rf.PoseState(rot, positions, before.positions, after.prev_heading, after.offsets,
+                        after.cart_height)  # fmt: skip
 
 
 def _check_set(models: dict[str, OnnxModel]) -> None:
@@ -101,12 +115,17 @@ class Restorer:
         q: np.ndarray,
         rod: np.ndarray,
         cart_height: np.ndarray,
+        activity: np.ndarray | None = None,
     ) -> list[Motion]:
         """Full-body motions of N people from their first frames and IPM trajectories.
 
         first_frames: N motions, frame 0 of each is used (pose, bone offsets, frame time);
         q: (N, T, 4) ``[x, y, θ, φ]`` (m, rad); rod: (N, T) rod lengths (m); cart_height:
-        (N,) cart heights (m). Returns N motions of T frames (frame 0 = the given frame).
+        (N,) cart heights (m); activity: optional (N, T) weights in [0, 1] of how much of each
+        frame's restored change of the joint rotations is applied (1 = all, as trained; 0 =
+        the body keeps its previous rotations while the hip still follows the IPM) — used
+        by artist scenes so that a body whose pendulum is at rest stands still. Returns N
+        motions of T frames (frame 0 = the given frame).
         Raises ``SceneError`` for inconsistent shapes or non-finite values.
         """
         n = len(first_frames)
@@ -131,9 +150,12 @@ class Restorer:
         state = rf.initial_state(offsets, roots, rotations, height)
         all_rot, all_root = [rotations], [roots]
         for t in range(q.shape[1] - 1):
-            state = rf.restoration_step(
+            new = rf.restoration_step(
                 state, q[:, t], rod[:, t], q[:, t + 1], rod[:, t + 1], self.networks
             )
+            if activity is not None and not np.all(activity[:, t + 1] == 1.0):
+                new = _damp(state, new, activity[:, t + 1])
+            state = new
             all_rot.append(state.rotations)
             all_root.append(state.positions[:, 0] - offsets[:, 0])
         rot_seq = np.stack(all_rot, axis=1)  # (N, T, 22, 3, 3)

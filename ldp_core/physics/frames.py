@@ -1,0 +1,86 @@
+"""Each person's own frame: heading from the pose, and IPM states seen from another frame.
+
+Artist scenes simulate every person in their **own frame**: the world rotated about +z by
+the person's heading ψ (the facing of the first pose, counter-clockwise from +x seen from
+above), so that everyone faces local +x as the FZJ people do. The IPM equations and the
+forces are then evaluated on local coordinates, which makes the whole prediction
+equivariant under a rotation of the scene: rotating poses, positions and forces by α adds
+α to every ψ and leaves every local quantity unchanged.
+
+People interact across frames: ``state_in_frame`` expresses person j's IPM state in the
+frame of person n (rotated by ``Δ = ψ_j − ψ_n`` relative to j's own), through the rod
+direction ``d(θ, φ) = (sin θ, −cos θ sin φ, cos θ cos φ)`` — exact geometry, no
+small-angle approximation. Where Δ is exactly 0 the state is passed through unchanged, so
+scenes whose people share one frame (the dataset protocol, all ψ = 0) are bitwise the
+same as without frames.
+
+Units: m, rad, s; +z up. Shapes: ψ (..., N); states q, qd (..., 4) = [x, y, θ, φ].
+Works on numpy arrays and torch tensors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import numerics
+from .backend import namespace
+
+#: Right and left hip joints of the FZJ skeleton (right leg 14–17, left leg 18–21).
+RIGHT_HIP, LEFT_HIP = 14, 18
+
+
+def heading_from_pose(positions: np.ndarray) -> np.ndarray:
+    """Facing ψ (rad) of poses (..., 22, 3): the right→left hip vector turned by −90°.
+
+    FZJ people face +x (left hip towards +y), which gives ψ ≈ 0.
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    side = pos[..., LEFT_HIP, :2] - pos[..., RIGHT_HIP, :2]
+    return numerics.arctan2(-side[..., 0], side[..., 1])
+
+
+def rotate_xy(v, psi):
+    """Rotate the first two components of v (..., k ≥ 2) by ψ (...) about +z."""
+    xp = namespace(v, psi)
+    c, s = xp.cos(psi), xp.sin(psi)
+    x, y = v[..., 0], v[..., 1]
+    rest = [v[..., i] for i in range(2, v.shape[-1])]
+    return xp.stack([c * x - s * y, s * x + c * y, *rest], axis=-1)
+
+
+def _lean_in_rotated_frame(theta, phi, theta_d, phi_d, delta):
+    """Lean angles and rates of a rod, seen from a frame rotated by −Δ (i.e. the rod's
+    horizontal part turned by +Δ): returns (θ', φ', θ̇', φ̇')."""
+    xp = namespace(theta, delta)
+    st, ct, sp, cp = xp.sin(theta), xp.cos(theta), xp.sin(phi), xp.cos(phi)
+    d = xp.stack([st, -ct * sp, ct * cp], axis=-1)
+    # ḋ = ∂d/∂θ θ̇ + ∂d/∂φ φ̇
+    dd = xp.stack(
+        [ct * theta_d, st * sp * theta_d - ct * cp * phi_d, -st * cp * theta_d - ct * sp * phi_d],
+        axis=-1,
+    )
+    d, dd = rotate_xy(d, delta), rotate_xy(dd, delta)
+    th = xp.arcsin(xp.clip(d[..., 0], -1.0, 1.0))
+    ph = xp.arctan2(-d[..., 1], d[..., 2])
+    th_d = dd[..., 0] / xp.clip(xp.cos(th), 1e-9, None)
+    den = xp.clip(d[..., 1] ** 2 + d[..., 2] ** 2, 1e-12, None)
+    ph_d = (-dd[..., 1] * d[..., 2] + d[..., 1] * dd[..., 2]) / den
+    return th, ph, th_d, ph_d
+
+
+def state_in_frame(q, qd, psi_own, psi_to):
+    """Express IPM states given in frames ψ_own in frames ψ_to (broadcasting).
+
+    q, qd (..., 4) local to ψ_own; ψ_own, ψ_to (...). Cart position and velocity are
+    rotated by ``ψ_own − ψ_to``; lean angles and rates are converted through the rod
+    direction. Where ``ψ_own == ψ_to`` the input is returned bit for bit.
+    """
+    xp = namespace(q, psi_own)
+    delta = psi_own - psi_to + 0 * q[..., 0]
+    same = delta == 0
+    pos = rotate_xy(q[..., :2], delta)
+    vel = rotate_xy(qd[..., :2], delta)
+    th, ph, th_d, ph_d = _lean_in_rotated_frame(q[..., 2], q[..., 3], qd[..., 2], qd[..., 3], delta)
+    q_out = xp.stack([pos[..., 0], pos[..., 1], th, ph], axis=-1)
+    qd_out = xp.stack([vel[..., 0], vel[..., 1], th_d, ph_d], axis=-1)
+    return xp.where(same[..., None], q, q_out), xp.where(same[..., None], qd, qd_out)

@@ -1,0 +1,89 @@
+"""``ldp predict`` and ``ldp scene-from-trial`` (registered by ``ldp_core.cli``).
+
+``ldp predict SCENE.json --out DIR [--model DIR] [--plot] [--no-foot-contact]
+[--overwrite]`` predicts a scene and writes DIR atomically (``predict_io``); progress goes
+to stderr. ``ldp scene-from-trial --data D --trial NAME --out scene.json`` writes a
+dataset trial as a scene with ``generalized`` pushes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .errors import DataError
+
+
+def add_parsers(commands) -> None:
+    """Add the ``predict`` and ``scene-from-trial`` sub-commands to ``commands``."""
+    pr = commands.add_parser("predict", help="Predict an artist scene (docs/SCENES.md).")
+    pr.add_argument("scene", help="Scene file (JSON, version 1).")
+    pr.add_argument("--out", required=True, help="Output folder (written atomically).")
+    pr.add_argument("--model", help="Model folder with ldp.json (default: the shipped models/).")
+    pr.add_argument("--plot", action="store_true", help="Also write forces.png and preview.png.")
+    pr.add_argument("--no-foot-contact", action="store_true", help="Skip the foot cleanup.")
+    pr.add_argument("--overwrite", action="store_true", help="Replace a non-empty --out folder.")
+    pr.set_defaults(run=_predict)
+    sf = commands.add_parser("scene-from-trial", help="Write an FZJ Push trial as a scene file.")
+    sf.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
+    sf.add_argument("--trial", required=True, help="Trial name, e.g. single/X05/Tue_04_p_01_w_X-05")
+    sf.add_argument("--out", required=True, help="Scene file to write (.json).")
+    sf.set_defaults(run=_scene_from_trial)
+
+
+class _Progress:
+    """Progress lines on stderr, at most a few per second."""
+
+    def __init__(self) -> None:
+        self.last = 0.0
+
+    def __call__(self, done: int, total: int) -> bool:
+        now = time.monotonic()
+        if done == total or now - self.last > 0.5:
+            self.last = now
+            print(f"[predict] {100 * done // max(total, 1):3d}% ({done}/{total})",
+                  file=sys.stderr, flush=True)  # fmt: skip
+        return True
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from .predict import Predictor
+    from .predict_io import _check_target, write_outputs
+    from .scene import load_scene
+
+    out = Path(args.out)
+    _check_target(out, args.overwrite)
+    scene = load_scene(args.scene)
+    predictor = Predictor(args.model, foot_contact=not args.no_foot_contact)
+    prediction = predictor.predict(scene, progress=_Progress())
+    write_outputs(prediction, out, overwrite=args.overwrite, plot=args.plot)
+    for name, row in prediction.summary()["people"].items():
+        rest = row["time_to_rest_s"]
+        print(
+            f"{name}: travel {row['travel_m']:.3f} m, peak speed {row['peak_speed_m_s']:.2f} "
+            f"m/s, at rest {'never' if rest is None else f'{rest:.2f} s after the last push'}"
+        )  # noqa: E501
+    print(f"wrote {out}/ ({len(prediction.names)} BVH files, forces.npz, summary.json"
+          f"{', forces.png, preview.png' if args.plot else ''})", file=sys.stderr)  # fmt: skip
+    return 0
+
+
+def _scene_from_trial(args: argparse.Namespace) -> int:
+    from .data import load_trials, resolve_data_dir
+    from .fileio import write_atomic
+    from .predict_io import scene_from_trial
+
+    data_dir = resolve_data_dir(args.data)
+    scenario = args.trial.split("/", 1)[0]
+    if scenario not in ("single", "group"):
+        raise DataError(f"--trial {args.trial!r}: expected single/... or group/...")
+    trials = {t.name: t for t in load_trials(data_dir, scenario)}
+    if args.trial not in trials:
+        raise DataError(f"--trial {args.trial!r}: no such trial in {data_dir}/{scenario}")
+    scene = scene_from_trial(trials[args.trial], data_dir, args.out)
+    write_atomic(Path(args.out), json.dumps(scene, indent=1) + "\n", what="scene")
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0

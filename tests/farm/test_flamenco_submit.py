@@ -31,6 +31,8 @@ def submit(manager_url: str, scenes: list[str], out: str, ldp_root, *extra: str)
         str(ldp_root),
         "--poll-interval",
         "0",
+        "--timeout",  # a regression must fail, not hang; tests that time out override it
+        "60",
         *extra,
     ]
 

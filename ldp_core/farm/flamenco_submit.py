@@ -12,9 +12,10 @@ Steps (``submit_bake_job``, then ``follow_job``):
 
 When the job ends: Flamenco fails a job once 10 % or more of its tasks have failed (and
 cancels the rest), but keeps a job with fewer failures ``active`` so that those tasks can
-be requeued. The submitter therefore stops when the job is ``completed``, ``failed`` or
-``canceled``, *or* when every task is ``completed``, ``failed`` or ``canceled``; a
-``soft-failed`` task is still being retried on another worker.
+be requeued. The submitter therefore stops when the job is ``completed``, ``failed``,
+``canceled`` or ``paused`` (by someone in the web interface), *or* when every task is
+``completed``, ``failed`` or ``canceled``; a ``soft-failed`` task is still being retried on
+another worker.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from .bake_tasks import BakeOptions, BakePlan
 from .errors import FarmError
 from .flamenco_api import ManagerClient, ManagerHTTPError
 
-FINAL_JOB_STATUSES = frozenset({"completed", "failed", "canceled"})
+FINAL_JOB_STATUSES = frozenset({"completed", "failed", "canceled", "paused"})
 FINAL_TASK_STATUSES = frozenset({"completed", "failed", "canceled"})
 
 

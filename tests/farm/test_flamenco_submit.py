@@ -151,6 +151,18 @@ def test_job_type_with_other_settings_is_not_used(write_scenes, ldp_root, tmp_pa
     assert "does not match this submitter" in err and "'scene'" in err
 
 
+def test_job_the_manager_cannot_compile(write_scenes, ldp_root, tmp_path, capsys):
+    def refuse(settings: dict) -> list[str]:
+        raise ValueError('ldp-bake: setting "scenes" must be a non-empty JSON list')
+
+    scenes = write_scenes(["a.json"])
+    with FakeManager(compile_job=refuse) as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+    err = capsys.readouterr().err
+    assert status == 2 and manager.jobs == {}
+    assert f"POST {manager.url}/api/v3/jobs failed with HTTP 400: ldp-bake: setting" in err
+
+
 def test_unreachable_manager(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with socket.socket() as probe:  # a port that nothing listens on once it is closed
@@ -257,3 +269,15 @@ def test_python_runner_sends_python_exe(write_scenes, ldp_root, tmp_path, capsys
         assert settings["runner"] == "python" and settings["python_exe"] == "{ldp_python}"
     else:
         assert "python_exe" not in settings
+
+
+def test_submitter_needs_only_the_standard_library():
+    """Importing the farm package with numpy blocked works: submit hosts need no numpy."""
+    code = (
+        "import sys; sys.modules['numpy'] = None\n"
+        "import ldp_core.farm.cli, ldp_core.farm.flamenco_submit, ldp_core.farm.bake_tasks\n"
+        "print(sorted(m for m in sys.modules if m.startswith('ldp_core')))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "ldp_core.scene" not in done.stdout

@@ -75,14 +75,20 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
 
 def run_farm(args: argparse.Namespace) -> int:
     """Run ``ldp farm submit`` or ``ldp farm commands``; returns the exit status."""
-    plan = plan_bake_tasks(args.scenes, args.out, blend=args.blend)
-    local_root = "{" not in args.ldp_root  # else a Flamenco variable such as {ldp_root}
+    if args.farm_command == "commands" and "{" in args.ldp_root + (args.blend or ""):
+        raise FarmError("Flamenco variables such as {ldp_root} only work with ldp farm submit")
+    if args.farm_command == "submit" and (args.poll_interval < 0 or (args.timeout or 0) < 0):
+        raise FarmError("--poll-interval and --timeout must be >= 0 seconds")
+    blend = _local_path(args.blend) if args.blend else None
+    if blend and "{" not in blend and not os.path.isfile(blend):
+        raise SceneError(f"--blend file not found: {args.blend!r}")
+    plan = plan_bake_tasks(args.scenes, args.out, blend=blend)
     options = BakeOptions(
-        ldp_root=str(Path(args.ldp_root).resolve()) if local_root else args.ldp_root,
+        ldp_root=_local_path(args.ldp_root),
         runner=args.runner,
         blender=getattr(args, "blender", "blender"),
         python=getattr(args, "python", sys.executable),
-        blend=str(Path(args.blend).resolve()) if args.blend else None,
+        blend=blend,
         frame_start=args.frame_start,
     )
     _check_bake_script(options)
@@ -114,6 +120,11 @@ def _submit(args: argparse.Namespace, plan: BakePlan, options: BakeOptions) -> i
         raise outcome_error(outcome, plan, client.url)
     print(f"job {job['id']} completed: {len(outcome.tasks)} scenes baked into {plan.out_dir}")
     return 0
+
+
+def _local_path(path: str) -> str:
+    """Absolute, unless the path starts from a Flamenco variable such as ``{farm}``."""
+    return path if "{" in path else str(Path(path).resolve())
 
 
 def _check_bake_script(options: BakeOptions) -> None:

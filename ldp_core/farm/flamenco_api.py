@@ -63,7 +63,15 @@ class ManagerClient:
 
     def version(self) -> dict:
         """``GET /api/v3/version``; checks that the answer is a Flamenco version object."""
-        payload = self._request("GET", "/api/v3/version")
+        try:
+            payload = self._request("GET", "/api/v3/version")
+        except ManagerHTTPError as exc:
+            if exc.status != 404:
+                raise
+            raise FarmError(
+                f"{self.url} does not look like a Flamenco Manager: GET /api/v3/version "
+                f"answered HTTP 404 ({exc.message})"
+            ) from None
         if not isinstance(payload, dict) or not {"name", "version"} <= payload.keys():
             raise FarmError(
                 f"{self.url} does not look like a Flamenco Manager: GET /api/v3/version "

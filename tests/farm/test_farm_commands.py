@@ -131,3 +131,9 @@ def test_cli_refuses_bad_input_before_anything_runs(write_scenes, ldp_root, tmp_
     assert not out.exists()
     assert main(["farm", "commands", scene, "--out", str(out), "--ldp-root", str(tmp_path)]) == 2
     assert "bake script not found" in capsys.readouterr().err
+    good = ["farm", "commands", scene, "--out", str(out), "--ldp-root", str(ldp_root)]
+    assert main([*good, "--blend", str(tmp_path / "missing.blend")]) == 2
+    assert "--blend file not found: " in capsys.readouterr().err
+    assert main([*good, "--ldp-root", "{ldp_root}"]) == 2
+    assert "only work with ldp farm submit" in capsys.readouterr().err
+    assert not out.exists()

@@ -52,7 +52,8 @@ def test_all_tasks_complete(write_scenes, ldp_root, tmp_path, capsys):
     body = submitted_body(manager)
     assert body["type"] == "ldp-bake" and body["priority"] == 50
     assert body["name"] == "ldp-bake of 3 scenes"
-    assert body["submitter_platform"] == "linux" if sys.platform == "linux" else True
+    goos = {"linux": "linux", "win32": "windows", "darwin": "darwin"}
+    assert body["submitter_platform"] == goos.get(sys.platform, sys.platform)
     assert body["type_etag"] == manager.job_types[0]["etag"]
     assert body["settings"] == {
         "scene_dir": str(tmp_path / "scenes"),
@@ -176,8 +177,20 @@ def test_unreachable_manager(write_scenes, ldp_root, tmp_path, capsys):
     assert "refused" in err.lower()
 
 
-def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("version_file", "expected"),
+    [
+        (None, "does not look like a Flamenco Manager: GET /api/v3/version answered HTTP 404"),
+        ("<html>hello</html>", "is not JSON: b'<html>hello</html>'; is this a Flamenco Manager?"),
+        ('{"hello": 1}', "does not look like a Flamenco Manager"),
+    ],
+)
+def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys, version_file, expected):
+    """A plain web server (serving files from a folder) in place of the Manager."""
     scenes = write_scenes(["a.json"])
+    if version_file is not None:
+        (tmp_path / "api" / "v3").mkdir(parents=True)
+        (tmp_path / "api" / "v3" / "version").write_text(version_file)
 
     class Quiet(SimpleHTTPRequestHandler):
         def log_message(self, *args):
@@ -194,7 +207,7 @@ def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys):
         server.server_close()
     err = capsys.readouterr().err
     assert status == 2
-    assert "GET /api/v3/version" in err or "/api/v3/version failed with HTTP 404" in err
+    assert err.startswith("ldp: error: ") and expected in err
 
 
 def test_busy_manager_is_asked_again(write_scenes, ldp_root, tmp_path, capsys):
@@ -256,6 +269,30 @@ def test_end_to_end_with_the_job_type_compiled_by_node(
     err = capsys.readouterr().err
     assert status == 2
     assert f"bake-night/y (scene {tmp_path / 'scenes' / 'night' / 'y.json'})" in err
+
+
+def test_blend_frame_start_and_variables_reach_the_settings(
+    write_scenes, ldp_root, tmp_path, capsys
+):
+    scenes = write_scenes(["a.json"])
+    blend = tmp_path / "set.blend"
+    blend.write_bytes(b"BLENDER")
+    extra = ("--blend", str(blend), "--frame-start", "0", "--priority", "70")
+    with FakeManager() as manager:
+        status = main(submit(manager.url, scenes, str(tmp_path / "o"), "{ldp_root}", *extra))
+    assert status == 0, capsys.readouterr().err
+    body = submitted_body(manager)
+    assert body["priority"] == 70
+    settings = body["settings"]
+    assert settings["blend"] == str(blend) and settings["frame_start"] == 0
+    assert settings["ldp_root"] == "{ldp_root}"
+
+
+def test_negative_poll_interval_is_refused(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    extra = ("--poll-interval", "-1")
+    assert main(submit("http://127.0.0.1:1", scenes, str(tmp_path / "o"), ldp_root, *extra)) == 2
+    assert "--poll-interval and --timeout must be >= 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("runner_args", [(), ("--runner", "python")])

@@ -1,0 +1,251 @@
+"""Bake a scene file into a .blend, headless, through the same code as the Bake button.
+
+    blender -b --python-exit-code 1 -P scripts/bake_blend.py -- \\
+        --scene S.json --out OUT.blend [--blend IN.blend] [--frame-start F]
+    python scripts/bake_blend.py --scene S.json --out OUT.blend ...   # with the bpy module
+
+The scene file is the one ``ldp predict`` takes (``docs/SCENES.md``); a person may also
+name an armature of ``--blend`` instead of a pose: ``{"name": "A", "mass_kg": 80,
+"armature": "Rig"}`` (its pose at ``--frame-start`` is used; no position or heading then).
+Every other person becomes a new character (armature named after the person, bones
+``joint_0 … joint_21``, mannequin mesh). Scene frame k is Blender frame ``F + k`` (F = 1 by
+default); the scene's frame rate and range, pushes, friction and seed replace those of the
+.blend, and only the scene's people take part. The result is written to ``--out``
+atomically (never over ``--blend``). Progress lines go to stdout; a failure prints one line
+``bake_blend: error: …`` on stderr, writes nothing and exits with status 2.
+
+The add-on is the installed extension ``ldp_push`` when Blender has it, else the copy in
+this repository's ``blender_addon/`` (which needs ``ldp_core`` importable, as in ``.venv``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import bpy
+
+ROOT = Path(__file__).resolve().parents[1]
+ADDON_NAME = "ldp_push"
+_PERSON_ARMATURE_KEYS = {"name", "mass_kg", "armature"}
+
+
+class BakeBlendError(Exception):
+    """A problem with the command line or files; printed as one line."""
+
+
+def _arguments(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="bake_blend.py", description=__doc__.split("\n")[0])
+    parser.add_argument("--scene", required=True, help="Scene file (JSON, version 1).")
+    parser.add_argument("--out", required=True, help="The .blend file to write.")
+    parser.add_argument("--blend", help="A .blend to start from (not modified).")
+    parser.add_argument(
+        "--frame-start", type=int, default=1, help="Blender frame of scene frame 0 (default 1)."
+    )
+    return parser.parse_args(argv)
+
+
+def load_addon():
+    """The add-on's module: the enabled extension if Blender has one, else the repo copy."""
+    import addon_utils
+
+    for repo in bpy.context.preferences.extensions.repos:
+        name = f"bl_ext.{repo.module}.{ADDON_NAME}"
+        if name in bpy.context.preferences.addons:
+            return sys.modules[name]
+        if repo.enabled and (Path(repo.directory) / ADDON_NAME).is_dir():
+            module = addon_utils.enable(name, default_set=False)
+            if module is not None:
+                return module
+    if ADDON_NAME in sys.modules:
+        return sys.modules[ADDON_NAME]
+    spec = importlib.util.spec_from_file_location(
+        ADDON_NAME,
+        ROOT / "blender_addon" / "__init__.py",
+        submodule_search_locations=[str(ROOT / "blender_addon")],
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[ADDON_NAME] = module
+    spec.loader.exec_module(module)
+    module.register()
+    return module
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BakeBlendError(f"scene file not found: {path}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BakeBlendError(f"scene file {path} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("people"), list):
+        raise BakeBlendError(f"scene file {path}: expected an object with a 'people' list")
+    return data
+
+
+def _resolve_armatures(addon, data: dict, frame_start: int) -> dict[str, object]:
+    """Replace ``"armature"`` people by their pose (a Motion) at ``frame_start``; returns
+    person name → armature object."""
+    from ldp_core.errors import SceneError
+
+    scene = bpy.context.scene
+    fps = data.get("fps", 60)
+    rigs = {}
+    for i, person in enumerate(data["people"]):
+        if not isinstance(person, dict) or "armature" not in person:
+            continue
+        extra = sorted(set(person) - _PERSON_ARMATURE_KEYS)
+        if extra:
+            raise SceneError(f"scene: people[{i}]: with 'armature' only name and mass_kg are "
+                             f"allowed, found {extra[0]!r}")  # fmt: skip
+        obj = bpy.data.objects.get(str(person["armature"]))
+        if obj is None:
+            raise SceneError(f"scene: people[{i}].armature: no object {person['armature']!r} "
+                             f"in the .blend")  # fmt: skip
+        rigs[person.get("name")] = obj
+    if rigs:
+        current = scene.frame_current
+        try:
+            with addon.adapter.pre_bake_state(list(rigs.values())):
+                scene.frame_set(frame_start)
+                poses = {n: addon.adapter.read_pose(o, 1.0 / fps) for n, o in rigs.items()}
+        finally:
+            scene.frame_set(current)
+        for person in data["people"]:
+            if isinstance(person, dict) and "armature" in person:
+                person.pop("armature")
+                person["pose"] = poses[person.get("name")]
+    return rigs
+
+
+def _set_pushes(settings, ldp_scene, objects: dict, frame_start: int) -> None:
+    settings.pushes.clear()
+    for push in ldp_scene.pushes:
+        item = settings.pushes.add()
+        item.name = f"Push {len(settings.pushes)}"
+        item.target = objects[push.person]
+        item.start_frame = frame_start + push.start_frame
+        if push.generalized is not None:
+            item.kind = "GENERALIZED"
+            for row in push.generalized:
+                item.rows.add().value = [float(v) for v in row]
+            continue
+        item.duration_frames = push.duration_frames
+        item.height_m = push.height_m
+        if push.preset is not None:
+            item.kind, item.preset, item.direction_deg = "PRESET", push.preset, push.direction_deg
+        else:
+            item.kind, item.force_N = "VECTOR", [float(v) for v in push.force_N]
+
+
+def prepare_blend(addon, data: dict, base_dir: Path, frame_start: int):
+    """Turn the scene file into Blender state (characters, pushes, rate, range)."""
+    from ldp_core.errors import SceneError
+    from ldp_core.scene import load_scene
+
+    rigs = _resolve_armatures(addon, data, frame_start)
+    ldp_scene = load_scene(data, base_dir=base_dir)
+    context, scene = bpy.context, bpy.context.scene
+    for person in ldp_scene.people:
+        if person.name not in rigs and person.name in bpy.data.objects:
+            raise SceneError(f"scene: person {person.name!r}: the .blend already has an object "
+                             f"of that name; name the person differently or use 'armature'")  # fmt: skip
+    objects = dict(rigs)
+    for obj in addon.bake.characters(scene):
+        if obj not in rigs.values():
+            obj.ldp.is_character = False
+    for person in ldp_scene.people:
+        if person.name in rigs:
+            obj = rigs[person.name]
+            obj.ldp.is_character, obj.ldp.mass_kg = True, person.mass_kg
+        else:
+            obj = addon.rig.build_character(context, person.name, person.pose, person.mass_kg)
+            print(f"[bake_blend] created character '{obj.name}'", flush=True)
+        objects[person.name] = obj
+    scene.render.fps, scene.render.fps_base = ldp_scene.fps, 1.0
+    scene.frame_start, scene.frame_end = frame_start, frame_start + ldp_scene.frames - 1
+    settings = scene.ldp
+    settings.seed = ldp_scene.seed
+    settings.use_friction = ldp_scene.friction is not None
+    if ldp_scene.friction is not None:
+        settings.friction = ldp_scene.friction
+    _set_pushes(settings, ldp_scene, objects, frame_start)
+
+
+def _progress():
+    state = {"last": -10, "t0": time.perf_counter()}
+
+    def report(done: int, total: int) -> bool:
+        percent = int(100 * done / max(total, 1))
+        if percent >= state["last"] + 10 or done == total:
+            state["last"] = percent
+            elapsed = time.perf_counter() - state["t0"]
+            print(f"[bake_blend] predicting {percent:3d}% ({elapsed:.1f} s)", flush=True)
+        return True
+
+    return report
+
+
+def save_atomic(out: Path) -> None:
+    """Save the open file to ``out`` via a temporary file in the same folder."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.{os.getpid()}.tmp.blend")
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, check_existing=False)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def run(args: argparse.Namespace) -> Path:
+    """Do the whole job; raises ``BakeBlendError`` or ``LDPError``."""
+    scene_path, out = Path(args.scene), Path(args.out)
+    if out.suffix != ".blend":
+        raise BakeBlendError(f"--out must be a .blend file, got {out}")
+    if args.blend:
+        blend = Path(args.blend)
+        if not blend.is_file():
+            raise BakeBlendError(f"--blend file not found: {blend}")
+        if out.resolve() == blend.resolve():
+            raise BakeBlendError(f"--out {out} is the input file; write the result elsewhere")
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+    else:
+        bpy.ops.wm.read_homefile(use_empty=True)
+    data = _read_json(scene_path)
+    addon = load_addon()
+    print(f"[bake_blend] add-on: {addon.__name__}; scene: {scene_path}", flush=True)
+    prepare_blend(addon, data, scene_path.resolve().parent, args.frame_start)
+    context = bpy.context
+    summary = addon.bake.bake(context.scene, addon.runtime.predictor(context), _progress())
+    print(f"[bake_blend] {summary}", flush=True)
+    save_atomic(out)
+    print(f"[bake_blend] wrote {out}", flush=True)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    if argv is None:
+        argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
+    args = _arguments(argv)
+    try:
+        from ldp_core.errors import LDPError
+    except ImportError:
+        print("bake_blend: error: ldp_core cannot be imported: install the LDP Push extension "
+              "in this Blender, or run with the project's Python (.venv)", file=sys.stderr)  # fmt: skip
+        return 2
+
+    try:
+        run(args)
+    except (BakeBlendError, LDPError) as exc:
+        print(f"bake_blend: error: {exc}", file=sys.stderr, flush=True)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -11,10 +11,11 @@ torch = pytest.importorskip("torch")
 
 from ldp_core.data import load_trials  # noqa: E402
 from ldp_core.errors import ModelError  # noqa: E402
+from ldp_core.evaluate import evaluate  # noqa: E402
 from ldp_core.physics.inputs import batch_trials  # noqa: E402
 from ldp_core.physics.rollout import rollout  # noqa: E402
-from ldp_core.runtime.model_files import OnnxModel  # noqa: E402
-from ldp_core.runtime.predictor import load_predictor  # noqa: E402
+from ldp_core.runtime.model_files import OnnxModel, data_hash, sha256_file  # noqa: E402
+from ldp_core.runtime.predictor import load_predictor, read_manifest  # noqa: E402
 from ldp_core.training.export_ipm import export_ipm  # noqa: E402
 from ldp_core.training.ipm_model import IPMNetConfig, IPMNets, TorchLearnedForces  # noqa: E402
 from ldp_core.training.pipeline import GROUP_PHYSICS, TrainConfig, train_all  # noqa: E402
@@ -37,16 +38,28 @@ def random_nets(seed=0):
     return nets
 
 
-def test_smoke_training_runs_every_stage_and_exports(smoke_models):
+def test_smoke_training_runs_every_stage_and_exports(smoke_models, data_dir):
     out, summary = smoke_models
     for stage in ("ipm_single", "interaction_pretrain", "ipm_group", "restoration"):
         assert stage in summary["stages"]
-    manifest = json.loads((out / "ldp.json").read_text())
+    manifest = read_manifest(out)  # verifies every file, run id and physics setting
+    assert manifest == json.loads((out / "ldp.json").read_text())
+    restoration = json.loads((out / "restore_lower_decoder.json").read_text())["meta"]
+    assert manifest["run_id"] == restoration["run_id"]
+    assert len(manifest["files"]) == 20
     for scenario in ("single", "group"):
-        assert manifest["ipm"][scenario]["friction_mu"] > 0
+        mu = manifest["ipm"][scenario]["friction_mu"]
+        assert mu > 0
         for part in ("self_force", "rod_length", "interaction"):
-            sidecar = json.loads((out / f"ipm_{scenario}_{part}.json").read_text())
-            assert sidecar["sha256"] and sidecar["meta"]["data_hash"]
+            name = f"ipm_{scenario}_{part}"
+            sidecar = json.loads((out / f"{name}.json").read_text())
+            assert sidecar["sha256"] == sha256_file(out / f"{name}.onnx")
+            assert manifest["files"][f"{name}.onnx"] == sidecar["sha256"]
+            assert sidecar["meta"]["data_hash"] == data_hash(data_dir)
+            assert sidecar["meta"]["run_id"] == manifest["run_id"]
+            assert sidecar["meta"]["friction_mu"] == mu
+            physics = sidecar["meta"]["training_config"][scenario]["physics"]
+            assert physics == manifest["ipm"][scenario]["physics"]
 
 
 def test_ipm_networks_torch_onnx_parity(tmp_path):
@@ -118,7 +131,9 @@ def test_predictor_is_deterministic_and_cli_evaluates_model(tmp_path, data_dir, 
     args = ["evaluate", "--data", str(data_dir), "--scenario", "single", "--model", str(out)]
     assert main([*args, "--out", str(res)]) == 0
     metrics = json.loads(res.read_text())["metrics"]
-    assert np.isfinite(metrics["mpjpe"]) and metrics["mble"] < 1e-6
+    direct = evaluate(load_trials(data_dir, "single", "eval"), predictor)["metrics"]
+    assert metrics == pytest.approx(direct, rel=1e-12)  # the CLI reports this model's numbers
+    assert 0 < metrics["mpjpe"] < 2.0 and metrics["mble"] < 1e-6
 
 
 def test_tampered_model_file_is_refused(tmp_path, smoke_models):

@@ -153,8 +153,10 @@ def prepare_blend(addon, data: dict, base_dir: Path, frame_start: int):
     context, scene = bpy.context, bpy.context.scene
     for person in ldp_scene.people:
         if person.name not in rigs and person.name in bpy.data.objects:
-            raise SceneError(f"scene: person {person.name!r}: the .blend already has an object "
-                             f"of that name; name the person differently or use 'armature'")  # fmt: skip
+            raise SceneError(
+                f"scene: person {person.name!r}: the .blend already has an object of that name; "
+                "name the person differently or use 'armature'"
+            )
     objects = dict(rigs)
     for obj in addon.bake.characters(scene):
         if obj not in rigs.values():
@@ -235,8 +237,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from ldp_core.errors import LDPError
     except ImportError:
-        print("bake_blend: error: ldp_core cannot be imported: install the LDP Push extension "
-              "in this Blender, or run with the project's Python (.venv)", file=sys.stderr)  # fmt: skip
+        print(
+            "bake_blend: error: ldp_core cannot be imported: install the LDP Push extension "
+            "in this Blender, or run with the project's Python (.venv)",
+            file=sys.stderr,
+        )
         return 2
 
     try:

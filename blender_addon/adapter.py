@@ -34,12 +34,13 @@ from . import action_api
 from .quaternions import make_continuous, matrix_to_quaternion
 
 STASH_TRACK = "LDP previous action"
-#: Net generalized IPM force components, keyed as custom properties on the armature object.
+#: Net generalized IPM force components (``Prediction.net_force``: in the character's own
+#: frame, x forward), keyed as custom properties on the armature object.
 FORCE_PROPS = (
-    ("ldp_force_x", "Net force on the pendulum's cart along world x, in N"),
-    ("ldp_force_y", "Net force on the pendulum's cart along world y, in N"),
-    ("ldp_torque_theta", "Net torque on the lean angle theta (towards +x), in N·m"),
-    ("ldp_torque_phi", "Net torque on the side lean angle phi, in N·m"),
+    ("ldp_force_x", "Net force on the pendulum's cart along the character's forward axis, N"),
+    ("ldp_force_y", "Net force on the pendulum's cart towards the character's left, N"),
+    ("ldp_torque_theta", "Net torque on the forward lean angle theta, N·m"),
+    ("ldp_torque_phi", "Net torque on the sideways lean angle phi, N·m"),
 )
 _FORCE_GROUP = "LDP net force"
 _PARENTS = np.array([max(p, 0) for p in PARENTS])

@@ -17,6 +17,23 @@ class LDP_UL_pushes(bpy.types.UIList):
         row.label(text=f"@{item.start_frame}")
 
 
+def draw_push(col, push) -> None:
+    """The settings of one push."""
+    col.prop(push, "target")
+    row = col.row(align=True)
+    row.prop(push, "start_frame")
+    row.prop(push, "duration_frames")
+    col.prop(push, "kind", expand=True)
+    if push.kind == "PRESET":
+        col.prop(push, "preset")
+        col.prop(push, "direction_deg")
+    elif push.kind == "VECTOR":
+        col.prop(push, "force_N")
+    else:
+        col.label(text=f"{len(push.rows)} generalized rows (60 Hz)")
+    col.prop(push, "height_m")
+
+
 class LDP_PT_main(bpy.types.Panel):
     """Characters, pushes and the bake of LDP Push"""
 
@@ -54,7 +71,7 @@ class LDP_PT_main(bpy.types.Panel):
         col.operator("ldp.add_push", icon="ADD", text="")
         col.operator("ldp.remove_push", icon="REMOVE", text="")
         if 0 <= settings.active_push_index < len(settings.pushes):
-            self._draw_push(box.column(), settings.pushes[settings.active_push_index])
+            draw_push(box.column(), settings.pushes[settings.active_push_index])
         box.prop(settings, "show_arrows")
 
         box = layout.box()
@@ -73,22 +90,6 @@ class LDP_PT_main(bpy.types.Panel):
         row.enabled = problem is None
         row.operator("ldp.bake", icon="RENDER_ANIMATION")
         layout.operator("ldp.clear_bake", icon="TRASH")
-
-    @staticmethod
-    def _draw_push(col, push) -> None:
-        col.prop(push, "target")
-        row = col.row(align=True)
-        row.prop(push, "start_frame")
-        row.prop(push, "duration_frames")
-        col.prop(push, "kind", expand=True)
-        if push.kind == "PRESET":
-            col.prop(push, "preset")
-            col.prop(push, "direction_deg")
-        elif push.kind == "VECTOR":
-            col.prop(push, "force_N")
-        else:
-            col.label(text=f"{len(push.rows)} generalized rows (60 Hz)")
-        col.prop(push, "height_m")
 
 
 classes = (LDP_UL_pushes, LDP_PT_main)

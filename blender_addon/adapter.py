@@ -287,6 +287,7 @@ def clear_bake(obj) -> None:
         bpy.data.actions.remove(baked)
     if not settings.had_animation_data:
         obj.animation_data_clear()
+    settings.had_animation_data = False
 
 
 def hip_position(obj) -> np.ndarray:

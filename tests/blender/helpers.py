@@ -22,13 +22,16 @@ def load_script(name: str):
 
 
 def world_joints(obj, frames) -> np.ndarray:
-    """Joint positions ``(len(frames), 22, 3)`` m evaluated by Blender at each frame."""
+    """Joint positions ``(len(frames), 22, 3)`` m evaluated by Blender at each frame (the
+    current frame is put back)."""
     scene = bpy.context.scene
+    current = scene.frame_current
     out = []
     for frame in frames:
         scene.frame_set(frame)
         bones = obj.pose.bones
         out.append([tuple(obj.matrix_world @ bones[f"joint_{j}"].head) for j in range(22)])
+    scene.frame_set(current)
     return np.array(out)
 
 
@@ -68,8 +71,13 @@ def _props(group) -> list:
 
 
 def data_checksum() -> str:
-    """SHA-256 over what a bake could change: objects, poses, custom properties, actions
-    and their keys, NLA tracks, the scene's frame range, rate and LDP settings."""
+    """SHA-256 over what a bake could change (``data_rows``)."""
+    return hashlib.sha256(repr(data_rows()).encode()).hexdigest()
+
+
+def data_rows() -> list:
+    """Objects, poses, custom properties, actions and their keys, NLA tracks, the scene's
+    frame range, rate and LDP settings, as comparable rows."""
     rows = []
     scene = bpy.context.scene
     rows.append(("scene", scene.frame_start, scene.frame_end, scene.frame_current))
@@ -96,4 +104,4 @@ def data_checksum() -> str:
             co = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
             fc.keyframe_points.foreach_get("co", co)
             rows.append((action.name, fc.data_path, fc.array_index, hashlib.sha256(co).hexdigest()))
-    return hashlib.sha256(repr(rows).encode()).hexdigest()
+    return rows

@@ -1,0 +1,183 @@
+"""Bakes through the operators match ``Predictor`` on the same scene, written independently
+here as a scene dict; the file around the bake is kept, restored and saved."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from ldp_core.bvh import Motion, write_bvh
+from ldp_core.rotations import euler_zyx_deg_to_matrix
+from ldp_core.scene import default_pose, load_scene
+
+from .helpers import data_checksum, data_rows, world_joints
+
+TOL_M = 1e-3
+
+
+def _add(name, at, mass=75.0, height=0.0, heading=0.0):
+    bpy.context.scene.cursor.location = (at[0], at[1], 0.0)
+    assert bpy.ops.ldp.add_character(
+        name=name, mass_kg=mass, height_m=height, heading_deg=heading
+    ) == {"FINISHED"}
+    return bpy.context.view_layer.objects.active
+
+
+def _push(obj, **values):
+    with bpy.context.temp_override(active_object=obj, object=obj):
+        assert bpy.ops.ldp.add_push(**values) == {"FINISHED"}
+
+
+def _assert_matches(prediction, objs, frame_start=1):
+    for obj in objs:
+        expected = prediction.positions(obj.name)
+        frames = range(frame_start, frame_start + expected.shape[0])
+        got = world_joints(obj, frames)
+        err = np.abs(got - expected).max()
+        assert err < TOL_M, f"{obj.name}: baked joints differ by {err:.2e} m"
+
+
+def test_bake_two_characters_matches_predictor(fresh, predictor):
+    a = _add("A", (0.0, 0.0), mass=70.0, height=1.75)
+    b = _add("B", (1.2, 0.5), mass=85.0)
+    _push(a, kind="PRESET", preset="strong", direction_deg=0.0, start_frame=10, height_m=1.3)
+    _push(b, kind="VECTOR", force_N=(0.0, 300.0, 0.0), start_frame=40, duration_frames=10)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    oracle = load_scene({
+        "version": 1, "fps": 60, "frames": 120,
+        "people": [
+            {"name": "A", "mass_kg": 70, "pose": {"default": True, "height_m": 1.75},
+             "position_m": [0, 0]},
+            {"name": "B", "mass_kg": 85, "pose": "default", "position_m": [1.2, 0.5]},
+        ],
+        "pushes": [
+            {"person": "A", "start_frame": 9, "duration_frames": 12, "preset": "strong",
+             "direction_deg": 0, "height_m": 1.3},
+            {"person": "B", "start_frame": 39, "duration_frames": 10, "force_N": [0, 300, 0],
+             "height_m": 1.3},
+        ],
+    })  # fmt: skip
+    prediction = predictor.predict(oracle)
+    travel = np.linalg.norm(prediction.positions("A")[-1, 0, :2])
+    assert travel > 0.05, "the pushed character should move"
+    _assert_matches(prediction, [a, b])
+    # The net force is keyed as custom properties, sampled at the scene frames.
+    net = prediction.net_force("A")
+    for frame in (1, 15, 60):
+        bpy.context.scene.frame_set(frame)
+        np.testing.assert_allclose(
+            [a[k] for k, _ in fresh.adapter.FORCE_PROPS], net[frame - 1], rtol=1e-5, atol=1e-3
+        )
+
+
+def test_24fps_scene_and_character_facing_minus_y(fresh, predictor):
+    scene = bpy.context.scene
+    scene.render.fps, scene.frame_start, scene.frame_end = 24, 5, 76
+    c = _add("C", (0.5, -0.5), heading=-90.0)
+    _push(c, kind="VECTOR", force_N=(0.0, -350.0, 0.0), start_frame=9, duration_frames=5)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    oracle = load_scene({
+        "version": 1, "fps": 24, "frames": 72,
+        "people": [{"name": "C", "mass_kg": 75, "pose": "default", "position_m": [0.5, -0.5],
+                    "heading_deg": -90}],
+        "pushes": [{"person": "C", "start_frame": 4, "duration_frames": 5,
+                    "force_N": [0, -350, 0], "height_m": 1.3}],
+    })  # fmt: skip
+    prediction = predictor.predict(oracle)
+    assert prediction.positions("C")[-1, 0, 1] < -0.55, "pushed along -y, facing -y"
+    _assert_matches(prediction, [c], frame_start=5)
+
+
+def _fzj_file(path, frames=30) -> None:
+    """An FZJ-hierarchy BVH: the default body with the arms swinging."""
+    body = default_pose()
+    angles = np.zeros((frames, 22, 3))
+    swing = 15.0 * np.sin(np.linspace(0, np.pi, frames))
+    angles[:, 7, 1], angles[:, 11, 1] = swing, -swing
+    local = euler_zyx_deg_to_matrix(angles) @ body.rotations
+    root = body.root_positions + np.linspace(0, 0.05, frames)[:, None] * [1, 0, 0]
+    write_bvh(path, Motion(body.offsets, root, local))
+
+
+def test_fzj_bvh_import_bake_clear_and_rebake(fresh, predictor, tmp_path):
+    bvh = tmp_path / "walker.bvh"
+    _fzj_file(bvh)
+    assert bpy.ops.ldp.import_bvh(filepath=str(bvh), mass_kg=68.0) == {"FINISHED"}
+    rig = bpy.context.view_layer.objects.active
+    scene = bpy.context.scene
+    assert (scene.render.fps, scene.render.fps_base) == (60, 1.0)
+    scene.frame_end = 90
+    recorded = rig.animation_data.action
+    _push(rig, kind="PRESET", preset="medium", direction_deg=0.0, start_frame=3)
+    before = data_rows()
+    before_joints = world_joints(rig, [1, 15, 30])
+
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    oracle = load_scene({
+        "version": 1, "fps": 60, "frames": 90,
+        "people": [{"name": rig.name, "mass_kg": 68, "pose": {"bvh": str(bvh), "frame": 0}}],
+        "pushes": [{"person": rig.name, "start_frame": 2, "duration_frames": 12,
+                    "preset": "medium", "direction_deg": 0, "height_m": 1.3}],
+    })  # fmt: skip
+    prediction = predictor.predict(oracle)
+    _assert_matches(prediction, [rig])
+    # The recorded action survives, stashed on a muted NLA track.
+    assert rig.animation_data.action.name == f"{rig.name}.LDP"
+    assert rig.ldp.previous_action == recorded and recorded.name in bpy.data.actions
+    (track,) = rig.animation_data.nla_tracks
+    assert track.mute and track.strips[0].action == recorded
+    baked_checksum = data_checksum()
+
+    # A second bake replaces the first: same data, no new actions or tracks.
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    assert data_checksum() == baked_checksum
+    assert sorted(a.name for a in bpy.data.actions) == sorted([recorded.name, f"{rig.name}.LDP"])
+
+    assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
+    after = data_rows()
+    extra = [r for r in after if r not in before]
+    assert extra == [] and len(after) == len(before), str(extra)[:3000]
+    np.testing.assert_allclose(world_joints(rig, [1, 15, 30]), before_joints, atol=1e-6)
+
+
+def test_clear_bake_restores_an_unanimated_character(fresh):
+    a = _add("A", (0.0, 0.0))
+    _push(a, kind="PRESET", start_frame=5)
+    before = data_checksum()
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    assert data_checksum() != before
+    assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
+    assert a.animation_data is None
+    assert data_checksum() == before
+
+
+def test_save_and_reopen_keeps_masses_pushes_and_keys(fresh, tmp_path):
+    a = _add("A", (0.0, 0.0), mass=62.5)
+    _push(a, kind="VECTOR", force_N=(250.0, 0.0, 0.0), start_frame=8, duration_frames=9)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    joints = world_joints(a, [1, 40, 120])
+    checksum = data_checksum()
+    path = tmp_path / "baked.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    a = bpy.data.objects["A"]
+    assert a.ldp.mass_kg == pytest.approx(62.5) and a.ldp.is_character and a.ldp.baked
+    (push,) = bpy.context.scene.ldp.pushes
+    assert (push.target, push.kind, push.start_frame, push.duration_frames) == (a, "VECTOR", 8, 9)
+    assert tuple(push.force_N) == pytest.approx((250.0, 0.0, 0.0))
+    assert data_checksum() == checksum
+    np.testing.assert_allclose(world_joints(a, [1, 40, 120]), joints, atol=1e-6)
+
+
+def test_cancelled_bake_changes_nothing(fresh, predictor):
+    a = _add("A", (0.0, 0.0))
+    _push(a, kind="PRESET", start_frame=5)
+    before = data_checksum()
+    job = fresh.bake.BakeJob(bpy.context.scene, predictor)
+    job.cancel()
+    job.start()
+    with pytest.raises(fresh.runtime.LDPError, match="cancelled"):
+        job.finish()
+    assert data_checksum() == before

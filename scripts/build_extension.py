@@ -97,7 +97,7 @@ def ldp_core_wheel(out_dir: Path) -> Path:
     """Build the ``ldp_core`` wheel (project ``ldp-push``) from this repository."""
     _run(
         [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
-         "-w", str(out_dir), str(ROOT)],
+         "--ignore-requires-python", "-w", str(out_dir), str(ROOT)],
         "building the ldp_core wheel",
     )  # fmt: skip
     found = sorted(out_dir.glob("ldp_push-*.whl"))

@@ -75,8 +75,11 @@ def plot_preview(prediction, path) -> None:
         ax.set_xlabel("x (m)")
         ax.set_ylabel(ylab)
     fps = prediction.scene.fps
-    top.set_title("from above; frames " + ", ".join(f"{k / fps:.1f} s" for k in picks)
-                  + " (dark → light); hip paths dotted")  # fmt: skip
+    top.set_title(
+        "from above; frames "
+        + ", ".join(f"{k / fps:.1f} s" for k in picks)
+        + " (dark → light); hip paths dotted"
+    )
     side.set_title("from the side")
     fig.tight_layout()
     fig.savefig(path, dpi=90)

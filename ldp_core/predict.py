@@ -11,10 +11,13 @@ Two regimes, chosen per scene:
   a force like any other). The self-force is the gravity-compensated PD balance alone:
   the learned LSTM correction, trained on ~1 s windows whose push rows replace all other
   forces, has a walk attractor (above ~100 N for 1/6 s people walk off at ~2 m/s and never
-  stop; see ``docs/SCENES.md``, "Dynamics"), so it is not used here. Kept learned parts:
-  friction μ (unless the scene overrides it), the rod-length MLP and the gated interaction
-  MLP, plus body contact between hips and torques gated by relative speed, so nobody passes
-  through anybody and people at rest never push each other. A person whose pendulum has
+  stop; see ``docs/SCENES.md``, "Dynamics"), so it is not used here; nor is the learned
+  interaction MLP, which injects momentum down a line (the front of a 10-person line
+  walked 2.4 m away from a push that moved the pushed person 0.2 m). Kept learned parts:
+  friction μ (unless the scene overrides it) and the rod-length MLP; the analytic
+  interaction is made momentum-conserving (repulsion gated on relative speed), plus body
+  contact between hips and torques gated by relative speed, so nobody passes through
+  anybody and people at rest never push each other. A person whose pendulum has
   not moved yet keeps their first pose exactly (restoration starts when it first moves).
 * **Dataset protocol** (any ``generalized`` push rows): world axes for everyone, the push
   rows replace the other forces, the learned LSTM correction is on — exactly
@@ -43,7 +46,7 @@ from .physics.frames import heading_from_pose, rotate_xy, state_in_frame
 from .physics.mapping import pendulum_to_hip, skeleton_to_pendulum
 from .physics.rollout import COMPONENTS, RolloutInput, rollout
 from .rotations import interpolate_rotations
-from .runtime.foot_contact import clean_foot_contacts
+from .runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from .runtime.predictor import LDPPredictor
 from .scene import Push, Scene
 from .skeleton import FPS, HIP
@@ -51,6 +54,22 @@ from .skeleton import FPS, HIP
 REST_SPEED = 0.05  # m/s: below this hip speed a person is at rest
 PRESETS_FILE = Path(__file__).resolve().parent / "assets" / "presets.json"
 DEFAULT_MODELS = Path(__file__).resolve().parent.parent / "models"
+
+
+#: The physics switches of artist scenes on top of the manifest's (module docstring;
+#: the alternatives tried, with their numbers, are in docs/SCENES.md, "Dynamics").
+ARTIST_SWITCHES = {
+    "learned_self_force": False,
+    "learned_interaction": False,
+    "symmetric_repulsion": True,
+    "gate_torques": True,
+    "contact": True,
+}
+
+
+#: Foot-contact cleanup of artist scenes: the IK may stretch a leg fully (the default
+#: 0.999 bends a straight standing leg by ~1 cm, so bystanders' knees would move).
+ARTIST_FOOT_CONTACT = FootContactConfig(max_reach=1.0)
 
 
 class Cancelled(LDPError):
@@ -177,8 +196,18 @@ def scene_hash(scene: Scene) -> str:
         for arr in (p.pose.offsets, p.pose.root_positions, p.pose.rotations):
             h.update(np.ascontiguousarray(arr).tobytes())
     for push in scene.pushes:
-        h.update(json.dumps([push.person, push.start_frame, push.duration_frames, push.preset,
-                             push.direction_deg, push.height_m]).encode())  # fmt: skip
+        h.update(
+            json.dumps(
+                [
+                    push.person,
+                    push.start_frame,
+                    push.duration_frames,
+                    push.preset,
+                    push.direction_deg,
+                    push.height_m,
+                ]
+            ).encode()
+        )
         for arr in (push.force_N, push.generalized):
             if arr is not None:
                 h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
@@ -230,11 +259,17 @@ def build_inputs(scene: Scene, presets: dict | None = None):
         force[i, active] += local
         distance[i, active] = max(p.height_m - float(height[i]), 0.05)
     inp = RolloutInput(
-        q0=q0[None], qd0=np.zeros((1, n, 4)), rod0=rod0[None], mass=np.array([[
-            p.mass_kg for p in scene.people]]), push=push[None], replace=replace[None],
-        present=np.ones((1, n)), push_force=force[None], push_distance=distance[None],
+        q0=q0[None],
+        qd0=np.zeros((1, n, 4)),
+        rod0=rod0[None],
+        mass=np.array([[p.mass_kg for p in scene.people]]),
+        push=push[None],
+        replace=replace[None],
+        present=np.ones((1, n)),
+        push_force=force[None],
+        push_distance=distance[None],
         heading=heading[None],
-    )  # fmt: skip
+    )
     return inp, heading, height, protocol
 
 
@@ -257,8 +292,7 @@ class Predictor:
         config = self.core.physics(scenario)
         if protocol:
             return config
-        return dataclasses.replace(config, learned_self_force=False, gate_torques=True,
-                                   contact=True, friction_override=friction)  # fmt: skip
+        return dataclasses.replace(config, **ARTIST_SWITCHES, friction_override=friction)
 
     def simulate(self, scene: Scene, on_step=None):
         """IPM rollout of a scene (no restoration) → (RolloutOutput local to each person's
@@ -267,8 +301,9 @@ class Predictor:
         steps = inp.push.shape[2]
         scenario = "single" if len(scene.people) == 1 else "group"
         config = self.physics(scenario, protocol, scene.friction)
-        out = rollout(inp, steps, self.core.forces[scenario], config, record_components=True,
-                      on_step=on_step)  # fmt: skip
+        out = rollout(
+            inp, steps, self.core.forces[scenario], config, record_components=True, on_step=on_step
+        )
         return out, heading, height, protocol
 
     def predict(self, scene: Scene, progress: Callable[[int, int], object] | None = None):
@@ -298,12 +333,15 @@ class Predictor:
         motions = self.core.restorer.restore(first, q, rod, height, activity=activity)
         report(2 * steps)
         if self.foot_contact:
-            motions = clean_foot_contacts(motions)
-        sampled = {p.name: resample(m, scene.fps, scene.frames) for p, m in zip(
-            scene.people, motions, strict=True)}  # fmt: skip
+            motions = clean_foot_contacts(motions, None if protocol else ARTIST_FOOT_CONTACT)
+        sampled = {
+            p.name: resample(m, scene.fps, scene.frames)
+            for p, m in zip(scene.people, motions, strict=True)
+        }
         report(total)
-        return Prediction(scene, sampled, heading, q, qd, rod, height, forces, protocol,
-                          self.model_id)  # fmt: skip
+        return Prediction(
+            scene, sampled, heading, q, qd, rod, height, forces, protocol, self.model_id
+        )
 
 
 #: Pendulum speeds at which the restored body moves fully (artist scenes): cart speed m/s,
@@ -338,9 +376,10 @@ def resample(motion: Motion, fps: int, frames: int) -> Motion:
     if not exact.all():
         idx = np.flatnonzero(~exact)
         rot[idx] = interpolate_rotations(
-            motion.rotations[lo[idx]], motion.rotations[hi[idx]],
+            motion.rotations[lo[idx]],
+            motion.rotations[hi[idx]],
             np.broadcast_to(w[idx, None], (idx.size, rot.shape[1])),
-        )  # fmt: skip
+        )
     return Motion(motion.offsets, root, rot, frame_time=1.0 / fps)
 
 

@@ -44,8 +44,11 @@ class _Progress:
         now = time.monotonic()
         if done == total or now - self.last > 0.5:
             self.last = now
-            print(f"[predict] {100 * done // max(total, 1):3d}% ({done}/{total})",
-                  file=sys.stderr, flush=True)  # fmt: skip
+            print(
+                f"[predict] {100 * done // max(total, 1):3d}% ({done}/{total})",
+                file=sys.stderr,
+                flush=True,
+            )
         return True
 
 
@@ -66,8 +69,11 @@ def _predict(args: argparse.Namespace) -> int:
             f"{name}: travel {row['travel_m']:.3f} m, peak speed {row['peak_speed_m_s']:.2f} "
             f"m/s, at rest {'never' if rest is None else f'{rest:.2f} s after the last push'}"
         )  # noqa: E501
-    print(f"wrote {out}/ ({len(prediction.names)} BVH files, forces.npz, summary.json"
-          f"{', forces.png, preview.png' if args.plot else ''})", file=sys.stderr)  # fmt: skip
+    print(
+        f"wrote {out}/ ({len(prediction.names)} BVH files, forces.npz, summary.json"
+        f"{', forces.png, preview.png' if args.plot else ''})",
+        file=sys.stderr,
+    )
     return 0
 
 

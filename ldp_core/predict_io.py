@@ -99,8 +99,9 @@ def scene_from_trial(trial, data_dir, scene_path) -> dict:
             ref = os.path.relpath(bvh, scene_dir)
         except ValueError:
             ref = str(bvh)
-        people.append({"name": f"p{i}", "mass_kg": float(trial.masses[i]),
-                       "pose": {"bvh": ref, "frame": 0}})  # fmt: skip
+        people.append(
+            {"name": f"p{i}", "mass_kg": float(trial.masses[i]), "pose": {"bvh": ref, "frame": 0}}
+        )
     return {
         "version": 1,
         "description": f"FZJ Push trial {trial.name} (dataset protocol)",
@@ -111,5 +112,5 @@ def scene_from_trial(trial, data_dir, scene_path) -> dict:
         "people": people,
         "pushes": [
             {"person": "p0", "start_frame": 0, "generalized": np.asarray(trial.push).tolist()}
-        ],  # fmt: skip
+        ],
     }

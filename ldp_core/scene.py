@@ -38,9 +38,15 @@ SCHEMA = ASSETS / "scene_v1.schema.json"
 _TOP_KEYS = {"version", "fps", "frames", "seed", "friction", "people", "pushes", "description"}
 _PERSON_KEYS = {"name", "mass_kg", "pose", "position_m", "heading_deg"}
 _PUSH_KEYS = {
-    "person", "start_frame", "duration_frames", "force_N", "height_m", "preset",
-    "direction_deg", "generalized",
-}  # fmt: skip
+    "person",
+    "start_frame",
+    "duration_frames",
+    "force_N",
+    "height_m",
+    "preset",
+    "direction_deg",
+    "generalized",
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,8 +212,11 @@ def _load_pose(spec, field: str, base_dir: Path | None) -> Motion:
             motion.root_positions[frame : frame + 1],
             motion.rotations[frame : frame + 1],
         )
-    raise _fail(field, 'expected "default", {"default": true, "height_m": h} or '
-                       '{"bvh": path, "frame": k}', spec)  # fmt: skip
+    raise _fail(
+        field,
+        'expected "default", {"default": true, "height_m": h} or {"bvh": path, "frame": k}',
+        spec,
+    )
 
 
 def _load_person(obj, i: int, base_dir: Path | None) -> Person:
@@ -230,8 +239,9 @@ def _load_person(obj, i: int, base_dir: Path | None) -> Person:
     if not np.all(np.isfinite(pos)):
         raise _fail(f"{field}.pose", "is not finite")
     if pos[0, 2] - 0.5 * (pos[16, 2] + pos[20, 2]) < 0.3:
-        raise _fail(f"{field}.pose", "is not a standing pose: the hip is less than 0.3 m "
-                                     "above the ankles")  # fmt: skip
+        raise _fail(
+            f"{field}.pose", "is not a standing pose: the hip is less than 0.3 m above the ankles"
+        )
     return Person(name=name, mass_kg=mass, pose=placed)
 
 
@@ -239,8 +249,9 @@ def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
     field = f"pushes[{i}]"
     _check_keys(obj, _PUSH_KEYS, field)
     if obj.get("person") not in names:
-        raise _fail(f"{field}.person", f"unknown person; the scene has {list(names)}",
-                    obj.get("person"))  # fmt: skip
+        raise _fail(
+            f"{field}.person", f"unknown person; the scene has {list(names)}", obj.get("person")
+        )
     kinds = [k for k in ("force_N", "preset", "generalized") if k in obj]
     if len(kinds) != 1:
         raise _fail(field, "give exactly one of force_N, preset or generalized", kinds or None)
@@ -259,22 +270,36 @@ def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
         return Push(obj["person"], start, len(arr), generalized=arr)
     duration = _integer(obj.get("duration_frames"), f"{field}.duration_frames", 1)
     if start + duration > frames:
-        raise _fail(f"{field}.duration_frames", f"the push ends after the last frame "
-                    f"({start} + {duration} > {frames} frames)", duration)  # fmt: skip
+        raise _fail(
+            f"{field}.duration_frames",
+            f"the push ends after the last frame ({start} + {duration} > {frames} frames)",
+            duration,
+        )
     if kinds[0] == "force_N":
         if "direction_deg" in obj:
             raise _fail(f"{field}.direction_deg", "only with a preset (force_N has a direction)")
         force = _vector(obj["force_N"], f"{field}.force_N", 3)
         if np.linalg.norm(force) > 5000.0:
             raise _fail(f"{field}.force_N", "is stronger than 5000 N", obj["force_N"])
-        return Push(obj["person"], start, duration, force_N=force,
-                    height_m=DEFAULT_PUSH_HEIGHT if height is None else height)  # fmt: skip
+        return Push(
+            obj["person"],
+            start,
+            duration,
+            force_N=force,
+            height_m=DEFAULT_PUSH_HEIGHT if height is None else height,
+        )
     preset = obj["preset"]
     if preset not in PRESETS:
         raise _fail(f"{field}.preset", f"expected one of {list(PRESETS)}", preset)
     direction = _number(obj.get("direction_deg", 0.0), f"{field}.direction_deg")
-    return Push(obj["person"], start, duration, preset=preset, direction_deg=direction,
-                height_m=DEFAULT_PUSH_HEIGHT if height is None else height)  # fmt: skip
+    return Push(
+        obj["person"],
+        start,
+        duration,
+        preset=preset,
+        direction_deg=direction,
+        height_m=DEFAULT_PUSH_HEIGHT if height is None else height,
+    )
 
 
 def _check_overlap(people: tuple[Person, ...]) -> None:
@@ -286,9 +311,12 @@ def _check_overlap(people: tuple[Person, ...]) -> None:
     i, j = np.unravel_index(np.argmin(dist), dist.shape)
     if dist[i, j] < MIN_HIP_DISTANCE:
         a, b = sorted((int(i), int(j)))
-        raise _fail(f"people[{a}].position_m", f"{people[a].name!r} and {people[b].name!r} "
-                    f"overlap at frame 0: hips {dist[i, j]:.3f} m apart (need >= "
-                    f"{MIN_HIP_DISTANCE} m)")  # fmt: skip
+        raise _fail(
+            f"people[{a}].position_m",
+            f"{people[a].name!r} and {people[b].name!r} "
+            f"overlap at frame 0: hips {dist[i, j]:.3f} m apart (need >= "
+            f"{MIN_HIP_DISTANCE} m)",
+        )
 
 
 def load_scene(scene: str | os.PathLike | dict, base_dir: str | os.PathLike | None = None):
@@ -327,8 +355,11 @@ def load_scene(scene: str | os.PathLike | dict, base_dir: str | os.PathLike | No
     names = tuple(p.name for p in people)
     dup = next((n for i, n in enumerate(names) if n in names[:i]), None)
     if dup is not None:
-        raise _fail(f"people[{names.index(dup, names.index(dup) + 1)}].name",
-                    "two people have this name", dup)  # fmt: skip
+        raise _fail(
+            f"people[{names.index(dup, names.index(dup) + 1)}].name",
+            "two people have this name",
+            dup,
+        )
     pushes_data = data.get("pushes", [])
     if not isinstance(pushes_data, list):
         raise _fail("pushes", "expected a list", pushes_data)

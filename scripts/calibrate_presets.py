@@ -34,8 +34,11 @@ HEIGHT = 1.3
 def data_targets(trials) -> dict:
     out = {}
     for label in PRESETS:
-        disp = [np.linalg.norm(t.positions[0, FRAME, 0, :2] - t.positions[0, 0, 0, :2])
-                for t in trials if t.push_label == label and t.num_frames > FRAME]  # fmt: skip
+        disp = [
+            np.linalg.norm(t.positions[0, FRAME, 0, :2] - t.positions[0, 0, 0, :2])
+            for t in trials
+            if t.push_label == label and t.num_frames > FRAME
+        ]
         out[label] = {"median_m": float(np.median(disp)), "trials": len(disp)}
     return out
 
@@ -47,10 +50,23 @@ def displacement(predictor, trials, impulse: float) -> float:
         pose = t.motions[0]
         psi = float(heading_from_pose(motion_positions(pose)[0]))
         f = [force * math.cos(psi), force * math.sin(psi), 0.0]
-        scene = load_scene({"version": 1, "fps": 60, "frames": FRAME + 1, "people": [
-            {"name": "p", "mass_kg": float(t.masses[0]), "pose": pose}], "pushes": [
-            {"person": "p", "start_frame": 0, "duration_frames": DURATION, "force_N": f,
-             "height_m": HEIGHT}]})  # fmt: skip
+        scene = load_scene(
+            {
+                "version": 1,
+                "fps": 60,
+                "frames": FRAME + 1,
+                "people": [{"name": "p", "mass_kg": float(t.masses[0]), "pose": pose}],
+                "pushes": [
+                    {
+                        "person": "p",
+                        "start_frame": 0,
+                        "duration_frames": DURATION,
+                        "force_N": f,
+                        "height_m": HEIGHT,
+                    }
+                ],
+            }
+        )
         out, heading, height, _ = predictor.simulate(scene)
         psi_a = heading[:, None] + 0 * out.q[0][..., 0]
         q, _ = state_in_frame(out.q[0], out.qd[0], psi_a, 0 * psi_a)
@@ -83,14 +99,28 @@ def main() -> None:
             f"({targets[label]['trials']} trials) -> impulse {impulses[label]} N·s "
             f"(median displacement {reached[label]} m over {len(trials)} poses)"
         )
-    PRESETS_FILE.write_text(json.dumps({
-        "impulse_Ns": impulses,
-        "data_median_displacement_m": {k: round(v["median_m"], 4) for k, v in targets.items()},
-        "model_median_displacement_m": reached,
-        "calibration": {"frame": FRAME, "duration_frames_60fps": DURATION, "height_m": HEIGHT,
-                        "poses": len(trials), "split": "train", "model": predictor.model_id,
-                        "command": "python scripts/calibrate_presets.py"},
-    }, indent=1) + "\n")  # fmt: skip
+    PRESETS_FILE.write_text(
+        json.dumps(
+            {
+                "impulse_Ns": impulses,
+                "data_median_displacement_m": {
+                    k: round(v["median_m"], 4) for k, v in targets.items()
+                },
+                "model_median_displacement_m": reached,
+                "calibration": {
+                    "frame": FRAME,
+                    "duration_frames_60fps": DURATION,
+                    "height_m": HEIGHT,
+                    "poses": len(trials),
+                    "split": "train",
+                    "model": predictor.model_id,
+                    "command": "python scripts/calibrate_presets.py",
+                },
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     print(f"wrote {PRESETS_FILE}")
 
 

@@ -23,8 +23,8 @@ NEIGHBOUR_RADIUS = 0.5
 #: distance (m), stiffness N/m, damping N·s/m. Chosen so that a 400 N push at the back of a
 #: 0.4 m line keeps every hip pair ≥ 0.15 m apart (tests/core/test_plausibility.py).
 CONTACT_DISTANCE = 0.25
-CONTACT_STIFFNESS = 4000.0
-CONTACT_DAMPING = 400.0
+CONTACT_STIFFNESS = 8000.0
+CONTACT_DAMPING = 800.0
 #: Constant interaction torque magnitudes on θ and φ (N·m, paper).
 K_THETA = 100.0
 K_PHI = 50.0

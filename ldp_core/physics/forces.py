@@ -91,9 +91,26 @@ def pair_states(q, qd):
     return q[..., :, None, :], qd[..., :, None, :], q[..., None, :, :], qd[..., None, :, :]
 
 
-def repulsion_pairs(q_n, qd_n, q_j, qd_j, mask, dt, u=K.REPULSION_U, sigma=K.REPULSION_SIGMA,
-                    gated=True):  # fmt: skip
-    """``repulsion`` on pair states (see ``pair_states``); mask (..., N, N) → (..., N, 4)."""
+def repulsion_pairs(
+    q_n,
+    qd_n,
+    q_j,
+    qd_j,
+    mask,
+    dt,
+    u=K.REPULSION_U,
+    sigma=K.REPULSION_SIGMA,
+    gated=True,
+    symmetric=False,
+):
+    """``repulsion`` on pair states (see ``pair_states``); mask (..., N, N) → (..., N, 4).
+
+    ``symmetric``: act only while the two approach each other faster than 0.1 m/s
+    (``(ṙ_j − ṙ_n)·r̂ > 0.1``) instead of while the neighbour moves, so that the pair
+    forces are equal and opposite (momentum is conserved: a push travelling down a line
+    does not grow) and people moving apart are not pushed further (a dense line does not
+    burst apart). Tried and rejected (docs/SCENES.md): any relative speed > 0.1 m/s (the
+    line bursts, nobody rests within 6 s) and a smooth ramp (people creep)."""
     xp = namespace(q_n, qd_n)
     eps = 1e-9
     r = q_n[..., :2] - q_j[..., :2]
@@ -111,7 +128,12 @@ def repulsion_pairs(q_n, qd_n, q_j, qd_j, mask, dt, u=K.REPULSION_U, sigma=K.REP
         speed_j = xp.sqrt(xp.sum(qd_j[..., :2] ** 2, axis=-1) + eps)  # (..., 1|N, N)
         rel_speed = xp.sqrt(xp.sum(rel_vel * rel_vel, axis=-1) + eps)
         scale = xp.clip(rel_speed, 0.8, 10.0) * xp.clip(0.5 + (0.5 - rn) * 0.5 / 0.4, None, 1.0)
-        weight = weight * (speed_j > 0.1) * scale
+        if symmetric:
+            approach = xp.sum(rel_vel * r, axis=-1) / rn  # > 0: j comes towards n
+            moving = approach > 0.1
+        else:
+            moving = speed_j > 0.1
+        weight = weight * moving * scale
     fxy = xp.sum(weight[..., None] * f, axis=-2)
     z = xp.zeros_like(fxy[..., 0])
     return xp.stack([fxy[..., 0], fxy[..., 1], z, z], axis=-1)
@@ -187,8 +209,19 @@ def interaction_features_pairs(q_n, qd_n, q_j, qd_j):
     )
 
 
-def contact(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, gate, reach=K.CONTACT_DISTANCE,
-            stiffness=K.CONTACT_STIFFNESS, damping=K.CONTACT_DAMPING):  # fmt: skip
+def contact(
+    q_n,
+    qd_n,
+    rod_n,
+    q_j,
+    qd_j,
+    rod_j,
+    mask,
+    gate,
+    reach=K.CONTACT_DISTANCE,
+    stiffness=K.CONTACT_STIFFNESS,
+    damping=K.CONTACT_DAMPING,
+):
     """Body contact between the point masses (hips) of every pair, in the frame of n.
 
     A spring-damper on the horizontal hip distance d below ``reach`` (m):

@@ -44,8 +44,9 @@ def rotate_xy(v, psi):
     xp = namespace(v, psi)
     c, s = xp.cos(psi), xp.sin(psi)
     x, y = v[..., 0], v[..., 1]
-    rest = [v[..., i] for i in range(2, v.shape[-1])]
-    return xp.stack([c * x - s * y, s * x + c * y, *rest], axis=-1)
+    x_new, y_new = c * x - s * y, s * x + c * y
+    rest = [v[..., i] + 0 * x_new for i in range(2, v.shape[-1])]
+    return xp.stack([x_new, y_new, *rest], axis=-1)
 
 
 def _lean_in_rotated_frame(theta, phi, theta_d, phi_d, delta):

@@ -100,7 +100,8 @@ class PhysicsConfig:
     learned_self_force: add the LSTM correction to the PD balance; gate_torques: scale the
     sign-table torques by the relative-speed gate (people at rest never twist each other);
     contact: hip spring-damper contact between neighbours; friction_override: μ (N·s/m)
-    instead of the learned one.
+    instead of the learned one; symmetric_repulsion: gate the repulsion on relative speed
+    (equal and opposite pair forces); learned_interaction: add the interaction MLP.
     """
 
     keep_friction_in_window: bool = False
@@ -114,6 +115,8 @@ class PhysicsConfig:
     gate_torques: bool = False
     contact: bool = False
     friction_override: float | None = None
+    symmetric_repulsion: bool = False
+    learned_interaction: bool = True
 
 
 INTERACTION_GATE_SPEED = 0.2  # m/s
@@ -153,20 +156,30 @@ def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
         psi_n = None
     else:
         psi_n = inp.heading[..., :, None]
-        q_j, qd_j = state_in_frame(q[..., None, :, :], qd[..., None, :, :],
-                                   inp.heading[..., None, :], psi_n)  # fmt: skip
+        q_j, qd_j = state_in_frame(
+            q[..., None, :, :], qd[..., None, :, :], inp.heading[..., None, :], psi_n
+        )
         q_n, qd_n = q[..., :, None, :], qd[..., :, None, :]
         world = rotate_xy(q, inp.heading)
     mask = neighbours(world) * pair_present
     f = 0 * q
     gate = relative_speed_gate_pairs(qd_n, qd_j) if (gate_all or learned is not None) else None
     if config.use_repulsion:
-        f = f + repulsion_pairs(q_n, qd_n, q_j, qd_j, mask, config.dt, gated=config.gated_repulsion)
+        f = f + repulsion_pairs(
+            q_n,
+            qd_n,
+            q_j,
+            qd_j,
+            mask,
+            config.dt,
+            gated=config.gated_repulsion,
+            symmetric=config.symmetric_repulsion,
+        )
     if config.use_torques:
         f = f + interaction_torques_pairs(q_n, q_j, mask * gate if config.gate_torques else mask)
     if config.contact:
         f = f + contact(q_n, qd_n, rod[..., :, None], q_j, qd_j, rod[..., None, :], mask, gate)
-    if learned is not None:
+    if learned is not None and config.learned_interaction:
         corr = learned.interaction(interaction_features_pairs(q_n, qd_n, q_j, qd_j))
         f = f + xp.sum((mask * gate)[..., None] * corr, axis=-2)
     return f
@@ -180,9 +193,14 @@ def relative_speed_gate_pairs(qd_n, qd_j, speed=INTERACTION_GATE_SPEED):
     return xp.clip(norm / speed, None, 1.0)
 
 
-def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
-            config: PhysicsConfig = PhysicsConfig(), record_components: bool = False,
-            on_step=None) -> RolloutOutput:  # fmt: skip
+def rollout(
+    inp: RolloutInput,
+    steps: int,
+    learned: LearnedForces | None = None,
+    config: PhysicsConfig = PhysicsConfig(),
+    record_components: bool = False,
+    on_step=None,
+) -> RolloutOutput:
     """Simulate ``steps`` steps from ``inp``; frame 0 is the input state.
 
     The learned self-force and rod change are taken relative to their value for the
@@ -227,8 +245,9 @@ def rollout(inp: RolloutInput, steps: int, learned: LearnedForces | None = None,
             f_inta = _interaction(q, qd, rod, inp, pair_present, learned, config, config.contact)
         push = inp.push[..., t, :]
         if inp.push_force is not None:
-            push = push + push_to_generalized(inp.push_force[..., t, :],
-                                              inp.push_distance[..., t], q)  # fmt: skip
+            push = push + push_to_generalized(
+                inp.push_force[..., t, :], inp.push_distance[..., t], q
+            )
         rep = inp.replace[..., t][..., None]
         kept = f_fric if config.keep_friction_in_window else 0 * f_fric
         f_net = (1 - rep) * (f_self + f_fric + f_inta) + rep * kept + push

@@ -51,7 +51,7 @@ def to_torch(batch: TrialBatch) -> TrialBatch:
     def conv(a):
         return torch.as_tensor(np.asarray(a), dtype=torch.float32)
 
-    inputs = RolloutInput(*(conv(a) for a in batch.inputs))
+    inputs = RolloutInput(*(None if a is None else conv(a) for a in batch.inputs))
     return TrialBatch(
         inputs, conv(batch.q_true), conv(batch.qd_true), conv(batch.rod_true),
         conv(batch.cart_height), torch.as_tensor(batch.valid), torch.as_tensor(batch.lengths),

@@ -111,7 +111,7 @@ def test_onnx_rollout_matches_torch_rollout_with_same_weights(tmp_path, data_dir
     batch = batch_trials([trial])
     steps = trial.num_frames - 1
     ours = rollout(batch.inputs, steps, forces, GROUP_PHYSICS)
-    tin = type(batch.inputs)(*(torch.tensor(a) for a in batch.inputs))
+    tin = type(batch.inputs)(*(None if a is None else torch.tensor(a) for a in batch.inputs))
     with torch.no_grad():
         ref = rollout(tin, steps, TorchLearnedForces(nets.double()), GROUP_PHYSICS)
     hip_gap = np.abs(ours.q[..., :2] - ref.q[..., :2].numpy()).max()

@@ -14,6 +14,10 @@ import bpy
 
 #: Slotted/layered actions exist (Blender 4.4 and later).
 LAYERED = "layers" in bpy.types.Action.bl_rna.properties
+#: ``channelbag.fcurves.new`` takes ``group_name`` (5.0 and later).
+_NEW_TAKES_GROUP = LAYERED and (
+    "group_name" in bpy.types.ActionChannelbagFCurves.bl_rna.functions["new"].parameters
+)
 
 
 class CurveSet:
@@ -24,15 +28,20 @@ class CurveSet:
             slot = obj.animation_data.action_slot
             layer = action.layers[0] if action.layers else action.layers.new("Layer")
             strip = layer.strips[0] if layer.strips else layer.strips.new(type="KEYFRAME")
-            self._curves = strip.channelbag(slot, ensure=True).fcurves
+            bag = strip.channelbag(slot, ensure=True)
+            self._curves, self._groups = bag.fcurves, bag.groups
         else:
             self._curves = action.fcurves
             self._groups = action.groups
 
     def new(self, data_path: str, index: int, group: str):
         """A new, empty F-curve for ``data_path[index]`` in channel group ``group``."""
-        if LAYERED:
+        if LAYERED and _NEW_TAKES_GROUP:
             return self._curves.new(data_path, index=index, group_name=group)
+        if LAYERED:  # 4.4–4.5: the group is set on the new curve
+            fcurve = self._curves.new(data_path, index=index)
+            fcurve.group = self._groups.get(group) or self._groups.new(group)
+            return fcurve
         if group not in self._groups:
             self._groups.new(group)
         return self._curves.new(data_path, index=index, action_group=group)

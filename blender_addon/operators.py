@@ -118,7 +118,8 @@ class LDP_OT_add_push(bpy.types.Operator):
     )
 
     def invoke(self, context, event):
-        view = getattr(context, "region_data", None)
+        # The sidebar has no view of its own; the 3D view's main region has.
+        view = context.region_data or getattr(context.space_data, "region_3d", None)
         if view is not None:
             forward = view.view_rotation @ mathutils.Vector((0.0, 0.0, -1.0))
             self.direction_deg = math.degrees(math.atan2(forward.y, forward.x))

@@ -77,7 +77,8 @@ def data_checksum() -> str:
 
 def data_rows() -> list:
     """Objects, poses, custom properties, actions and their keys, NLA tracks, the scene's
-    frame range, rate and LDP settings, as comparable rows."""
+    frame range, rate and LDP settings, as comparable rows (object transforms as stored,
+    not the derived world matrices, which Blender may not have evaluated yet)."""
     rows = []
     scene = bpy.context.scene
     rows.append(("scene", scene.frame_start, scene.frame_end, scene.frame_current))
@@ -85,7 +86,9 @@ def data_rows() -> list:
     for name in ("objects", "meshes", "armatures", "actions"):
         rows.append((name, sorted(x.name for x in getattr(bpy.data, name))))
     for obj in sorted(bpy.data.objects, key=lambda o: o.name):
-        rows.append((obj.name, _value(list(obj.matrix_world)), sorted(obj.keys())))
+        parent = obj.parent.name if obj.parent else None
+        keys = sorted(k for k in obj.keys() if k != "ldp")  # "ldp": storage of obj.ldp
+        rows.append((obj.name, parent, _value(list(obj.matrix_basis)), keys))
         rows.append(_props(obj.ldp))
         adt = obj.animation_data
         if adt is not None:

@@ -9,7 +9,7 @@ import pytest
 
 from ldp_core.bvh import read_bvh
 
-from .helpers import REPO, data_checksum
+from .helpers import REPO, data_rows
 
 
 def _add(name, at=(0.0, 0.0), mass=75.0):
@@ -25,10 +25,12 @@ def _push(obj, **values):
 
 def _fails(op, match: str, **kwargs) -> None:
     """``op`` reports an error matching ``match``, returns CANCELLED and changes nothing."""
-    before = data_checksum()
+    before = data_rows()
     with pytest.raises(RuntimeError, match=match):  # bpy.ops turns an ERROR report into this
         op(**kwargs)
-    assert data_checksum() == before
+    after = data_rows()
+    changed = [row for row in after if row not in before]
+    assert not changed and len(after) == len(before), f"changed: {str(changed)[:2000]}"
 
 
 def _other_rig(name: str):

@@ -17,6 +17,14 @@ if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
   "$venv/bin/python" -m pip install -q --upgrade pip
   # numpy is pinned below 2: Blender's bundled numpy and the bpy wheel need it.
   "$venv/bin/python" -m pip install -q -e "$root[$extras]" "numpy==1.26.4"
-  "$venv/bin/python" -m pip check
+  # pip check, except for one known false alarm: the bpy wheels on PyPI carry the tag
+  # cp39-cp39-manylinux_2_28 whatever Python they are built for, so pip calls bpy
+  # "not supported on this platform" although it installs and imports fine.
+  if ! report="$("$venv/bin/python" -m pip check 2>&1)"; then
+    if printf '%s\n' "$report" | grep -v '^bpy [0-9.]* is not supported on this platform$' | grep -q .; then
+      printf '%s\n' "$report" >&2
+      exit 1
+    fi
+  fi
   touch "$stamp"
 fi

@@ -2,10 +2,10 @@
 an FZJ BVH file through Blender's own importer.
 
 Units: metres, +z up. A rig's rest pose is the Motion's bone offsets with no rotation (the
-FZJ rest pose: standing, facing +x), its root head above the object origin so that the rest
-feet touch the origin's floor; the Motion's frame is then set as the static pose
-(``adapter.apply_pose``). Bones are named ``joint_0 … joint_21`` and point at their first
-child; leaf bones continue their parent bone's direction.
+FZJ rest pose: standing, facing +x), its root head at the object origin, which is placed at
+the Motion's hip; the Motion's frame is then set as the static pose (``adapter.apply_pose``).
+Bones are named ``joint_0 … joint_21`` and point at their first child; leaf bones continue
+their parent bone's direction.
 """
 
 from __future__ import annotations
@@ -33,13 +33,13 @@ _SIDES = 10
 
 
 def rest_heads(offsets: np.ndarray) -> np.ndarray:
-    """Rest joint positions ``(22, 3)`` in object space from bone offsets ``(22, 3)`` m:
-    the root's x, y at 0 and the lowest joint at z = 0."""
+    """Rest joint positions ``(22, 3)`` in object space from bone offsets ``(22, 3)`` m, the
+    root at the object origin (as in the FZJ files, whose root OFFSET is zero: Blender's BVH
+    exporter then writes files that ``ldp_core.bvh.read_bvh`` reads back exactly)."""
     heads = np.zeros((NUM_JOINTS, 3))
     for j, parent in enumerate(PARENTS):
         if parent >= 0:
             heads[j] = heads[parent] + offsets[j]
-    heads[:, 2] -= heads[:, 2].min()
     return heads
 
 

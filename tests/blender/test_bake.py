@@ -7,7 +7,8 @@ import bpy
 import numpy as np
 import pytest
 
-from ldp_core.bvh import Motion, write_bvh
+from ldp_core.bvh import Motion, read_bvh, write_bvh
+from ldp_core.kinematics import motion_positions
 from ldp_core.rotations import euler_zyx_deg_to_matrix
 from ldp_core.scene import default_pose, load_scene
 
@@ -181,3 +182,39 @@ def test_cancelled_bake_changes_nothing(fresh, predictor):
     with pytest.raises(fresh.runtime.LDPError, match="cancelled"):
         job.finish()
     assert data_checksum() == before
+
+
+def test_exported_bvh_and_fbx_keep_the_baked_keys(fresh, tmp_path):
+    a = _add("A", (0.5, 0.3), heading=30.0)
+    _push(a, kind="PRESET", preset="strong", start_frame=3)
+    scene = bpy.context.scene
+    scene.frame_end = 60
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    frames = [1, 20, 45, 60]
+    baked = world_joints(a, frames)
+    bpy.ops.object.select_all(action="DESELECT")
+    a.select_set(True)
+    for child in a.children:
+        child.select_set(True)
+    bpy.context.view_layer.objects.active = a
+    # BVH: millimetres and the FZJ channel order, read back by ldp_core (armature space).
+    bvh = tmp_path / "a.bvh"
+    assert bpy.ops.export_anim.bvh(
+        filepath=str(bvh), global_scale=1000.0, root_transform_only=True, rotate_mode="ZYX",
+        frame_start=1, frame_end=60,
+    ) == {"FINISHED"}  # fmt: skip
+    motion = read_bvh(bvh)
+    world = np.array(a.matrix_world)
+    exported = motion_positions(motion)[np.array(frames) - 1] @ world[:3, :3].T + world[:3, 3]
+    np.testing.assert_allclose(exported, baked, atol=1e-5)
+    # FBX: every key (no simplification), only the baked action; re-imported at frame 1.
+    fbx = tmp_path / "a.fbx"
+    assert bpy.ops.export_scene.fbx(
+        filepath=str(fbx), use_selection=True, add_leaf_bones=False, bake_anim=True,
+        bake_anim_use_nla_strips=False, bake_anim_use_all_actions=False,
+        bake_anim_simplify_factor=0.0,
+    ) == {"FINISHED"}  # fmt: skip
+    existing = set(bpy.data.objects)
+    assert bpy.ops.import_scene.fbx(filepath=str(fbx), anim_offset=0) == {"FINISHED"}
+    (again,) = [o for o in bpy.data.objects if o not in existing and o.type == "ARMATURE"]
+    np.testing.assert_allclose(world_joints(again, frames), baked, atol=1e-5)

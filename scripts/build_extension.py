@@ -95,11 +95,12 @@ def onnxruntime_wheels(version: str) -> list[Path]:
 
 def ldp_core_wheel(out_dir: Path) -> Path:
     """Build the ``ldp_core`` wheel (project ``ldp-push``) from this repository."""
-    _run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
-         "--ignore-requires-python", "-w", str(out_dir), str(ROOT)],
-        "building the ldp_core wheel",
-    )  # fmt: skip
+    command = [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+               "--ignore-requires-python", "-w", str(out_dir), str(ROOT)]  # fmt: skip
+    try:  # the installed setuptools first (fast, offline); else pip's isolated build
+        _run([*command, "--no-build-isolation"], "building the ldp_core wheel")
+    except BuildError:
+        _run(command, "building the ldp_core wheel")
     found = sorted(out_dir.glob("ldp_push-*.whl"))
     if len(found) != 1:
         raise BuildError(f"expected one ldp_push wheel in {out_dir}, found {len(found)}")

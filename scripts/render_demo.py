@@ -43,7 +43,11 @@ def stage(characters) -> None:
     scene = bpy.context.scene
     if scene.world is None:
         scene.world = bpy.data.worlds.new("LDP sky")
-    scene.world.color = (0.55, 0.62, 0.72)
+    sky = (0.55, 0.62, 0.72)
+    scene.world.color = sky
+    background = scene.world.node_tree.nodes.get("Background") if scene.world.node_tree else None
+    if background is not None:  # worlds use nodes in Blender 5
+        background.inputs["Color"].default_value = (*sky, 1.0)
     hips = [obj.matrix_world.translation for obj in characters]
     center = sum(hips, mathutils.Vector()) / len(hips)
     span = max((h - center).length for h in hips) + 1.5

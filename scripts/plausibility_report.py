@@ -12,6 +12,7 @@ import datetime
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -141,7 +142,7 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     with open(args.out, "w") as f:
         f.write(text)
-    with open(args.out.replace(".md", ".json"), "w") as f:
+    with open(Path(args.out).with_name("plausibility.json"), "w") as f:
         json.dump(record, f, indent=1, default=float)
     sys.stdout.write(text)
 

@@ -1,0 +1,45 @@
+"""Predict every scene of ``examples/`` and draw its pictures into ``docs/img/scenes/``.
+
+For each ``examples/<name>.json``: ``<name>_preview.png`` (stick figures from above and
+from the side) and ``<name>_forces.png`` (net F_x and τ_θ per person), plus
+``docs/img/scenes/summary.json`` with every prediction's summary. Needs matplotlib (the
+``plots`` extra). Usage: ``python scripts/render_examples.py [--models models/]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ldp_core.plots import plot_forces, plot_preview
+from ldp_core.predict import Predictor
+from ldp_core.scene import load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", default=None)
+    parser.add_argument("--out", default=str(ROOT / "docs" / "img" / "scenes"))
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    predictor = Predictor(args.models)
+    summaries = {}
+    for path in sorted((ROOT / "examples").glob("*.json")):
+        prediction = predictor.predict(load_scene(path))
+        plot_preview(prediction, out / f"{path.stem}_preview.png")
+        plot_forces(prediction, out / f"{path.stem}_forces.png")
+        summary = prediction.summary()
+        summary.pop("scene_sha256")
+        summaries[path.stem] = summary
+        people = summary["people"]
+        print(f"{path.stem}: " + ", ".join(f"{k} {v['travel_m']:.2f} m" for k, v in people.items()))
+    (out / "summary.json").write_text(json.dumps(summaries, indent=1) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

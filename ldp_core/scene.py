@@ -366,3 +366,35 @@ def load_scene(scene: str | os.PathLike | dict, base_dir: str | os.PathLike | No
     pushes = tuple(_load_push(p, i, names, frames) for i, p in enumerate(pushes_data))
     _check_overlap(people)
     return Scene(int(fps), frames, seed, friction, people, pushes)
+
+
+def check_scene_file(path: str | os.PathLike) -> None:
+    """Validate a scene file as far as possible without Blender (render-farm submission).
+
+    People may name an existing armature (``"armature": "<object>"``, for
+    ``scripts/bake_blend.py``) instead of a pose: their pose comes from the .blend, so they
+    are checked with a stand-in pose placed out of everybody's way. Raises ``SceneError``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene: file not found: {path}")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SceneError(f"scene: {path} is not valid JSON: {exc}") from None
+    people = data.get("people") if isinstance(data, dict) else None
+    if isinstance(people, list):
+        stand_ins = []
+        for i, person in enumerate(people):
+            if isinstance(person, dict) and "armature" in person:
+                if not isinstance(person["armature"], str) or not person["armature"]:
+                    raise _fail(f"people[{i}].armature", "expected an object name",
+                                person["armature"])
+                if "pose" in person:
+                    raise _fail(f"people[{i}]", "give either armature or pose, not both")
+                person = {k: v for k, v in person.items() if k != "armature"}
+                person["pose"] = "default"
+                person.setdefault("position_m", [1000.0 + 10.0 * i, 1000.0])
+            stand_ins.append(person)
+        data = dict(data, people=stand_ins)
+    load_scene(data, base_dir=path.resolve().parent)

@@ -1,24 +1,22 @@
 #!/usr/bin/env bash
-# The project's main job: set up .venv, then evaluate on the FZJ Push eval split, both
-# scenarios, writing out/<predictor>_<scenario>.json (metrics in m, FSE in cm).
-# With models/ldp.json present it evaluates that model, otherwise the frozen-pose baseline.
-# Data: $LDP_DATA, else ../shared/data/fzj_push next to the repository.
+# The project's main job: the built-in demo scene (5 people in a line, the back one pushed).
+#  1. predicts it with the shipped models into out/demo/ (one BVH per person, forces.npz,
+#     summary.json, forces.png, preview.png) — `ldp predict`;
+#  2. bakes it headless into out/demo.blend through the Blender add-on's bake code and
+#     renders a few frames of the mannequins (Cycles, CPU, low samples) into out/demo_*.png.
+# Evaluation on the FZJ Push benchmark has its own command (README, "Command line").
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-data="${LDP_DATA:-$root/../shared/data/fzj_push}"
-case "$data" in /*) ;; *) data="$PWD/$data" ;; esac
-# The runtime needs only the base dependencies (numpy, onnxruntime); "test" adds pytest and
-# ruff so the same venv also runs the core tests. torch (train) is not needed here.
-"$root/scripts/setup_env.sh" test
+# The runtime needs numpy + onnxruntime; plots draws the pictures, blender is bpy (the
+# Blender module) for the bake and the renders. torch (train) is not needed here.
+"$root/scripts/setup_env.sh" test,plots,blender
 cd "$root"
-if [ -f models/ldp.json ]; then
-  predictor=(--model models/)
-  name=ldp
-else
-  predictor=(--baseline frozen)
-  name=frozen
-fi
-for scenario in single group; do
-  .venv/bin/ldp evaluate --data "$data" --scenario "$scenario" "${predictor[@]}" --by-label \
-    --out "out/${name}_${scenario}.json"
-done
+scene=examples/demo_line5.json
+echo "[run] predicting $scene into out/demo/"
+.venv/bin/ldp predict "$scene" --out out/demo --plot --overwrite
+echo "[run] baking $scene into out/demo.blend and rendering"
+BLENDER_USER_RESOURCES="$(mktemp -d)" .venv/bin/python scripts/render_demo.py --scene "$scene" --out out
+echo "[run] done:"
+echo "  out/demo/          BVH per person, forces.npz, summary.json, preview.png, forces.png"
+echo "  out/demo.blend     the baked shot: open it in Blender 4.2 or newer and press play"
+echo "  out/demo_*.png     renders of the mannequins"

@@ -8,7 +8,7 @@ the Manager cannot be reached or refuses the job.
 ``ldp farm commands SCENES... --out DIR`` prints one self-contained ``sh`` command per
 scene, for OpenCue ``cuecmd``, Tractor, Slurm job arrays or ``xargs -P`` (docs/FARM.md).
 
-Both check the scene files first (``ldp_core.scene.load_scene``), so a broken scene is
+Both check the scene files first (``ldp_core.scene.check_scene_file``), so a broken scene is
 refused here instead of failing on the farm.
 """
 
@@ -139,10 +139,10 @@ def _check_bake_script(options: BakeOptions) -> None:
 
 
 def _check_scenes(plan: BakePlan) -> None:
-    from ..scene import load_scene
+    from ..scene import check_scene_file
 
     for task in plan.tasks:
         try:
-            load_scene(task.scene)
+            check_scene_file(task.scene)
         except SceneError as exc:
             raise SceneError(f"scene file {task.scene}: {exc}") from None

@@ -169,3 +169,19 @@ def test_bvh_frame_index_out_of_range(tmp_path):
     with pytest.raises(SceneError, match=r"pose\.frame"):
         load_scene(scene_with("people.0.pose", {"bvh": "b.bvh", "frame": 5}), base_dir=tmp_path)
     assert read_bvh(tmp_path / "b.bvh").num_frames == 1
+
+
+def test_farm_check_accepts_armature_people_and_still_checks_the_rest(tmp_path):
+    from ldp_core.scene import check_scene_file
+
+    scene = copy.deepcopy(BASE)
+    scene["people"][0] = {"name": "a", "mass_kg": 80, "armature": "Rig.001"}
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(scene))
+    check_scene_file(path)
+    scene["people"][0]["mass_kg"] = 0
+    path.write_text(json.dumps(scene))
+    with pytest.raises(SceneError, match=r"people\[0\]\.mass_kg"):
+        check_scene_file(path)
+    with pytest.raises(SceneError, match="unknown key 'armature'"):
+        load_scene(scene_with("people.0.armature", "Rig"))

@@ -6,6 +6,8 @@ Units: N on x, y; N·m on θ, φ. Works on numpy arrays and torch tensors.
 
 from __future__ import annotations
 
+import numpy as np
+
 from . import constants as K
 from .backend import namespace
 from .dynamics import gravity
@@ -147,7 +149,11 @@ def _labels(angle, positive_label):
 
 
 def _table_lookup(table, label_n, label_j, fore):
-    """Sum over a 3×3×2 table with one-hot weights (works without integer indexing)."""
+    """Signs of a 3×3×2 table per pair: integer indexing on numpy, one-hot weights on torch
+    (which keeps the graph free of integer indexing); both give the same exact ±1/0."""
+    if namespace(label_n, label_j).name == "numpy":
+        signs = np.asarray(table, dtype=np.float64)
+        return signs[label_n.astype(np.intp), label_j.astype(np.intp), (~fore).astype(np.intp)]
     out = 0 * label_n * label_j
     for a in range(3):
         for b in range(3):
@@ -173,8 +179,18 @@ def interaction_torques_pairs(q_n, q_j, mask, k_theta=K.K_THETA, k_phi=K.K_PHI):
     ph_n, ph_j = _labels(q_n[..., 3], 2), _labels(q_j[..., 3], 2)
     fore_x = q_j[..., 0] > q_n[..., 0]
     fore_y = q_j[..., 1] > q_n[..., 1]
-    tau_t = k_theta * xp.sum(mask * _table_lookup(K.THETA_SIGNS, th_n, th_j, fore_x), axis=-1)
-    tau_p = k_phi * xp.sum(mask * _table_lookup(K.PHI_SIGNS, ph_n, ph_j, fore_y), axis=-1)
+    signs = xp.stack(
+        [
+            _table_lookup(K.THETA_SIGNS, th_n, th_j, fore_x),
+            _table_lookup(K.PHI_SIGNS, ph_n, ph_j, fore_y),
+        ],
+        axis=-1,
+    )
+    # Summed over j along a non-last axis: numpy then adds the pairs one after the other
+    # in j order, so padded neighbour lists (``neighbours``) give the same bits as the
+    # dense N × N sum, whatever their width (a last-axis sum would be pairwise).
+    tau = xp.sum(mask[..., None] * signs, axis=-2)
+    tau_t, tau_p = k_theta * tau[..., 0], k_phi * tau[..., 1]
     z = xp.zeros_like(tau_t)
     return xp.stack([z, z, tau_t, tau_p], axis=-1)
 

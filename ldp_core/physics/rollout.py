@@ -12,8 +12,11 @@ the person's own reaction) ``F_net = F_push (+ f if keep_friction)``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
+
+import numpy as np
 
 from ..skeleton import DT
 from . import constants as K
@@ -32,6 +35,7 @@ from .forces import (
     repulsion_pairs,
 )
 from .frames import rotate_xy, state_in_frame
+from .neighbours import find_neighbours
 
 
 class RolloutInput(NamedTuple):
@@ -148,8 +152,9 @@ def relative_speed_gate(qd, speed=INTERACTION_GATE_SPEED):
 
 
 def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
-    """Interaction force on every person (B, N, 4), in each person's own frame."""
-    xp = namespace(q, qd)
+    """Interaction force on every person (B, N, 4), in each person's own frame, from the
+    dense (B, N, N) pair arrays: the torch (training) path, and the oracle of the sparse
+    numpy path in the tests."""
     if inp.heading is None:
         q_n, qd_n, q_j, qd_j = pair_states(q, qd)
         world = q
@@ -162,7 +167,42 @@ def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
         q_n, qd_n = q[..., :, None, :], qd[..., :, None, :]
         world = rotate_xy(q, inp.heading)
     mask = neighbours(world) * pair_present
-    f = 0 * q
+    rod_n, rod_j = rod[..., :, None], rod[..., None, :]
+    return _pair_forces(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, None, learned, config, gate_all)
+
+
+def _interaction_sparse(q, qd, rod, inp, learned, config, gate_all):
+    """``_interaction`` on neighbour lists (numpy): the same pair terms for the pairs
+    within the radius only, summed per person in the same order (``neighbours``)."""
+    shape = q.shape
+    m = math.prod(shape[:-1])
+    qf, qdf, rodf = q.reshape(m, 4), qd.reshape(m, 4), rod.reshape(m)
+    scene = np.repeat(np.arange(m // shape[-2]), shape[-2])
+    group = np.where(inp.present.reshape(m) > 0, scene, -1)
+    heading = None if inp.heading is None else inp.heading.reshape(m)
+    world = qf if heading is None else rotate_xy(qf, heading)
+    lists = find_neighbours(world[:, :2], group, K.NEIGHBOUR_RADIUS)
+    if lists.width == 0:
+        return 0 * q
+    idx = lists.index
+    q_n, qd_n = qf[:, None, :], qdf[:, None, :]
+    if heading is None:
+        q_j, qd_j = qf[idx], qdf[idx]
+    else:
+        q_j, qd_j = state_in_frame(qf[idx], qdf[idx], heading[idx], heading[:, None])
+    f = _pair_forces(
+        q_n, qd_n, rodf[:, None], q_j, qd_j, rodf[idx], lists.valid, lists, learned, config,
+        gate_all,
+    )  # fmt: skip
+    return f.reshape(shape)
+
+
+def _pair_forces(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, lists, learned, config, gate_all):
+    """Sum of the interaction terms over the j axis of pair states (``forces.pair_states``
+    layout, dense (…, N, N) or neighbour lists (M, K)); mask: 1 for pairs that interact.
+    With ``lists`` the interaction MLP runs on the real pairs only."""
+    xp = namespace(q_n, qd_n)
+    f = 0 * q_n[..., 0, :]
     gate = relative_speed_gate_pairs(qd_n, qd_j) if (gate_all or learned is not None) else None
     if config.use_repulsion:
         f = f + repulsion_pairs(
@@ -178,9 +218,16 @@ def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
     if config.use_torques:
         f = f + interaction_torques_pairs(q_n, q_j, mask * gate if config.gate_torques else mask)
     if config.contact:
-        f = f + contact(q_n, qd_n, rod[..., :, None], q_j, qd_j, rod[..., None, :], mask, gate)
+        f = f + contact(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, gate)
     if learned is not None and config.learned_interaction:
-        corr = learned.interaction(interaction_features_pairs(q_n, qd_n, q_j, qd_j))
+        features = interaction_features_pairs(q_n, qd_n, q_j, qd_j)
+        if lists is None:
+            corr = learned.interaction(features)
+        else:
+            n, slot = lists.pairs[:, 0], lists.slot
+            corr = np.zeros((*features.shape[:-1], 4))
+            if n.size:
+                corr[n, slot] = learned.interaction(features[n, slot])
         f = f + xp.sum((mask * gate)[..., None] * corr, axis=-2)
     return f
 
@@ -200,6 +247,7 @@ def rollout(
     config: PhysicsConfig = PhysicsConfig(),
     record_components: bool = False,
     on_step=None,
+    dense_pairs: bool | None = None,
 ) -> RolloutOutput:
     """Simulate ``steps`` steps from ``inp``; frame 0 is the input state.
 
@@ -208,13 +256,19 @@ def rollout(
     and the learned interaction is gated by relative speed, so that an unpushed
     person stays exactly still whatever the networks learned. ``on_step(t)`` is called
     after every step (progress; it may raise to stop).
+
+    Interactions: on numpy, between the pairs of neighbour lists built every step
+    (``neighbours``; work and memory grow with the pairs that interact); on torch, or with
+    ``dense_pairs=True``, on dense (B, N, N) pair arrays (the tests' oracle). Both give
+    the same forces (``tests/core/test_sparse.py``).
     """
     xp = namespace(inp.q0, inp.push)
+    dense = xp.name != "numpy" if dense_pairs is None else dense_pairs
     q, qd, rod = inp.q0, inp.qd0, inp.rod0
     zero = xp.zeros_like(q[..., 0])
     s_prev = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
     target = xp.stack([zero, zero, inp.q0[..., 2], inp.q0[..., 3]], axis=-1)
-    pair_present = inp.present[..., :, None] * inp.present[..., None, :]
+    pair_present = inp.present[..., :, None] * inp.present[..., None, :] if dense else None
     use_lstm = learned is not None and config.learned_self_force
     if learned is not None:
         at_rest = 0 * inp.q0
@@ -242,7 +296,11 @@ def rollout(
         f_fric = friction(qd, mu)
         f_inta = 0 * q
         if q.shape[-2] > 1:
-            f_inta = _interaction(q, qd, rod, inp, pair_present, learned, config, config.contact)
+            gate_all = config.contact
+            if dense:
+                f_inta = _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all)
+            else:
+                f_inta = _interaction_sparse(q, qd, rod, inp, learned, config, gate_all)
         push = inp.push[..., t, :]
         if inp.push_force is not None:
             push = push + push_to_generalized(

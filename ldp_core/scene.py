@@ -388,8 +388,9 @@ def check_scene_file(path: str | os.PathLike) -> None:
         for i, person in enumerate(people):
             if isinstance(person, dict) and "armature" in person:
                 if not isinstance(person["armature"], str) or not person["armature"]:
-                    raise _fail(f"people[{i}].armature", "expected an object name",
-                                person["armature"])
+                    raise _fail(
+                        f"people[{i}].armature", "expected an object name", person["armature"]
+                    )
                 if "pose" in person:
                     raise _fail(f"people[{i}]", "give either armature or pose, not both")
                 person = {k: v for k, v in person.items() if k != "armature"}

@@ -34,7 +34,9 @@ import dataclasses
 import hashlib
 import json
 import math
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +48,7 @@ from .physics.frames import heading_from_pose, rotate_xy, state_in_frame
 from .physics.mapping import pendulum_to_hip, skeleton_to_pendulum
 from .physics.rollout import COMPONENTS, RolloutInput, rollout
 from .rotations import interpolate_rotations
-from .runtime.foot_contact import FootContactConfig, clean_foot_contacts
+from .runtime.foot_contact import FootContactConfig, clean_motion
 from .runtime.predictor import LDPPredictor
 from .scene import Push, Scene
 from .skeleton import FPS, HIP
@@ -277,13 +279,21 @@ class Predictor:
     """Loads a model set once and predicts scenes (see the module docstring).
 
     model_dir: a folder with ``ldp.json`` (None = the shipped ``models/``); foot_contact:
-    plant the feet during ground contacts after restoration (on by default).
+    plant the feet during ground contacts after restoration (on by default); threads:
+    worker threads for the body (restoration, foot contact, resampling) of groups of people
+    (1 = all in the calling thread). The output does not depend on ``threads``: each person's
+    body depends on their own pendulum only, and the networks' rows on their own inputs.
+    ``last_timings`` holds the seconds spent per stage by the last prediction.
     """
 
-    def __init__(self, model_dir=None, foot_contact: bool = True):
+    def __init__(self, model_dir=None, foot_contact: bool = True, threads: int = 1):
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise LDPError(f"threads must be an integer >= 1, got {threads!r}")
         self.model_dir = Path(model_dir) if model_dir is not None else default_model_dir()
         self.core = LDPPredictor(self.model_dir, foot_contact=foot_contact)
         self.foot_contact = bool(foot_contact)
+        self.threads = threads
+        self.last_timings: dict[str, float] = {}
         manifest = json.dumps(self.core.manifest, sort_keys=True).encode()
         self.model_id = hashlib.sha256(manifest).hexdigest()[:16]
 
@@ -311,37 +321,186 @@ class Predictor:
 
         progress(done, total) is called while working; returning False raises ``Cancelled``.
         """
-        n = len(scene.people)
-        steps = num_steps(scene)
-        total = 2 * steps + 1
+        return self.predict_many([scene], progress)[0]
 
-        def report(done: int) -> None:
-            if progress is not None and progress(done, total) is False:
+    def predict_many(
+        self, scenes: Sequence[Scene], progress: Callable[[int, int], object] | None = None
+    ) -> list[Prediction]:
+        """Predict several scenes in one batch → one ``Prediction`` per scene, each the same
+        as ``predict`` of that scene alone.
+
+        Scenes that share networks and physics settings (scenario, protocol, friction) are
+        simulated together, their people side by side in one rollout that never lets two
+        scenes interact, so each network runs once per step for all of them; the bodies of
+        all people are then restored together. progress as in ``predict``.
+        """
+        scenes = list(scenes)
+        if not scenes:
+            return []
+        timings = dict.fromkeys(("build", "rollout", "body"), 0.0)
+        clock = time.perf_counter()
+        inputs = [build_inputs(scene) for scene in scenes]
+        timings["build"] += time.perf_counter() - clock
+        batches: dict[tuple, list[int]] = {}
+        for i, (scene, (_, _, _, protocol)) in enumerate(zip(scenes, inputs, strict=True)):
+            scenario = "single" if len(scene.people) == 1 else "group"
+            key = (scenario, protocol, None if protocol else scene.friction)
+            batches.setdefault(key, []).append(i)
+        steps = [inp.push.shape[2] for inp, *_ in inputs]
+        total = sum(max(steps[i] for i in b) for b in batches.values()) + max(steps) + 1
+        done = 0
+
+        def report(count: int) -> None:
+            if progress is not None and progress(count, total) is False:
                 raise Cancelled("prediction cancelled")
 
         report(0)
-        out, heading, height, protocol = self.simulate(scene, on_step=lambda t: report(t + 1))
-        q_local, qd_local, rod = out.q[0], out.qd[0], out.rod[0]
-        psi = heading[:, None]
-        q, qd = state_in_frame(q_local, qd_local, psi + 0 * q_local[..., 0], 0 * psi)
-        forces = {k: v[0] for k, v in (out.components or {}).items()}
-        forces["net"] = out.force[0] if out.force is not None else np.zeros((n, 0, 4))
-        for name in COMPONENTS:
-            forces.setdefault(name, np.zeros((n, 0, 4)))
-        activity = None if protocol else body_activity(q_local, qd_local, rod)
-        first = [p.pose for p in scene.people]
-        motions = self.core.restorer.restore(first, q, rod, height, activity=activity)
-        report(2 * steps)
-        if self.foot_contact:
-            motions = clean_foot_contacts(motions, None if protocol else ARTIST_FOOT_CONTACT)
-        sampled = {
-            p.name: resample(m, scene.fps, scene.frames)
-            for p, m in zip(scene.people, motions, strict=True)
-        }
+        outs: list = [None] * len(scenes)
+        for (scenario, protocol, friction), members in batches.items():
+            clock = time.perf_counter()
+            inp, span = _join_inputs([inputs[i][0] for i in members])
+            config = self.physics(scenario, protocol, friction)
+            out = rollout(
+                inp,
+                inp.push.shape[2],
+                self.core.forces[scenario],
+                config,
+                record_components=True,
+                on_step=lambda t, start=done: report(start + t + 1),
+            )
+            done += inp.push.shape[2]
+            for i, (a, b) in zip(members, span, strict=True):
+                outs[i] = _scene_output(out, a, b, steps[i], inputs[i][1])
+            timings["rollout"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        motions = self._bodies(scenes, inputs, outs, lambda frac: report(done + frac))
+        timings["body"] += time.perf_counter() - clock
         report(total)
-        return Prediction(
-            scene, sampled, heading, q, qd, rod, height, forces, protocol, self.model_id
-        )
+        self.last_timings = timings
+        predictions = []
+        for scene, (_, heading, height, protocol), out, bodies in zip(
+            scenes, inputs, outs, motions, strict=True
+        ):
+            _, _, rod, forces, q, qd = out
+            sampled = dict(zip(scene.names, bodies, strict=True))
+            predictions.append(
+                Prediction(
+                    scene, sampled, heading, q, qd, rod, height, forces, protocol, self.model_id
+                )  # fmt: skip
+            )
+        return predictions
+
+    def _bodies(self, scenes, inputs, outs, report_fraction) -> list[list[Motion]]:
+        """Restored, foot-cleaned, resampled motions of every person of every scene, in
+        groups of at most ``BODY_GROUP`` people (one network call per group and frame;
+        the groups run on ``threads`` threads)."""
+        people = []  # (scene index, person index)
+        for i, scene in enumerate(scenes):
+            people += [(i, k) for k in range(len(scene.people))]
+        frames = max(out[0].shape[1] for out in outs)
+        size = min(BODY_GROUP, -(-len(people) // self.threads))
+        groups = [people[a : a + size] for a in range(0, len(people), size)]
+
+        def body(group):
+            first = [scenes[i].people[k].pose for i, k in group]
+
+            def series(part):
+                return np.stack([_hold(outs[i][part][k], frames) for i, k in group])
+
+            q, qd, rod, q_world = series(0), series(1), series(2), series(4)
+            height = np.array([inputs[i][2][k] for i, k in group])
+            activity = body_activity(q, qd, rod)
+            for j, (i, _) in enumerate(group):
+                if inputs[i][3]:  # dataset protocol: the restoration as trained
+                    activity[j] = 1.0
+            restored = self.core.restorer.restore(first, q_world, rod, height, activity=activity)
+            result = []
+            for (i, _), motion in zip(group, restored, strict=True):
+                scene, protocol = scenes[i], inputs[i][3]
+                motion = _trim(motion, outs[i][0].shape[1])
+                if self.foot_contact:
+                    motion = clean_motion(motion, None if protocol else ARTIST_FOOT_CONTACT)
+                result.append(resample(motion, scene.fps, scene.frames))
+            return result
+
+        motions: list[list[Motion]] = [[] for _ in scenes]
+        finished = 0
+        with ThreadPoolExecutor(self.threads) if self.threads > 1 else _Inline() as pool:
+            for group, result in zip(groups, pool.map(body, groups), strict=True):
+                for (i, _), motion in zip(group, result, strict=True):
+                    motions[i].append(motion)
+                finished += len(group)
+                report_fraction((frames - 1) * finished // len(people))
+        return motions
+
+
+#: Most people whose bodies are restored in one batch: large enough that the networks
+#: run at full speed, small enough that the transient copies stay small at 10,000 people.
+BODY_GROUP = 1024
+
+
+class _Inline:
+    """A stand-in for a one-thread executor: ``map`` runs in the calling thread, lazily."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def map(self, fn, items):
+        return (fn(item) for item in items)
+
+
+def _join_inputs(parts: list[RolloutInput]) -> tuple[RolloutInput, list[tuple[int, int]]]:
+    """Scenes (B = 1 each) side by side as one batch row, pushes padded to the longest;
+    ``group`` keeps them apart. Returns the input and each scene's person range."""
+    if len(parts) == 1:
+        n = parts[0].q0.shape[1]
+        return parts[0], [(0, n)]
+    steps = max(p.push.shape[2] for p in parts)
+
+    def pad(x):
+        extra = steps - x.shape[2]
+        return np.concatenate([x, np.zeros((*x.shape[:2], extra, *x.shape[3:]))], axis=2)
+
+    fields = {}
+    for name in ("q0", "qd0", "rod0", "mass", "present", "heading"):
+        fields[name] = np.concatenate([getattr(p, name) for p in parts], axis=1)
+    for name in ("push", "replace", "push_force", "push_distance"):
+        fields[name] = np.concatenate([pad(getattr(p, name)) for p in parts], axis=1)
+    sizes = [p.q0.shape[1] for p in parts]
+    fields["group"] = np.repeat(np.arange(len(parts)), sizes)[None]
+    ends = np.cumsum(sizes)
+    return RolloutInput(**fields), [(int(e - s), int(e)) for s, e in zip(sizes, ends, strict=True)]
+
+
+def _scene_output(out, a: int, b: int, steps: int, heading: np.ndarray):
+    """One scene's part of a joined rollout: (q, qd (N, S+1, 4) local to each person's
+    frame, rod (N, S+1), forces, q, qd in world axes)."""
+    n = b - a
+    q_local, qd_local = out.q[0, a:b, : steps + 1], out.qd[0, a:b, : steps + 1]
+    psi = heading[:, None]
+    q, qd = state_in_frame(q_local, qd_local, psi + 0 * q_local[..., 0], 0 * psi)
+    forces = {k: v[0, a:b, :steps] for k, v in (out.components or {}).items()}
+    forces["net"] = out.force[0, a:b, :steps] if out.force is not None else np.zeros((n, 0, 4))
+    for name in COMPONENTS:
+        forces.setdefault(name, np.zeros((n, 0, 4)))
+    return q_local, qd_local, out.rod[0, a:b, : steps + 1], forces, q, qd
+
+
+def _hold(x: np.ndarray, frames: int) -> np.ndarray:
+    """A per-step series (T, ...) held at its last value up to ``frames``."""
+    if x.shape[0] >= frames:
+        return x
+    return np.concatenate([x, np.repeat(x[-1:], frames - x.shape[0], axis=0)])
+
+
+def _trim(motion: Motion, frames: int) -> Motion:
+    if motion.num_frames == frames:
+        return motion
+    return Motion(motion.offsets, motion.root_positions[:frames], motion.rotations[:frames],
+                  frame_time=motion.frame_time)  # fmt: skip
 
 
 #: Pendulum speeds at which the restored body moves fully (artist scenes): cart speed m/s,

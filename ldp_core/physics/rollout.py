@@ -50,6 +50,8 @@ class RolloutInput(NamedTuple):
     frame, applied at push_distance (B, N, T−1) m up the rod — its generalized force
     ``J(q_t)ᵀ F`` is re-evaluated every step and added to the other forces; heading
     (B, N) ψ (rad) of each person's own frame (``frames``): q, qd are then local to it.
+    group: (B, N) int, people of different groups never interact (several scenes in one
+    batch row, ``Predictor.predict_many``); None = one group per batch row.
     """
 
     q0: Any
@@ -62,6 +64,7 @@ class RolloutInput(NamedTuple):
     push_force: Any = None
     push_distance: Any = None
     heading: Any = None
+    group: Any = None
 
 
 class RolloutOutput(NamedTuple):
@@ -167,6 +170,8 @@ def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
         q_n, qd_n = q[..., :, None, :], qd[..., :, None, :]
         world = rotate_xy(q, inp.heading)
     mask = neighbours(world) * pair_present
+    if inp.group is not None:
+        mask = mask * (inp.group[..., :, None] == inp.group[..., None, :])
     rod_n, rod_j = rod[..., :, None], rod[..., None, :]
     return _pair_forces(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, None, learned, config, gate_all)
 
@@ -178,6 +183,10 @@ def _interaction_sparse(q, qd, rod, inp, learned, config, gate_all):
     m = math.prod(shape[:-1])
     qf, qdf, rodf = q.reshape(m, 4), qd.reshape(m, 4), rod.reshape(m)
     scene = np.repeat(np.arange(m // shape[-2]), shape[-2])
+    if inp.group is not None:
+        groups = np.asarray(inp.group, dtype=np.int64).reshape(m)
+        groups = groups - groups.min()
+        scene = scene * (int(groups.max()) + 1) + groups
     group = np.where(inp.present.reshape(m) > 0, scene, -1)
     heading = None if inp.heading is None else inp.heading.reshape(m)
     world = qf if heading is None else rotate_xy(qf, heading)

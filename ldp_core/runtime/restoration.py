@@ -40,13 +40,15 @@ _WIDTHS = {
 
 def _damp(before: rf.PoseState, after: rf.PoseState, weight: np.ndarray) -> rf.PoseState:
     """Apply only ``weight`` (B,) of the step's change of local rotations; the root stays
-    where the step put it (the IPM hip)."""
+    where the step put it (the IPM hip). People with weight 1 keep ``after`` exactly, so a
+    person's motion does not depend on whom else the batch damps."""
     w = np.broadcast_to(np.clip(weight, 0.0, 1.0)[:, None], before.rotations.shape[:2])
     rot = interpolate_rotations(before.rotations, after.rotations, w)
     rot = np.where((w == 1.0)[..., None, None], after.rotations, rot)
     rot = np.where((w == 0.0)[..., None, None], before.rotations, rot)
     root = after.positions[:, 0] - after.offsets[:, 0]
     positions = rf.forward_kinematics(after.offsets, root, rot)
+    positions = np.where((w[:, :1] == 1.0)[..., None], after.positions, positions)
     return rf.PoseState(rot, positions, before.positions, after.prev_heading, after.offsets,
                         after.cart_height)  # fmt: skip
 
@@ -148,18 +150,20 @@ class Restorer:
         rotations = np.stack([m.rotations[0] for m in first_frames])
         roots = np.stack([m.root_positions[0] for m in first_frames])
         state = rf.initial_state(offsets, roots, rotations, height)
-        all_rot, all_root = [rotations], [roots]
-        for t in range(q.shape[1] - 1):
+        frames = q.shape[1]
+        # Filled frame by frame (no list of frames to stack: half the peak memory).
+        rot_seq = np.empty((n, frames, *rotations.shape[1:]))  # (N, T, 22, 3, 3)
+        root_seq = np.empty((n, frames, 3))
+        rot_seq[:, 0], root_seq[:, 0] = rotations, roots
+        for t in range(frames - 1):
             new = rf.restoration_step(
                 state, q[:, t], rod[:, t], q[:, t + 1], rod[:, t + 1], self.networks
             )
             if activity is not None and not np.all(activity[:, t + 1] == 1.0):
                 new = _damp(state, new, activity[:, t + 1])
             state = new
-            all_rot.append(state.rotations)
-            all_root.append(state.positions[:, 0] - offsets[:, 0])
-        rot_seq = np.stack(all_rot, axis=1)  # (N, T, 22, 3, 3)
-        root_seq = np.stack(all_root, axis=1)  # (N, T, 3)
+            rot_seq[:, t + 1] = state.rotations
+            root_seq[:, t + 1] = state.positions[:, 0] - offsets[:, 0]
         return [
             Motion(m.offsets, root_seq[i], rot_seq[i], frame_time=m.frame_time)
             for i, m in enumerate(first_frames)

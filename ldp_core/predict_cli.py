@@ -1,8 +1,8 @@
 """``ldp predict`` and ``ldp scene-from-trial`` (registered by ``ldp_core.cli``).
 
 ``ldp predict SCENE.json --out DIR [--model DIR] [--plot] [--no-foot-contact]
-[--overwrite]`` predicts a scene and writes DIR atomically (``predict_io``); progress goes
-to stderr. ``ldp scene-from-trial --data D --trial NAME --out scene.json`` writes a
+[--overwrite] [--threads N]`` predicts a scene and writes DIR atomically (``predict_io``);
+progress goes to stderr. ``ldp scene-from-trial --data D --trial NAME --out scene.json`` writes a
 dataset trial as a scene with ``generalized`` pushes.
 """
 
@@ -26,6 +26,12 @@ def add_parsers(commands) -> None:
     pr.add_argument("--plot", action="store_true", help="Also write forces.png and preview.png.")
     pr.add_argument("--no-foot-contact", action="store_true", help="Skip the foot cleanup.")
     pr.add_argument("--overwrite", action="store_true", help="Replace a non-empty --out folder.")
+    pr.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="Threads for restoring the bodies (default 1); the output does not depend on it.",
+    )
     pr.set_defaults(run=_predict)
     sf = commands.add_parser("scene-from-trial", help="Write an FZJ Push trial as a scene file.")
     sf.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
@@ -60,7 +66,7 @@ def _predict(args: argparse.Namespace) -> int:
     out = Path(args.out)
     _check_target(out, args.overwrite)
     scene = load_scene(args.scene)
-    predictor = Predictor(args.model, foot_contact=not args.no_foot_contact)
+    predictor = Predictor(args.model, foot_contact=not args.no_foot_contact, threads=args.threads)
     prediction = predictor.predict(scene, progress=_Progress())
     write_outputs(prediction, out, overwrite=args.overwrite, plot=args.plot)
     for name, row in prediction.summary()["people"].items():

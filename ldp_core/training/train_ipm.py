@@ -41,6 +41,9 @@ class IPMTrainConfig:
     # Left–right mirrored copies of the fit trials: off, worse on validation
     # (scripts/ablate_ipm.py, docs/ablation_ipm.json).
     mirror: bool = False
+    #: Checkpoint score = validation hipADE + select_fde_weight · hipFDE (m); 0 = hipADE
+    #: alone (the shipped runs).
+    select_fde_weight: float = 0.0
     seed: int = 0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
 
@@ -95,8 +98,26 @@ def rollout_loss(nets: IPMNets, batch: TrialBatch, horizon: int, cfg: IPMTrainCo
 @torch.no_grad()
 def validation_hip_error(nets: IPMNets, batch: TrialBatch, cfg: IPMTrainConfig) -> float:
     """Mean hip error (m) of full rollouts over all person-frames of the batch."""
-    _, err = rollout_loss(nets, batch, batch.q_true.shape[2] - 1, cfg)
-    return float(err)
+    return validation_errors(nets, batch, cfg)[0]
+
+
+@torch.no_grad()
+def validation_errors(nets: IPMNets, batch: TrialBatch, cfg: IPMTrainConfig):
+    """(hipADE, hipFDE) in m of full rollouts of the batch: the hip error pooled over all
+    predicted person-frames, and over every real person's last frame."""
+    steps = batch.q_true.shape[2] - 1
+    out = rollout(batch.inputs, steps, TorchLearnedForces(nets), cfg.physics)
+    h = batch.cart_height[..., None]
+    hip = pendulum_to_hip(out.q, out.rod, h)
+    hip_t = pendulum_to_hip(batch.q_true, batch.rod_true, h)
+    err = torch.linalg.norm(hip - hip_t, dim=-1)  # (B, N, T)
+    mask = frame_mask(batch, steps)
+    ade = (err * mask).sum() / mask.sum().clamp(min=1.0)
+    last = (batch.lengths.long() - 1).clamp(min=0)
+    final = err.gather(2, last[:, None, None].expand(-1, err.shape[1], 1))[..., 0]
+    present = batch.inputs.present.float()
+    fde = (final * present).sum() / present.sum().clamp(min=1.0)
+    return float(ade), float(fde)
 
 
 def _horizon(cfg: IPMTrainConfig, it: int) -> int:
@@ -116,9 +137,11 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
         opt, 1.0, cfg.final_lr_fraction, total_iters=max(cfg.iterations, 1)
     )
     val_batch = to_torch(batch_trials(val))
-    best = (validation_hip_error(nets, val_batch, cfg), 0, copy.deepcopy(nets.state_dict()))
-    log(f"[{tag}] start: validation hip error {best[0]:.4f} m")
-    history = {"val_hip": [(0, best[0])], "loss": []}
+    ade, fde = validation_errors(nets, val_batch, cfg)
+    score = ade + cfg.select_fde_weight * fde
+    best = (ade, 0, copy.deepcopy(nets.state_dict()), score)
+    log(f"[{tag}] start: validation hip error {ade:.4f} m")
+    history = {"val_hip": [(0, ade)], "val_fde": [(0, fde)], "loss": []}
     start = time.time()
     # Trials of similar length share a batch, so little compute is spent on padding.
     order = sorted(range(len(fit)), key=lambda i: fit[i].num_frames)
@@ -137,14 +160,16 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
         decay.step()
         history["loss"].append(float(loss.detach()))
         if it % cfg.validate_every == 0 or it == cfg.iterations:
-            v = validation_hip_error(nets, val_batch, cfg)
+            v, fde = validation_errors(nets, val_batch, cfg)
             history["val_hip"].append((it, v))
-            if v < best[0]:
-                best = (v, it, copy.deepcopy(nets.state_dict()))
+            history["val_fde"].append((it, fde))
+            score = v + cfg.select_fde_weight * fde
+            if score < best[3]:
+                best = (v, it, copy.deepcopy(nets.state_dict()), score)
             log(
                 f"[{tag}] it {it}/{cfg.iterations} horizon {_horizon(cfg, it)} "
                 f"loss {history['loss'][-1]:.4f} train hip {float(hip.detach()):.4f} "
-                f"val hip {v:.4f} "
+                f"val hip {v:.4f} fde {fde:.4f} "
                 f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
             )
     nets.load_state_dict(best[2])

@@ -1,0 +1,154 @@
+"""Leave-one-subject-out training on the single-person data (generalisation to new people).
+
+A fold holds one subject out: the model is trained on every single-person trial (train
+and eval split) of the other three subjects and tested on every trial of the held-out
+one, whom it never sees. Within the three subjects, ``subject_fold`` carves the
+validation trials by the rule of ``splits.carve_validation`` (every 4th trial of each
+subject, starting with the 2nd); checkpoints and restoration epochs are chosen on them.
+
+A fold trains a reduced model (``FoldConfig``): the single-person IPM stage and the
+restoration on the fold's single-person trials only. There is no group stage; the
+exported set's group IPM networks are an untrained copy of the single-person ones, so the
+folder loads with ``runtime.predictor.load_predictor`` but is meant for single people only.
+Group trials are left out of the restoration too, because every subject appears in them.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import platform
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import torch
+
+from ..data import load_trials, resolve_data_dir
+from ..errors import DataError
+from ..runtime.model_files import data_hash
+from .export_ipm import export_model_set
+from .ipm_model import IPMNetConfig, IPMNets
+from .pipeline import GROUP_PHYSICS, SINGLE_PHYSICS, _jsonable
+from .splits import VALIDATION_EVERY, VALIDATION_OFFSET
+from .train_ipm import IPMTrainConfig, train_rollouts
+from .train_restoration import RestorationConfig, train_restoration
+
+SUBJECTS = ("X05", "X07", "X08", "X09")
+
+
+@dataclass(frozen=True)
+class FoldConfig:
+    """Budget of one fold. Defaults: the shipped single-person IPM recipe with 600 instead
+    of 900 iterations (the shipped run's best validation checkpoint was at 360; the
+    horizon curriculum 30 → 60 → full keeps its thirds), and the default restoration
+    networks and epochs on the fold's single-person sequences (with a 600 s guard)."""
+
+    nets: IPMNetConfig = field(default_factory=IPMNetConfig)
+    single: IPMTrainConfig = field(
+        default_factory=lambda: IPMTrainConfig(
+            iterations=600, batch_size=32, validate_every=20, physics=SINGLE_PHYSICS
+        )
+    )
+    restoration: RestorationConfig = field(
+        default_factory=lambda: RestorationConfig(time_budget_s=600.0)
+    )
+    seed: int = 0
+    threads: int = 1
+
+    @classmethod
+    def smoke(cls) -> FoldConfig:
+        """A few steps of every stage (tests)."""
+        return cls(
+            nets=IPMNetConfig(lstm_hidden=16, rod_hidden=8, interaction_hidden=(16, 16)),
+            single=IPMTrainConfig(iterations=2, horizons=(10,), validate_every=1,
+                                  physics=SINGLE_PHYSICS),
+            restoration=RestorationConfig.smoke(),
+        )  # fmt: skip
+
+
+def subject_fold(trials, held_out: str) -> tuple[list, list, list]:
+    """(fit, validation, test) single-person trials of the fold that holds ``held_out`` out.
+
+    ``trials``: every single-person trial (``load_trials(data, "single", None)``). Test is
+    every trial of ``held_out``; validation every 4th trial of each other subject in the
+    data's order, starting with the 2nd; fit the rest. ``DataError`` if the subject is not
+    in the data or a group trial is given.
+    """
+    by_subject: dict[str, list] = {}
+    for trial in trials:
+        if trial.scenario != "single":
+            raise DataError(f"subject folds take single-person trials, got {trial.name}")
+        by_subject.setdefault(trial.setting, []).append(trial)
+    if held_out not in by_subject:
+        raise DataError(
+            f"subject {held_out!r} has no single-person trial; subjects: {sorted(by_subject)}"
+        )
+    fit, val = [], []
+    for subject, members in by_subject.items():
+        if subject == held_out:
+            continue
+        for i, trial in enumerate(members):
+            (val if i % VALIDATION_EVERY == VALIDATION_OFFSET else fit).append(trial)
+    return fit, val, list(by_subject[held_out])
+
+
+def train_fold(data_dir, held_out: str, out_dir, config: FoldConfig = FoldConfig(),
+               log=print) -> dict:  # fmt: skip
+    """Train the fold holding ``held_out`` out and export a loadable model set to ``out_dir``.
+
+    Returns (and writes as ``<out_dir>/training_summary.json``) the summary: seconds, the
+    fit / validation / test trial names and the stages' validation histories.
+    """
+    start = time.time()
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.threads)
+    data_dir = resolve_data_dir(data_dir)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fit, val, test = subject_fold(load_trials(data_dir, "single", None), held_out)
+    log(f"[fold {held_out}] {len(fit)} fit / {len(val)} validation trials of the other "
+        f"subjects; {len(test)} test trials of {held_out}")  # fmt: skip
+
+    nets = IPMNets(config.nets)
+    stages = {
+        "ipm_single": train_rollouts(
+            nets, fit, val, replace(config.single, seed=config.seed), log=log, tag="single"
+        )
+    }
+    restoration = replace(config.restoration, seed=config.seed, threads=config.threads)
+    stages["restoration"] = train_restoration(
+        fit, val, restoration, out_dir, log=log, data_dir=data_dir
+    )
+    training_config = _jsonable(asdict(replace(config, restoration=restoration)))
+    training_config["group"] = {
+        "physics": asdict(GROUP_PHYSICS),
+        "trained": False,  # the group networks are a copy of the single-person ones
+    }
+    meta = {
+        "training_config": training_config,
+        "data_hash": data_hash(data_dir),
+        "held_out_subject": held_out,
+        "fit_trials": {"single": [t.name for t in fit]},
+        "validation_trials": {"single": [t.name for t in val]},
+    }
+    ipm_sets = {
+        "single": (nets, config.single.physics),
+        "group": (copy.deepcopy(nets), GROUP_PHYSICS),
+    }
+    export_model_set(out_dir, ipm_sets, meta)
+    summary = {
+        "seconds": time.time() - start,
+        "held_out_subject": held_out,
+        "machine": f"{platform.machine()} {torch.get_num_threads()} torch threads",
+        "torch": torch.__version__,
+        "trials": {
+            "fit": [t.name for t in fit],
+            "validation": [t.name for t in val],
+            "test": [t.name for t in test],
+        },
+        "stages": _jsonable(stages),
+    }
+    (out_dir / "training_summary.json").write_text(json.dumps(summary, indent=2))
+    log(f"[fold {held_out}] trained and exported to {out_dir} in {summary['seconds']:.0f} s")
+    return summary

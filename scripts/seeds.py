@@ -1,0 +1,236 @@
+"""IPM-stage runs over several seeds: validation statistics of one training variant.
+
+    .venv/bin/python scripts/seeds.py --data ../shared/data/fzj_push --name full_single \
+        --seeds 0 1 2 --threads 1 --restoration-from models/ --json docs/seeds.json
+
+Trains the single-person IPM stage (``ldp_core.training.train_ipm``, the settings of
+``TrainConfig().single`` unless overridden) once per seed on the fit trials of
+``carve_validation`` (``--fraction`` as in ``scripts/train.py``), and records each seed's
+validation hipADE / hipFDE (m, IPM rollout, at the checkpoint its rule chooses) with the
+whole validation history. ``--group`` also fine-tunes the group copy (stage 2) per seed.
+
+With ``--restoration-from DIR`` every seed becomes a loadable model set under
+``<runs>/<name>/seed_<k>/`` (git-ignored): the seed's IPM networks with the four
+restoration networks copied from DIR (they take its run id; the group networks are a copy
+of the single-person ones unless ``--group``), and the runtime predictor scores it on the
+validation trials and, for the results page only, on the eval split (MPJPE, hipADE, hipFDE,
+FSE; foot-contact cleanup on). Nothing is chosen on the eval numbers.
+
+The result is stored under ``--name`` in ``--json`` (other names in the file are kept):
+the settings, the command, each seed and the mean ± std (sample standard deviation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import datetime as dt
+import json
+import shlex
+import shutil
+import statistics
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.errors import LDPError
+from ldp_core.fileio import write_atomic
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "fse")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="seeds.py", description=__doc__.splitlines()[0])
+    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    parser.add_argument("--name", required=True, help="name of the variant in the JSON")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--fraction", type=float, default=1.0, help="share of fit trials used")
+    parser.add_argument("--iterations", type=int, help="single stage iterations")
+    parser.add_argument("--horizons", type=int, nargs="+", help="rollout horizon curriculum")
+    parser.add_argument("--weight-decay", type=float, help="AdamW weight decay")
+    parser.add_argument("--select-fde-weight", type=float, help="checkpoint: ADE + w·FDE")
+    parser.add_argument("--group", action="store_true", help="also train the group stage")
+    parser.add_argument("--restoration-from", help="model folder whose restoration to use")
+    parser.add_argument("--runs", default="runs/seeds", help="folder of the seed model sets")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument("--json", required=True, help="JSON file to add the variant to")
+    return parser
+
+
+def stage_config(args):
+    """The single-person IPM settings of ``TrainConfig`` with the command line's overrides."""
+    from ldp_core.training.pipeline import TrainConfig
+
+    cfg = TrainConfig().single
+    overrides = {
+        "iterations": args.iterations,
+        "horizons": tuple(args.horizons) if args.horizons else None,
+        "weight_decay": args.weight_decay,
+        "select_fde_weight": args.select_fde_weight,
+    }
+    return replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+
+
+def export_with_restoration(out_dir: Path, nets, group_nets, source: Path, config) -> Path:
+    """A loadable model set: these IPM networks and the restoration files of ``source``."""
+    from ldp_core.runtime.model_files import read_sidecar
+    from ldp_core.runtime.restoration import MODEL_FILES
+    from ldp_core.training.export_ipm import export_model_set
+    from ldp_core.training.pipeline import _jsonable
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name in MODEL_FILES.values():
+        for file in (name, name[: -len(".onnx")] + ".json"):
+            shutil.copyfile(source / file, out_dir / file)
+    sidecar = read_sidecar(out_dir / MODEL_FILES["lower_decoder"])
+    training_config = _jsonable(asdict(config))
+    training_config["restoration"] = sidecar["meta"]["config"]
+    meta = {
+        "training_config": training_config,
+        "data_hash": sidecar["meta"]["data_hash"],
+        "restoration_from": str(source),
+    }
+    sets = {"single": (nets, config.single.physics), "group": (group_nets, config.group.physics)}
+    return export_model_set(out_dir, sets, meta)
+
+
+def _metrics(trials, predictor) -> dict:
+    from ldp_core.evaluate import evaluate
+
+    m = evaluate(trials, predictor)["metrics"]
+    return {k: m[k] for k in (*METRIC_KEYS, "person_frames")}
+
+
+def run_seed(seed: int, args, data_dir: Path, log) -> dict:
+    import torch
+
+    from ldp_core.training.ipm_model import IPMNets
+    from ldp_core.training.pipeline import TrainConfig
+    from ldp_core.training.splits import carve_validation
+    from ldp_core.training.train_ipm import train_rollouts
+
+    torch.manual_seed(seed)
+    torch.set_num_threads(args.threads)
+    start = time.time()
+    config = replace(TrainConfig(), single=stage_config(args), fraction=args.fraction, seed=seed,
+                     threads=args.threads)  # fmt: skip
+    split = {
+        s: carve_validation(load_trials(data_dir, s, "train"), args.fraction)
+        for s in ("single", "group")
+    }
+    nets = IPMNets(config.nets)
+    tag = f"{args.name} seed {seed}"
+    single = train_rollouts(nets, *split["single"], replace(config.single, seed=seed), log=log,
+                            tag=tag)  # fmt: skip
+    out = {"seed": seed, "single": _ipm_summary(single)}
+    group_nets = copy.deepcopy(nets)
+    if args.group:
+        group = train_rollouts(group_nets, *split["group"], replace(config.group, seed=seed),
+                               log=log, tag=f"{tag} group")  # fmt: skip
+        out["group"] = _ipm_summary(group)
+    if args.restoration_from:
+        folder = Path(args.runs) / args.name / f"seed_{seed}"
+        export_with_restoration(folder, nets, group_nets, Path(args.restoration_from), config)
+        out["evaluation"] = evaluate_set(folder, data_dir, args.group)
+    out["seconds"] = time.time() - start
+    log(f"[{tag}] {json.dumps({k: v for k, v in out.items() if k != 'single'})[:300]}")
+    return out
+
+
+def _ipm_summary(history: dict) -> dict:
+    best = history["best_iteration"]
+    fde = dict(history["val_fde"])
+    return {
+        "best_iteration": best,
+        "val_hip_ade": history["best_val_hip"],
+        "val_hip_fde": fde[best],
+        "seconds": history["seconds"],
+        "history": {"val_hip_ade": history["val_hip"], "val_hip_fde": history["val_fde"]},
+    }
+
+
+def evaluate_set(folder: Path, data_dir: Path, group: bool) -> dict:
+    """Runtime scores of a seed's model set: validation trials, and the eval split."""
+    from ldp_core.runtime.predictor import load_predictor
+    from ldp_core.training.splits import carve_validation
+
+    predictor = load_predictor(folder)
+    out = {}
+    for scenario in ("single", "group") if group else ("single",):
+        _, val = carve_validation(load_trials(data_dir, scenario, "train"))
+        out[scenario] = {
+            "validation": _metrics(val, predictor),
+            "eval": _metrics(load_trials(data_dir, scenario, "eval"), predictor),
+        }
+    return out
+
+
+def mean_std(values: list[float]) -> dict:
+    """``{"mean", "std", "n"}``; std is the sample standard deviation (0 for one value)."""
+    std = statistics.stdev(values) if len(values) > 1 else 0.0
+    return {"mean": statistics.fmean(values), "std": std, "n": len(values)}
+
+
+def summarise(seeds: list[dict]) -> dict:
+    """Mean ± std over the seeds of every recorded number."""
+    out = {}
+    for stage in ("single", "group"):
+        if all(stage in s for s in seeds):
+            out[stage] = {
+                k: mean_std([s[stage][k] for s in seeds]) for k in ("val_hip_ade", "val_hip_fde")
+            }
+    if all("evaluation" in s for s in seeds):
+        evaluation: dict = {}
+        for scenario, parts in seeds[0]["evaluation"].items():
+            evaluation[scenario] = {
+                part: {
+                    k: mean_std([s["evaluation"][scenario][part][k] for s in seeds])
+                    for k in METRIC_KEYS
+                }
+                for part in parts
+            }
+        out["evaluation"] = evaluation
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = _parser().parse_args(argv)
+    log = lambda message: print(message, file=sys.stderr, flush=True)  # noqa: E731
+    if not 0 < args.fraction <= 1:
+        print("seeds: error: --fraction must be in (0, 1]", file=sys.stderr)
+        return 2
+    start = time.time()
+    try:
+        data_dir = resolve_data_dir(args.data)
+        seeds = [run_seed(seed, args, data_dir, log) for seed in args.seeds]
+    except LDPError as exc:
+        print(f"seeds: error: {exc}", file=sys.stderr)
+        return 2
+    path = Path(args.json)
+    document = json.loads(path.read_text()) if path.is_file() else {"format_version": 1}
+    document.setdefault("variants", {})[args.name] = {
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "command": shlex.join(["python", "scripts/seeds.py", *argv]),
+        "fraction": args.fraction,
+        "group": args.group,
+        "restoration_from": args.restoration_from,
+        "single_config": json.loads(json.dumps(asdict(stage_config(args)), default=str)),
+        "seconds": time.time() - start,
+        "summary": summarise(seeds),
+        "seeds": seeds,
+    }
+    try:
+        write_atomic(path, json.dumps(document, indent=1) + "\n", what="the seeds JSON")
+    except LDPError as exc:
+        print(f"seeds: error: {exc}", file=sys.stderr)
+        return 2
+    log(f"wrote {args.name} into {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

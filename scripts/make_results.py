@@ -81,6 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--training-log", help="training_summary.json written by training.")
     parser.add_argument("--out", required=True, help="Markdown file to write.")
     parser.add_argument("--benchmark", help="JSON of scripts/benchmark_inference.py --json.")
+    parser.add_argument("--seeds", help="JSON of scripts/seeds.py (seed statistics).")
+    parser.add_argument("--loso", help="JSON of scripts/loso.py (leave-one-subject-out).")
     parser.add_argument("--save-json", metavar="DIR", help="Also write each evaluation's JSON.")
     parser.add_argument(
         "--json", metavar="FILE", help="Results as JSON (default: results.json beside --out)."
@@ -197,10 +199,15 @@ def _measured_row(label: str, metrics: dict) -> list[str]:
     return [label, *cells, *counts]
 
 
-def scenario_section(scenario: str, evals: dict, names: dict[str, str]) -> list[str]:
-    """The main table of one scenario: measured rows, ground-truth FSE, paper rows."""
+def scenario_section(
+    scenario: str, evals: dict, names: dict[str, str], seeds: dict | None = None
+) -> list[str]:
+    """The main table of one scenario: measured rows (with the seeds' mean ± std after the
+    model, when ``seeds`` holds them), ground-truth FSE, paper rows."""
     header = ["", *(title for title, _ in METRICS), "trials", "people", "frames"]
     rows = [_measured_row(names[n], r["metrics"]) for n, r in evals.items()]
+    if "model" in evals:
+        rows[1:1] = seeds_headline_row(scenario, seeds)
     any_result = next(iter(evals.values()))["metrics"]
     gt = ["ground truth (recorded motion)", "—", "—", "—", "—"]
     gt += [_num(any_result["fse_ground_truth"]), "", "", ""]
@@ -266,9 +273,161 @@ def efficiency_section(results: dict) -> list[str]:
         *_table(header, rows),
         "",
         "The 25 % model is trained with `scripts/train.py --fraction 0.25` (validation trials "
-        "unchanged).",
+        "unchanged; its settings: docs/TRAINING.md).",
+        "",
+        *quarter_vs_frozen(results),
+    ]
+
+
+def quarter_vs_frozen(results: dict) -> list[str]:
+    """The 25 % model against standing still on every pose metric (eval split)."""
+    rows = []
+    for scenario in SCENARIOS:
+        quarter = results[scenario].get("model_25", {}).get("metrics")
+        frozen = results[scenario].get("frozen", {}).get("metrics")
+        if quarter is None or frozen is None:
+            continue
+        for title, key in METRICS[:3]:
+            ours, still = quarter[key], frozen[key]
+            verdict = "better" if ours < still else "not better"
+            rows.append([scenario, title, _num(ours), _num(still), verdict])
+    if not rows:
+        return []
+    header = ["scenario", "metric", "25 % model", "frozen pose", "25 % model vs standing still"]
+    return ["25 % model against standing still (eval split):", "", *_table(header, rows), ""]
+
+
+def _pm(stat: dict | None, digits: int = 3) -> str:
+    """``mean ± std`` of a ``{"mean", "std"}`` cell (sample std over seeds or folds)."""
+    if not stat:
+        return "—"
+    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+
+
+def _mean_std(values: Sequence[float]) -> dict:
+    n = len(values)
+    mean = sum(values) / n
+    var = sum((v - mean) ** 2 for v in values) / (n - 1) if n > 1 else 0.0
+    return {"mean": mean, "std": var**0.5, "n": n}
+
+
+LOSO_KEYS = ("mpjpe", "hip_ade", "hip_fde", "fse")
+
+
+def loso_section(loso: dict | None, source: str | None) -> list[str]:
+    """Leave-one-subject-out folds of ``scripts/loso.py`` (single person), per fold and mean."""
+    if not loso:
+        return []
+    folds = loso["folds"]
+    header = ["held-out subject", "fit / val. / test trials", "frames",
+              *(f"{t}" for t, k in METRICS if k in LOSO_KEYS),
+              "frozen MPJPE m", "frozen hipADE m", "frozen hipFDE m"]  # fmt: skip
+    rows, per_key = [], {k: [] for k in (*LOSO_KEYS, "frozen_mpjpe", "frozen_hip_ade",
+                                         "frozen_hip_fde")}  # fmt: skip
+    for fold in folds:
+        m = fold["all_trials"]["fold"]["metrics"]
+        f = fold["all_trials"]["frozen"]["metrics"]
+        for k in LOSO_KEYS:
+            per_key[k].append(m[k])
+        for k in ("mpjpe", "hip_ade", "hip_fde"):
+            per_key[f"frozen_{k}"].append(f[k])
+        counts = f"{fold['fit_trials']} / {fold['validation_trials']} / {fold['test_trials']}"
+        rows.append([fold["subject"], counts, _num(m["person_frames"]),
+                     *(_num(m[k]) for k in LOSO_KEYS),
+                     *(_num(f[k]) for k in ("mpjpe", "hip_ade", "hip_fde"))])  # fmt: skip
+    stats = {k: _mean_std(v) for k, v in per_key.items()}
+    frozen_means = [_pm(stats[f"frozen_{k}"]) for k in ("mpjpe", "hip_ade", "hip_fde")]
+    means = [_pm(stats[k]) for k in LOSO_KEYS]
+    rows.append([f"mean ± std over {len(folds)} folds", "", "", *means, *frozen_means])
+    config = loso.get("config", {})
+    single = config.get("single", {})
+    minutes = [fold["training_seconds"] / 60 for fold in folds]
+    lines = [
+        "## Generalisation to new people (leave-one-subject-out, single person)",
+        "",
+        f"From `{source}`, written by `{loso['command']}` at commit {loso['commit']}. Each fold "
+        "trains on every single-person trial (train and eval split) of three subjects, with "
+        "validation trials carved from them for the checkpoints, and is tested on every trial "
+        "of the fourth subject, whom its training never saw. Reduced budget "
+        f"(`ldp_core/training/subject_folds.py`): the single-person IPM stage with "
+        f"{single.get('iterations')} iterations (shipped: 900) and the restoration trained on "
+        "the fold's single-person sequences only (shipped: single and group sequences); no "
+        f"group stage. Training took {min(minutes):.1f}–{max(minutes):.1f} min per fold. Mean ± "
+        "std: over the folds (sample std), each fold's numbers pooled over its person-frames.",
+        "",
+        *_table(header, rows),
         "",
     ]
+    eval_rows = []
+    for fold in folds:
+        part = fold.get("eval_trials")
+        if not part:
+            continue
+        cell = lambda name, part=part: " / ".join(  # noqa: E731
+            _num(part[name]["metrics"][k]) for k in ("mpjpe", "hip_ade", "hip_fde")
+        )
+        eval_rows.append([fold["subject"], _num(part["trials"]), cell("fold"), cell("shipped"),
+                          cell("frozen")])  # fmt: skip
+    if eval_rows:
+        lines += [
+            "The held-out subject's eval-split trials, MPJPE / hipADE / hipFDE (m): the fold "
+            f"model (never saw the person) against the shipped model `{loso.get('models')}` "
+            "(trained on that person's training-split trials, full budget) and the frozen pose:",
+            "",
+            *_table(
+                ["subject", "trials", "fold model", "shipped model", "frozen pose"], eval_rows
+            ),  # fmt: skip
+            "",
+        ]
+    return lines
+
+
+#: The seeds variant whose eval mean ± std joins the headline tables.
+HEADLINE_SEEDS = "full"
+
+
+def seeds_headline_row(scenario: str, seeds: dict | None) -> list[list[str]]:
+    """The headline table's row of the seeds' eval mean ± std, where ``seeds`` has one."""
+    variant = (seeds or {}).get("variants", {}).get(HEADLINE_SEEDS)
+    ev = (variant or {}).get("summary", {}).get("evaluation", {}).get(scenario, {}).get("eval")
+    if not ev:
+        return []
+    n = ev["mpjpe"]["n"]
+    cells = [_pm(ev.get(k)) if k in ev else "—" for _, k in METRICS]
+    return [[f"LDP, {n} seeds of the IPM stage (mean ± std)", *cells, "", "", ""]]
+
+
+def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
+    """Every variant of ``scripts/seeds.py``: validation (and eval) mean ± std over seeds."""
+    variants = (seeds or {}).get("variants")
+    if not variants:
+        return []
+    header = ["variant", "seeds", "val. hipADE m (IPM)", "val. hipFDE m (IPM)", "val. MPJPE m",
+              "val. FSE cm", "eval MPJPE m", "eval hipADE m", "eval hipFDE m"]  # fmt: skip
+    rows = []
+    for name, variant in variants.items():
+        summary = variant["summary"]
+        single = summary.get("single", {})
+        ev = summary.get("evaluation", {}).get("single", {})
+        val, test = ev.get("validation", {}), ev.get("eval", {})
+        rows.append([f"`{name}`", ", ".join(str(s["seed"]) for s in variant["seeds"]),
+                     _pm(single.get("val_hip_ade")), _pm(single.get("val_hip_fde")),
+                     _pm(val.get("mpjpe")), _pm(val.get("fse")), _pm(test.get("mpjpe")),
+                     _pm(test.get("hip_ade")), _pm(test.get("hip_fde"))])  # fmt: skip
+    lines = [
+        "## Seeds (single person)",
+        "",
+        f"From `{source}`, written by `scripts/seeds.py` (one command per variant, below). Each "
+        "seed retrains the single-person IPM stage and is scored with the restoration of the "
+        "model folder named in its command; validation = the trials carved from the training "
+        "split (`ldp_core/training/splits.py`), where every choice is made; the eval columns "
+        "are reported, never used to choose. Mean ± sample std over the seeds.",
+        "",
+        *_table(header, rows),
+        "",
+    ]
+    lines += [f"* `{name}`: `{v['command']}`" for name, v in variants.items()]
+    return [*lines, ""]
 
 
 def targets_section(results: dict) -> list[str]:
@@ -482,7 +641,7 @@ def render(results: dict, context: dict) -> str:
         "",
     ]
     for scenario in SCENARIOS:
-        lines += scenario_section(scenario, results[scenario], names)
+        lines += scenario_section(scenario, results[scenario], names, context.get("seeds"))
     lines += targets_section(results)
     lines += [
         "## Breakdown by push strength",
@@ -493,6 +652,8 @@ def render(results: dict, context: dict) -> str:
     for scenario in SCENARIOS:
         lines += label_section(scenario, results[scenario], names)
     lines += figures_section(context.get("figures"))
+    lines += seeds_section(context.get("seeds"), context.get("seeds_source"))
+    lines += loso_section(context.get("loso"), context.get("loso_source"))
     lines += efficiency_section(results)
     times = [
         [s, names[n], f"{r['seconds']:.2f}", _num(r["metrics"]["person_frames"])]
@@ -537,6 +698,8 @@ def results_document(results: dict, context: dict) -> dict:
         "names": dict(PREDICTOR_NAMES),
         "precision": {"tables": 3, "targets": 4},
         "results": results,
+        "seeds": context.get("seeds"),
+        "loso": context.get("loso"),
     }
 
 
@@ -558,6 +721,8 @@ def main(argv: list[str] | None = None) -> int:
         predictors = build_predictors(model_dir, model_25_dir)
         summary = _read_summary(args.training_log) if args.training_log else None
         bench = _read_summary(args.benchmark) if args.benchmark else None
+        seeds = _read_summary(args.seeds) if args.seeds else None
+        loso = _read_summary(args.loso) if args.loso else None
         results = run_evaluations(data_dir, predictors, log=log)
     except LDPError as exc:
         print(f"make_results: error: {exc}", file=sys.stderr)
@@ -576,6 +741,10 @@ def main(argv: list[str] | None = None) -> int:
         "training_source": args.training_log,
         "benchmark": bench,
         "benchmark_source": args.benchmark,
+        "seeds": seeds,
+        "seeds_source": args.seeds,
+        "loso": loso,
+        "loso_source": args.loso,
     }
     out = Path(args.out)
     figures_dir = Path(args.figures) if args.figures else out.parent / "img"

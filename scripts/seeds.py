@@ -39,7 +39,7 @@ from ldp_core.errors import LDPError
 from ldp_core.fileio import write_atomic
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "fse")
+METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "mble", "fse")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -180,3 +180,62 @@ def test_display_path_hides_the_machine_prefix(make_results, tmp_path):
     if outside.resolve().is_relative_to(root.parent):
         pytest.skip("the repository lies at the file system root")
     assert make_results.display_path(outside) == str(outside.resolve())
+
+
+def _fold(subject, mpjpe, frozen_mpjpe, eval_trials=None):
+    metrics = {"mpjpe": mpjpe, "hip_ade": mpjpe / 2, "hip_fde": mpjpe * 2, "fse": 0.01,
+               "person_frames": 100}  # fmt: skip
+    frozen = {**metrics, "mpjpe": frozen_mpjpe}
+    fold = {"subject": subject, "fit_trials": 25, "validation_trials": 9, "test_trials": 10,
+            "training_seconds": 300.0}  # fmt: skip
+    fold["all_trials"] = {"fold": {"metrics": metrics}, "frozen": {"metrics": frozen}}
+    if eval_trials:
+        fold["eval_trials"] = {"trials": eval_trials, **{
+            k: {"metrics": {**metrics, "mpjpe": v}} for k, v in
+            (("fold", mpjpe), ("shipped", 0.1), ("frozen", frozen_mpjpe))}}  # fmt: skip
+    return fold
+
+
+def test_loso_section_reports_each_fold_and_the_mean(make_results):
+    loso = {"command": "python scripts/loso.py --json x.json", "commit": "abc", "models": "m",
+            "config": {"single": {"iterations": 600}},
+            "folds": [_fold("X05", 0.2, 0.5, eval_trials=3), _fold("X07", 0.4, 0.3)]}  # fmt: skip
+    text = "\n".join(make_results.loso_section(loso, "docs/loso.json"))
+    section = "Generalisation to new people (leave-one-subject-out, single person)"
+    assert text.startswith(f"## {section}")
+    assert _row(text, section, "X05")[:4] == ["25 / 9 / 10", "100", "0.200", "0.100"]
+    mean = _row(text, section, "mean ± std over 2 folds")
+    # sample std of 0.2 and 0.4 is 0.1414; of the frozen 0.5 and 0.3 as well
+    assert mean[2] == "0.300 ± 0.141" and mean[6] == "0.400 ± 0.141"
+    assert "| X05 | 3 | 0.200 / 0.100 / 0.400 | 0.100 / 0.100 / 0.400 |" in text
+    assert "X07 | 10 |" not in text and "600 iterations" in text
+    assert make_results.loso_section(None, None) == []
+
+
+def test_seeds_join_the_headline_table_and_their_section(make_results):
+    stat = lambda m, s: {"mean": m, "std": s, "n": 3}  # noqa: E731
+    ev = {k: stat(0.12, 0.004) for k in ("mpjpe", "hip_ade", "hip_fde", "fse")}
+    variant = {"command": "python scripts/seeds.py --name full", "seeds": [{"seed": i} for i in
+               range(3)], "summary": {"single": {"val_hip_ade": stat(0.09, 0.01)},
+               "evaluation": {"single": {"validation": ev, "eval": ev}}}}  # fmt: skip
+    seeds = {"variants": {"full": variant, "other": variant}}
+    evals = {"model": {"metrics": {k: 0.1 for k in ("mpjpe", "hip_ade", "hip_fde", "mble", "fse",
+             "fse_ground_truth", "trials", "sequences", "person_frames")}}}  # fmt: skip
+    block = "\n".join(make_results.scenario_section("single", evals, {"model": "LDP"}, seeds))
+    row = _row(block, "Single person", "LDP, 3 seeds of the IPM stage (mean ± std)")
+    assert row[:5] == ["0.120 ± 0.004"] * 3 + ["—", "0.120 ± 0.004"]
+    assert "seeds of the IPM" not in "\n".join(
+        make_results.scenario_section("group", evals, {"model": "LDP"}, seeds)
+    )
+    text = "\n".join(make_results.seeds_section(seeds, "docs/seeds.json"))
+    assert _row(text, "Seeds (single person)", "`other`")[:2] == ["0, 1, 2", "0.090 ± 0.010"]
+    assert "* `full`: `python scripts/seeds.py --name full`" in text
+
+
+def test_quarter_model_is_compared_with_standing_still(make_results):
+    m = lambda a, b, c: {"metrics": {"mpjpe": a, "hip_ade": b, "hip_fde": c}}  # noqa: E731
+    results = {"single": {"model_25": m(0.3, 0.3, 0.9), "frozen": m(0.4, 0.4, 0.8)},
+               "group": {"frozen": m(0.2, 0.2, 0.4)}}  # fmt: skip
+    text = "\n".join(make_results.quarter_vs_frozen(results))
+    assert "| single | hipFDE m | 0.900 | 0.800 | not better |" in text
+    assert "| single | MPJPE m | 0.300 | 0.400 | better |" in text and "group" not in text

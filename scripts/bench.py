@@ -289,6 +289,12 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(worker(args)))
         return 0
     people = [int(p) for p in args.people.split(",")]
+    args.models = args.models.resolve()
+    load_before = os.getloadavg()
+    print("[bench] ldp predict processes ...", file=sys.stderr, flush=True)
+    proc_people = 13 if 13 in people else people[0]
+    proc = process_time(args, proc_people, args.repeats)
+    search = neighbour_search([n for n in people if n >= 13] or people)
     command = [sys.executable, str(Path(__file__).resolve()), "--models", str(args.models),
                "--frames", str(args.frames), "--repeats", str(args.repeats),
                "--repeats-large", str(args.repeats_large),
@@ -300,16 +306,13 @@ def main(argv: list[str] | None = None) -> int:
         if done.returncode != 0:
             raise SystemExit(f"bench.py: the run with {n} people failed:\n{done.stderr[-2000:]}")
         results.append(json.loads(done.stdout.strip().splitlines()[-1]))
-    print("[bench] ldp predict processes ...", file=sys.stderr, flush=True)
-    proc_people = 13 if 13 in people else people[0]
-    proc = process_time(args, proc_people, args.repeats)
-    search = neighbour_search([n for n in people if n >= 13] or people)
     report = {"date": datetime.date.today().isoformat(), "commit": _commit(),
               "command": "python scripts/bench.py " + " ".join(argv or sys.argv[1:]),
               "machine": machine(), "frames": args.frames, "results": results,
               "summary": {str(r["people"]): summarise(r) for r in results},
               "process": {"people": proc_people, "seconds": proc},
-              "neighbour_search": search}  # fmt: skip
+              "neighbour_search": search,
+              "load_average": [round(x, 2) for x in (*load_before, *os.getloadavg())]}  # fmt: skip
     from bench_report import render_markdown, render_plot, table
 
     print(table(report))

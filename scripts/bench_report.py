@@ -147,6 +147,11 @@ def render_markdown(report: dict, old_page: str = "") -> str:
         f"* date: {report['date']}, git commit {report['commit']}",
         f"* machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy "
         f"{m['numpy']}, onnxruntime {m['onnxruntime']}; {m['system']}",
+        "* load average (1, 5, 15 min) before and after the run: "
+        + ", ".join(f"{x:.2f}" for x in report.get("load_average", [])[:3])
+        + " / "
+        + ", ".join(f"{x:.2f}" for x in report.get("load_average", [])[3:])
+        + " (the machine is shared; above ~1 another job ran on the second core)",
         f"* scenes: the crowd of `bench.crowd_scene` (rows 0.4 m × 0.55 m, one person in 40 "
         f"pushed), {report['frames']} frames at 60 fps",
         "",

@@ -2,7 +2,10 @@
 
 This is the only place where the net force is assembled and the IPMs are stepped,
 for physics-only prediction, onnxruntime inference and torch training alike
-(``learned`` supplies the networks; ``None`` = physics only).
+(``learned`` supplies the networks; ``None`` = physics only). ``rollout_init(inp) ->
+(RolloutParams, RolloutState)`` and ``rollout_step(params, state, step_input(inp, t)) ->
+(RolloutState, StepOutput)`` are the step-level API, on plain arrays (a spatially split
+simulation, ``ldp_core.distributed``, steps its tiles with them); ``rollout`` is their loop.
 
 Shapes: B scenes × N people; T frames (60 Hz). Units as in ``dynamics``.
 ``F_net = F_pd + F_self-nn + f + F_push + F_inta`` (spec §5) outside push-replace
@@ -157,7 +160,7 @@ def relative_speed_gate(qd, speed=INTERACTION_GATE_SPEED):
 def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
     """Interaction force on every person (B, N, 4), in each person's own frame, from the
     dense (B, N, N) pair arrays: the torch (training) path, and the oracle of the sparse
-    numpy path in the tests."""
+    numpy path in the tests. inp: the heading, group and present fields (``RolloutParams``)."""
     if inp.heading is None:
         q_n, qd_n, q_j, qd_j = pair_states(q, qd)
         world = q
@@ -249,6 +252,154 @@ def relative_speed_gate_pairs(qd_n, qd_j, speed=INTERACTION_GATE_SPEED):
     return xp.clip(norm / speed, None, 1.0)
 
 
+class RolloutParams(NamedTuple):
+    """What stays fixed during a rollout (``rollout_init``); per person (B, N, ...).
+
+    rod0, mass, present, heading, group: as in ``RolloutInput``; target: (B, N, 4) the PD
+    target ``[0, 0, θ₀, φ₀]``; rest_self: (B, N, 7) LSTM features of each person at rest in
+    the initial pose, rest_rod: (B, N) m the rod MLP's Δl there (both None without
+    ``learned``); mu: friction coefficient (N·s/m, a scalar); dense: pair terms on dense
+    (B, N, N) arrays with pair_present (B, N, N), else on neighbour lists (pair_present None).
+    """
+
+    rod0: Any
+    mass: Any
+    present: Any
+    heading: Any
+    group: Any
+    target: Any
+    rest_self: Any
+    rest_rod: Any
+    mu: Any
+    dense: bool
+    pair_present: Any = None
+
+
+class RolloutState(NamedTuple):
+    """The state stepped by ``rollout_step``: q, qd (B, N, 4); rod (B, N) m; s_prev (B, N, 4)
+    ``[ẋ, ẏ, θ, φ]`` one step before (the PD's difference term); hidden: the LSTM state in
+    ``learned.initial_hidden``'s layout, or None when the LSTM is off."""
+
+    q: Any
+    qd: Any
+    rod: Any
+    s_prev: Any
+    hidden: Any = None
+
+
+class StepInput(NamedTuple):
+    """The pushes of one step t → t+1: push (B, N, 4), replace (B, N), push_force (B, N, 3)
+    and push_distance (B, N) or None (the rows t of the ``RolloutInput`` fields)."""
+
+    push: Any
+    replace: Any
+    push_force: Any = None
+    push_distance: Any = None
+
+
+class StepOutput(NamedTuple):
+    """force: (B, N, 4) net force of the step; components: with ``record_components``, the
+    parts ``COMPONENTS`` (each (B, N, 4), zero inside push-replace windows but the push)."""
+
+    force: Any
+    components: Any = None
+
+
+def step_input(inp: RolloutInput, t: int) -> StepInput:
+    """The pushes of step t of ``inp``."""
+    force = None if inp.push_force is None else inp.push_force[..., t, :]
+    distance = None if inp.push_distance is None else inp.push_distance[..., t]
+    return StepInput(inp.push[..., t, :], inp.replace[..., t], force, distance)
+
+
+def rollout_init(
+    inp: RolloutInput,
+    learned: LearnedForces | None = None,
+    config: PhysicsConfig = PhysicsConfig(),
+    dense_pairs: bool | None = None,
+) -> tuple[RolloutParams, RolloutState]:
+    """Parameters and state at frame 0 of ``inp`` (see ``rollout``)."""
+    xp = namespace(inp.q0, inp.push)
+    dense = xp.name != "numpy" if dense_pairs is None else dense_pairs
+    q, qd, rod = inp.q0, inp.qd0, inp.rod0
+    zero = xp.zeros_like(q[..., 0])
+    s_prev = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
+    target = xp.stack([zero, zero, inp.q0[..., 2], inp.q0[..., 3]], axis=-1)
+    pair_present = inp.present[..., :, None] * inp.present[..., None, :] if dense else None
+    use_lstm = learned is not None and config.learned_self_force
+    rest_self = rest_rod = hidden = None
+    if learned is not None:
+        at_rest = 0 * inp.q0
+        rest_self = self_features(inp.q0, at_rest, inp.mass)
+        rest_force = pd_balance(target, target, target, inp.rod0, inp.mass) if config.use_pd else 0
+        rest_rod = learned.rod_delta(
+            rod_features(inp.q0, at_rest, rest_force + at_rest, inp.mass, inp.rod0, inp.rod0)
+        )
+        hidden = learned.initial_hidden(q, (2, *q.shape[:-1])) if use_lstm else None
+    if config.friction_override is not None:
+        mu = config.friction_override
+    else:
+        mu = learned.friction_coefficient() if learned is not None else config.friction
+    params = RolloutParams(
+        inp.rod0, inp.mass, inp.present, inp.heading, inp.group, target, rest_self, rest_rod,
+        mu, dense, pair_present,
+    )  # fmt: skip
+    return params, RolloutState(q, qd, rod, s_prev, hidden)
+
+
+def rollout_step(
+    params: RolloutParams,
+    state: RolloutState,
+    push: StepInput,
+    learned: LearnedForces | None = None,
+    config: PhysicsConfig = PhysicsConfig(),
+    record_components: bool = False,
+) -> tuple[RolloutState, StepOutput]:
+    """One step t → t+1: the net force on every person from ``state`` (frame t) and the
+    step's pushes, the rod update, and the IPM step. The only place where forces are
+    assembled. A person's step depends on their own rows and, through the pair terms, on
+    the q, qd, rod and heading of the people within the interaction radius only."""
+    xp = namespace(state.q, push.push)
+    q, qd, rod, hidden = state.q, state.qd, state.rod, state.hidden
+    use_lstm = learned is not None and config.learned_self_force
+    s = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
+    f_pd = pd_balance(s, state.s_prev, params.target, rod, params.mass) if config.use_pd else 0 * q
+    f_nn = 0 * q
+    if use_lstm:
+        both = xp.stack([self_features(q, qd, params.mass), params.rest_self], axis=0)
+        out_nn, hidden = learned.self_force(both, hidden)
+        f_nn = out_nn[0] - out_nn[1]
+    f_self = f_pd + f_nn
+    f_fric = friction(qd, params.mu)
+    f_inta = 0 * q
+    if q.shape[-2] > 1:
+        gate_all = config.contact
+        if params.dense:
+            f_inta = _interaction(
+                q, qd, rod, params, params.pair_present, learned, config, gate_all
+            )  # fmt: skip
+        else:
+            f_inta = _interaction_sparse(q, qd, rod, params, learned, config, gate_all)
+    f_push = push.push
+    if push.push_force is not None:
+        f_push = f_push + push_to_generalized(push.push_force, push.push_distance, q)
+    rep = push.replace[..., None]
+    kept = f_fric if config.keep_friction_in_window else 0 * f_fric
+    f_net = (1 - rep) * (f_self + f_fric + f_inta) + rep * kept + f_push
+    if learned is not None:
+        delta = learned.rod_delta(rod_features(q, qd, f_self, params.mass, rod, params.rod0))
+        rod = xp.clip(rod + delta - params.rest_rod, K.ROD_MIN, K.ROD_MAX)
+    components = None
+    if record_components:
+        keep = 1 - rep
+        components = tuple(
+            value if name == "push" else keep * value
+            for name, value in zip(COMPONENTS, (f_pd, f_nn, f_fric, f_push, f_inta), strict=True)
+        )
+    q_next, qd_next = step(q, qd, rod, params.mass, f_net, config.dt)
+    return RolloutState(q_next, qd_next, rod, s, hidden), StepOutput(f_net, components)
+
+
 def rollout(
     inp: RolloutInput,
     steps: int,
@@ -258,7 +409,8 @@ def rollout(
     on_step=None,
     dense_pairs: bool | None = None,
 ) -> RolloutOutput:
-    """Simulate ``steps`` steps from ``inp``; frame 0 is the input state.
+    """Simulate ``steps`` steps from ``inp``; frame 0 is the input state: ``rollout_init``,
+    then ``rollout_step`` per step.
 
     The learned self-force and rod change are taken relative to their value for the
     person standing still in the initial pose (a twin LSTM state fed the rest state),
@@ -272,65 +424,20 @@ def rollout(
     the same forces (``tests/core/test_sparse.py``).
     """
     xp = namespace(inp.q0, inp.push)
-    dense = xp.name != "numpy" if dense_pairs is None else dense_pairs
-    q, qd, rod = inp.q0, inp.qd0, inp.rod0
-    zero = xp.zeros_like(q[..., 0])
-    s_prev = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
-    target = xp.stack([zero, zero, inp.q0[..., 2], inp.q0[..., 3]], axis=-1)
-    pair_present = inp.present[..., :, None] * inp.present[..., None, :] if dense else None
-    use_lstm = learned is not None and config.learned_self_force
-    if learned is not None:
-        at_rest = 0 * inp.q0
-        rest_self = self_features(inp.q0, at_rest, inp.mass)
-        rest_force = pd_balance(target, target, target, inp.rod0, inp.mass) if config.use_pd else 0
-        rest_rod = learned.rod_delta(
-            rod_features(inp.q0, at_rest, rest_force + at_rest, inp.mass, inp.rod0, inp.rod0)
-        )
-        hidden = learned.initial_hidden(q, (2, *q.shape[:-1])) if use_lstm else None
-    if config.friction_override is not None:
-        mu = config.friction_override
-    else:
-        mu = learned.friction_coefficient() if learned is not None else config.friction
-    qs, qds, rods, forces = [q], [qd], [rod], []
+    params, state = rollout_init(inp, learned, config, dense_pairs)
+    qs, qds, rods, forces = [state.q], [state.qd], [state.rod], []
     parts = {name: [] for name in COMPONENTS} if record_components else None
     for t in range(steps):
-        s = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
-        f_pd = pd_balance(s, s_prev, target, rod, inp.mass) if config.use_pd else 0 * q
-        f_nn = 0 * q
-        if use_lstm:
-            both = xp.stack([self_features(q, qd, inp.mass), rest_self], axis=0)
-            out_nn, hidden = learned.self_force(both, hidden)
-            f_nn = out_nn[0] - out_nn[1]
-        f_self = f_pd + f_nn
-        f_fric = friction(qd, mu)
-        f_inta = 0 * q
-        if q.shape[-2] > 1:
-            gate_all = config.contact
-            if dense:
-                f_inta = _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all)
-            else:
-                f_inta = _interaction_sparse(q, qd, rod, inp, learned, config, gate_all)
-        push = inp.push[..., t, :]
-        if inp.push_force is not None:
-            push = push + push_to_generalized(
-                inp.push_force[..., t, :], inp.push_distance[..., t], q
-            )
-        rep = inp.replace[..., t][..., None]
-        kept = f_fric if config.keep_friction_in_window else 0 * f_fric
-        f_net = (1 - rep) * (f_self + f_fric + f_inta) + rep * kept + push
-        if learned is not None:
-            delta = learned.rod_delta(rod_features(q, qd, f_self, inp.mass, rod, inp.rod0))
-            rod = xp.clip(rod + delta - rest_rod, K.ROD_MIN, K.ROD_MAX)
+        state, out = rollout_step(
+            params, state, step_input(inp, t), learned, config, record_components
+        )  # fmt: skip
         if parts is not None:
-            keep = 1 - rep
-            for name, value in zip(COMPONENTS, (f_pd, f_nn, f_fric, push, f_inta), strict=True):
-                parts[name].append(value if name == "push" else keep * value)
-        s_prev = s
-        q, qd = step(q, qd, rod, inp.mass, f_net, config.dt)
-        qs.append(q)
-        qds.append(qd)
-        rods.append(rod)
-        forces.append(f_net)
+            for name, value in zip(COMPONENTS, out.components, strict=True):
+                parts[name].append(value)
+        qs.append(state.q)
+        qds.append(state.qd)
+        rods.append(state.rod)
+        forces.append(out.force)
         if on_step is not None:
             on_step(t)
     components = None

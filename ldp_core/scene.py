@@ -13,6 +13,7 @@ the scene's frames; frame k is at time k / fps s. Pushes count scene frames too,
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -149,13 +150,18 @@ def _check_keys(obj, allowed: set[str], field: str) -> None:
         raise _fail(field, f"unknown key {unknown[0]!r}; allowed: {sorted(allowed)}")
 
 
+@functools.lru_cache(maxsize=1)
+def _default_body() -> Motion:
+    return read_bvh(DEFAULT_BODY)  # a Motion is immutable (read-only arrays): safe to share
+
+
 def default_pose(height_m: float | None = None) -> Motion:
     """The built-in standing body (one frame): faces +x, hip at x = y = 0, feet on the floor.
 
     ``height_m`` scales it so that the head joint (joint_5) is that high above the floor
     (the shipped body: 1.58 m; see ``scripts/make_default_body.py``).
     """
-    motion = read_bvh(DEFAULT_BODY)
+    motion = _default_body()
     if height_m is None:
         return motion
     height = _number(height_m, "height_m", 1.0, 2.3)
@@ -303,18 +309,22 @@ def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
 
 
 def _check_overlap(people: tuple[Person, ...]) -> None:
+    """Refuse two people whose hips are closer than ``MIN_HIP_DISTANCE`` at frame 0 (the
+    cell-grid neighbour search, so a crowd of 10,000 is checked in milliseconds)."""
     if len(people) < 2:
         return
+    from .physics.neighbours import find_neighbours
+
     hips = np.stack([motion_positions(p.pose)[0, 0, :2] for p in people])
-    dist = np.linalg.norm(hips[:, None] - hips[None], axis=-1)
-    dist[np.diag_indices(len(people))] = np.inf
-    i, j = np.unravel_index(np.argmin(dist), dist.shape)
-    if dist[i, j] < MIN_HIP_DISTANCE:
-        a, b = sorted((int(i), int(j)))
+    pairs = find_neighbours(hips, radius=MIN_HIP_DISTANCE).pairs
+    if len(pairs):
+        dist = np.linalg.norm(hips[pairs[:, 0]] - hips[pairs[:, 1]], axis=-1)
+        a, b = (int(i) for i in pairs[int(np.argmin(dist))])
+        a, b = min(a, b), max(a, b)
         raise _fail(
             f"people[{a}].position_m",
             f"{people[a].name!r} and {people[b].name!r} "
-            f"overlap at frame 0: hips {dist[i, j]:.3f} m apart (need >= "
+            f"overlap at frame 0: hips {float(dist.min()):.3f} m apart (need >= "
             f"{MIN_HIP_DISTANCE} m)",
         )
 

@@ -44,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--subjects", nargs="+", help="held-out subjects (default: all four)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--select-fde-weight", type=float, help="IPM checkpoint: validation hipADE + w·hipFDE"
+    )
     parser.add_argument("--reuse", action="store_true", help="evaluate existing fold models")
     parser.add_argument("--smoke", action="store_true", help="tiny training (tests)")
     parser.add_argument("--json", required=True, help="output JSON file")
@@ -103,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
 
     config = FoldConfig.smoke() if args.smoke else FoldConfig()
     config = replace(config, seed=args.seed, threads=args.threads)
+    if args.select_fde_weight is not None:
+        single = replace(config.single, select_fde_weight=args.select_fde_weight)
+        config = replace(config, single=single)
     start = time.time()
     try:
         data_dir = resolve_data_dir(args.data)

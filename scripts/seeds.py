@@ -141,12 +141,19 @@ def run_seed(seed: int, args, data_dir: Path, log) -> dict:
 
 
 def _ipm_summary(history: dict) -> dict:
+    """The chosen checkpoint's validation errors, and what each checkpoint rule (hipADE
+    alone, hipADE + hipFDE) would have chosen from the same run's history."""
     best = history["best_iteration"]
     fde = dict(history["val_fde"])
+    rules = {}
+    for rule, weight in (("ade", 0.0), ("ade_plus_fde", 1.0)):
+        it, ade = min(history["val_hip"], key=lambda p: p[1] + weight * fde[p[0]])
+        rules[rule] = {"iteration": it, "val_hip_ade": ade, "val_hip_fde": fde[it]}
     return {
         "best_iteration": best,
         "val_hip_ade": history["best_val_hip"],
         "val_hip_fde": fde[best],
+        "rules": rules,
         "seconds": history["seconds"],
         "history": {"val_hip_ade": history["val_hip"], "val_hip_fde": history["val_fde"]},
     }

@@ -25,12 +25,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fraction", type=float, default=1.0, help="share of fit trials used")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    parser.add_argument(
+        "--select-fde-weight", type=float, default=0.0,
+        help="single-person IPM checkpoint: validation hipADE + this weight x hipFDE",
+    )  # fmt: skip
     parser.add_argument("--smoke", action="store_true", help="tiny config (a few steps)")
     args = parser.parse_args(argv)
     if not 0 < args.fraction <= 1:
         parser.error("--fraction must be in (0, 1]")
     config = TrainConfig.smoke() if args.smoke else TrainConfig()
     config = replace(config, fraction=args.fraction, seed=args.seed)
+    if args.select_fde_weight:
+        config = replace(
+            config, single=replace(config.single, select_fde_weight=args.select_fde_weight)
+        )
     if not args.smoke:
         config = replace(config, threads=args.threads)
     try:

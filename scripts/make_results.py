@@ -82,7 +82,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, help="Markdown file to write.")
     parser.add_argument("--benchmark", help="JSON of scripts/benchmark_inference.py --json.")
     parser.add_argument("--seeds", help="JSON of scripts/seeds.py (seed statistics).")
-    parser.add_argument("--loso", help="JSON of scripts/loso.py (leave-one-subject-out).")
+    parser.add_argument(
+        "--loso", nargs="+", help="JSON files of scripts/loso.py (leave-one-subject-out)."
+    )
     parser.add_argument("--save-json", metavar="DIR", help="Also write each evaluation's JSON.")
     parser.add_argument(
         "--json", metavar="FILE", help="Results as JSON (default: results.json beside --out)."
@@ -314,8 +316,9 @@ def _mean_std(values: Sequence[float]) -> dict:
 LOSO_KEYS = ("mpjpe", "hip_ade", "hip_fde", "fse")
 
 
-def loso_section(loso: dict | None, source: str | None) -> list[str]:
-    """Leave-one-subject-out folds of ``scripts/loso.py`` (single person), per fold and mean."""
+def loso_section(loso: dict | None, source: str | None, heading: bool = True) -> list[str]:
+    """Leave-one-subject-out folds of ``scripts/loso.py`` (single person), per fold and mean;
+    ``heading=False`` for a second variant under the same heading."""
     if not loso:
         return []
     folds = loso["folds"]
@@ -342,9 +345,11 @@ def loso_section(loso: dict | None, source: str | None) -> list[str]:
     config = loso.get("config", {})
     single = config.get("single", {})
     minutes = [fold["training_seconds"] / 60 for fold in folds]
+    weight = single.get("select_fde_weight") or 0.0
+    rule = f"validation hipADE + {weight:g} × hipFDE" if weight else "validation hipADE"
+    title = "## Generalisation to new people (leave-one-subject-out, single person)"
     lines = [
-        "## Generalisation to new people (leave-one-subject-out, single person)",
-        "",
+        *([title, ""] if heading else []),
         f"From `{source}`, written by `{loso['command']}` at commit {loso['commit']}. Each fold "
         "trains on every single-person trial (train and eval split) of three subjects, with "
         "validation trials carved from them for the checkpoints, and is tested on every trial "
@@ -353,7 +358,8 @@ def loso_section(loso: dict | None, source: str | None) -> list[str]:
         f"{single.get('iterations')} iterations (shipped: 900) and the restoration trained on "
         "the fold's single-person sequences only (shipped: single and group sequences); no "
         f"group stage. Training took {min(minutes):.1f}–{max(minutes):.1f} min per fold. Mean ± "
-        "std: over the folds (sample std), each fold's numbers pooled over its person-frames.",
+        f"std: over the folds (sample std), each fold's numbers pooled over its person-frames. "
+        f"IPM checkpoint rule: {rule}.",
         "",
         *_table(header, rows),
         "",
@@ -414,6 +420,12 @@ def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
                      _pm(single.get("val_hip_ade")), _pm(single.get("val_hip_fde")),
                      _pm(val.get("mpjpe")), _pm(val.get("fse")), _pm(test.get("mpjpe")),
                      _pm(test.get("hip_ade")), _pm(test.get("hip_fde"))])  # fmt: skip
+    frozen = (seeds or {}).get("frozen", {}).get("single")
+    if frozen:
+        val, test = frozen["validation"], frozen["eval"]
+        rows.append(["frozen pose (same trials)", "—", _num(val["hip_ade"]), _num(val["hip_fde"]),
+                     _num(val["mpjpe"]), _num(val["fse"]), _num(test["mpjpe"]),
+                     _num(test["hip_ade"]), _num(test["hip_fde"])])  # fmt: skip
     lines = [
         "## Seeds (single person)",
         "",
@@ -653,7 +665,9 @@ def render(results: dict, context: dict) -> str:
         lines += label_section(scenario, results[scenario], names)
     lines += figures_section(context.get("figures"))
     lines += seeds_section(context.get("seeds"), context.get("seeds_source"))
-    lines += loso_section(context.get("loso"), context.get("loso_source"))
+    loso = zip(context.get("loso") or [], context.get("loso_source") or [], strict=True)
+    for i, (doc, src) in enumerate(loso):
+        lines += loso_section(doc, src, heading=i == 0)
     lines += efficiency_section(results)
     times = [
         [s, names[n], f"{r['seconds']:.2f}", _num(r["metrics"]["person_frames"])]
@@ -722,7 +736,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = _read_summary(args.training_log) if args.training_log else None
         bench = _read_summary(args.benchmark) if args.benchmark else None
         seeds = _read_summary(args.seeds) if args.seeds else None
-        loso = _read_summary(args.loso) if args.loso else None
+        loso = [_read_summary(path) for path in args.loso] if args.loso else None
         results = run_evaluations(data_dir, predictors, log=log)
     except LDPError as exc:
         print(f"make_results: error: {exc}", file=sys.stderr)

@@ -175,6 +175,17 @@ def evaluate_set(folder: Path, data_dir: Path, group: bool) -> dict:
     return out
 
 
+def frozen_reference(data_dir: Path) -> dict:
+    """The frozen pose on the same single-person trials (validation and eval split)."""
+    from ldp_core.evaluate import FrozenPredictor
+    from ldp_core.training.splits import carve_validation
+
+    _, val = carve_validation(load_trials(data_dir, "single", "train"))
+    eval_trials = load_trials(data_dir, "single", "eval")
+    frozen = FrozenPredictor()
+    return {"single": {"validation": _metrics(val, frozen), "eval": _metrics(eval_trials, frozen)}}
+
+
 def mean_std(values: list[float]) -> dict:
     """``{"mean", "std", "n"}``; std is the sample standard deviation (0 for one value)."""
     std = statistics.stdev(values) if len(values) > 1 else 0.0
@@ -219,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     path = Path(args.json)
     document = json.loads(path.read_text()) if path.is_file() else {"format_version": 1}
+    document["frozen"] = frozen_reference(data_dir)
     document.setdefault("variants", {})[args.name] = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "command": shlex.join(["python", "scripts/seeds.py", *argv]),

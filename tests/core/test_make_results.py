@@ -218,7 +218,9 @@ def test_seeds_join_the_headline_table_and_their_section(make_results):
     variant = {"command": "python scripts/seeds.py --name full", "seeds": [{"seed": i} for i in
                range(3)], "summary": {"single": {"val_hip_ade": stat(0.09, 0.01)},
                "evaluation": {"single": {"validation": ev, "eval": ev}}}}  # fmt: skip
-    seeds = {"variants": {"full": variant, "other": variant}}
+    frozen = {k: 0.5 for k in ("mpjpe", "hip_ade", "hip_fde", "fse")}
+    seeds = {"variants": {"full": variant, "other": variant},
+             "frozen": {"single": {"validation": frozen, "eval": frozen}}}  # fmt: skip
     evals = {"model": {"metrics": {k: 0.1 for k in ("mpjpe", "hip_ade", "hip_fde", "mble", "fse",
              "fse_ground_truth", "trials", "sequences", "person_frames")}}}  # fmt: skip
     block = "\n".join(make_results.scenario_section("single", evals, {"model": "LDP"}, seeds))
@@ -230,6 +232,7 @@ def test_seeds_join_the_headline_table_and_their_section(make_results):
     text = "\n".join(make_results.seeds_section(seeds, "docs/seeds.json"))
     assert _row(text, "Seeds (single person)", "`other`")[:2] == ["0, 1, 2", "0.090 ± 0.010"]
     assert "* `full`: `python scripts/seeds.py --name full`" in text
+    assert _row(text, "Seeds (single person)", "frozen pose (same trials)")[1:3] == ["0.500"] * 2
 
 
 def test_quarter_model_is_compared_with_standing_still(make_results):

@@ -58,10 +58,16 @@ def test_page_tables_are_rendered_from_results_json(make_results, committed):
     results, names = committed["results"], committed["names"]
     assert set(results) == {"single", "group"}
     assert set(results["single"]) == {"model", "model_raw", "model_25", "frozen"}
+    seeds = committed.get("seeds")
     for scenario in results:
-        for section in (make_results.scenario_section, make_results.label_section):
-            block = "\n".join(section(scenario, results[scenario], names))
-            assert block in page, f"{section.__name__}({scenario}) differs from the page"
+        block = "\n".join(make_results.scenario_section(scenario, results[scenario], names, seeds))
+        assert block in page, f"scenario_section({scenario}) differs from the page"
+        block = "\n".join(make_results.label_section(scenario, results[scenario], names))
+        assert block in page, f"label_section({scenario}) differs from the page"
+    for doc in committed.get("loso") or []:
+        assert "\n".join(make_results.loso_section(doc, None, heading=False)[1:]) in page
+    if seeds:
+        assert "\n".join(make_results.seeds_section(seeds, "x")[3:]) in page
     targets = "\n".join(make_results.targets_section(results))
     assert targets.startswith("## Targets") and targets in page
     efficiency = "\n".join(make_results.efficiency_section(results))

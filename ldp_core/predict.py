@@ -390,6 +390,16 @@ class Predictor:
             )
         return predictions
 
+    def restore_people(self, scene, q_local, qd_local, rod, q_world, cart_height, protocol):
+        """The bodies of ``scene``'s people from their pendulums, exactly as ``predict`` makes
+        them (restoration, foot contact, resampling): q_local, qd_local (N, S+1, 4) in each
+        person's own frame, rod (N, S+1) m, q_world (N, S+1, 4), cart_height (N,) m → one
+        ``Motion`` per person. A scene that holds only some of the people restores those
+        (a body depends on its own pendulum only; the Ray engine restores in batches)."""
+        built = (None, None, cart_height, protocol)
+        out = (q_local, qd_local, rod, None, q_world, None)
+        return self._bodies([scene], [built], [out], lambda _: None)[0]
+
     def _bodies(self, scenes, inputs, outs, report_fraction) -> list[list[Motion]]:
         """Restored, foot-cleaned, resampled motions of every person of every scene, in
         groups of at most ``BODY_GROUP`` people (one network call per group and frame;

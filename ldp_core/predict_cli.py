@@ -1,7 +1,9 @@
 """``ldp predict`` and ``ldp scene-from-trial`` (registered by ``ldp_core.cli``).
 
 ``ldp predict SCENE.json --out DIR [--model DIR] [--plot] [--no-foot-contact]
-[--overwrite] [--threads N]`` predicts a scene and writes DIR atomically (``predict_io``);
+[--overwrite] [--threads N] [--engine ray [--address A] [--tiles K] [--ray-cpus N]]``
+predicts a scene (in this process, or in spatial tiles on Ray: ``distributed.engine``) and
+writes DIR atomically (``predict_io``);
 progress goes to stderr. ``ldp scene-from-trial --data D --trial NAME --out scene.json`` writes a
 dataset trial as a scene with ``generalized`` pushes.
 """
@@ -14,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import DataError
+from .errors import DataError, LDPError
 
 
 def add_parsers(commands) -> None:
@@ -32,6 +34,15 @@ def add_parsers(commands) -> None:
         default=1,
         help="Threads for restoring the bodies (default 1); the output does not depend on it.",
     )
+    pr.add_argument(
+        "--engine",
+        choices=("local", "ray"),
+        default="local",
+        help="local: this process; ray: spatial tiles on a Ray cluster (docs/SCALING.md).",
+    )
+    pr.add_argument("--address", help="Ray: join this cluster (host:port); default: a local one.")
+    pr.add_argument("--tiles", type=int, help="Ray: number of tiles (default: one per CPU).")
+    pr.add_argument("--ray-cpus", type=int, help="Ray: CPUs of the local cluster (default: all).")
     pr.set_defaults(run=_predict)
     sf = commands.add_parser("scene-from-trial", help="Write an FZJ Push trial as a scene file.")
     sf.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
@@ -64,10 +75,24 @@ def _predict(args: argparse.Namespace) -> int:
     from .scene import load_scene
 
     out = Path(args.out)
+    ray_only = [f"--{k.replace('_', '-')}" for k in ("address", "tiles", "ray_cpus")
+                if getattr(args, k) is not None]  # fmt: skip
+    if args.engine == "local" and ray_only:
+        raise LDPError(f"{', '.join(ray_only)}: only with --engine ray")
+    if args.engine == "ray" and args.threads != 1:
+        raise LDPError("--threads is for --engine local (the ray engine runs one actor per tile)")
     _check_target(out, args.overwrite)
     scene = load_scene(args.scene)
-    predictor = Predictor(args.model, foot_contact=not args.no_foot_contact, threads=args.threads)
-    prediction = predictor.predict(scene, progress=_Progress())
+    if args.engine == "ray":
+        from .distributed.engine import predict_ray
+
+        prediction = predict_ray(scene, args.model, args.tiles, args.address, args.ray_cpus,
+                                 not args.no_foot_contact, _Progress())  # fmt: skip
+    else:
+        predictor = Predictor(
+            args.model, foot_contact=not args.no_foot_contact, threads=args.threads
+        )
+        prediction = predictor.predict(scene, progress=_Progress())
     write_outputs(prediction, out, overwrite=args.overwrite, plot=args.plot)
     for name, row in prediction.summary()["people"].items():
         rest = row["time_to_rest_s"]

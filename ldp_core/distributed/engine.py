@@ -1,0 +1,225 @@
+"""The Ray engine: one scene split into spatial tiles, one actor per tile, the same result.
+
+``predict_ray(scene, model_dir=None, tiles=None, address=None, cpus=None, ...) ->
+Prediction`` is ``Predictor.predict`` on a Ray cluster (``ldp predict --engine ray``):
+
+1. The driver builds the rollout input (``predict.build_inputs``), cuts the floor into
+   ``tiles`` tiles (``tiles.plan_tiles``; default: one per CPU of the cluster) and starts
+   one ``TileActor`` per tile, each with its own onnxruntime sessions and its people.
+2. Steps run bulk-synchronously, in time order, for the whole shot: each actor's step t
+   takes the messages its adjacent tiles made at frame t (migrants, halo people) and
+   returns its messages of frame t+1. The driver only passes object references along
+   (Ray moves the data between the actors), keeping ``WINDOW`` steps in flight.
+3. The driver gathers every person's pendulum trajectory (it needs them for
+   ``forces.npz`` and ``summary.json`` anyway) and has the actors restore the bodies in
+   contiguous batches of people — restoration is per person and needs no neighbours, so
+   equal batches balance the work whatever the crowd did, and run on the sessions the
+   actors already hold.
+4. The result is a ``Prediction`` like ``Predictor.predict``'s; ``predict_io.write_outputs``
+   writes it. Nothing is written before everything has succeeded.
+
+A failing actor (an exception, a crash, a node lost) ends the run with one ``LDPError``
+naming the tile and the cause; the actors are killed and a local cluster is shut down.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import secrets
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LDPError
+from ..predict import Cancelled, Prediction, build_inputs, default_model_dir
+from .actor import TileActor, num_returns
+from .assemble import forces_dict, gather, initial_world_xy, route, split_inputs, world_states
+from .cluster import ray_session
+from .tiles import plan_tiles
+
+#: Steps submitted ahead of the slowest finished one: enough to hide the driver's round
+#: trips, few enough that a failure is seen soon.
+WINDOW = 4
+#: Actor names: ``ldp-<run>-tile-<k>`` (``ray list actors`` shows them).
+ACTOR_PREFIX = "ldp-"
+
+
+@dataclasses.dataclass
+class RayRun:
+    """What a run measured: per-tile stats (``TileSimulator.stats``), wall seconds of the
+    stages (start, simulate, gather, restore), and the tiling."""
+
+    tiles: int
+    grid: tuple[int, int]
+    stats: list
+    seconds: dict
+
+
+def predict_ray(
+    scene,
+    model_dir=None,
+    tiles: int | None = None,
+    address: str | None = None,
+    cpus: int | None = None,
+    foot_contact: bool = True,
+    progress: Callable[[int, int], object] | None = None,
+    run_info: list | None = None,
+) -> Prediction:
+    """Predict ``scene`` on Ray (module docstring) → ``Prediction``, the same as
+    ``Predictor(model_dir).predict(scene)``.
+
+    tiles: number of tiles (default: the cluster's CPUs, at most one per 10 people);
+    address: join this cluster, else start a local one on 127.0.0.1 with ``cpus`` CPUs;
+    progress(done, total) as in ``Predictor.predict``; run_info: a list that receives the
+    run's ``RayRun``. Raises ``LDPError`` for a failing actor, bad tiles, a cluster that
+    cannot be joined."""
+    model_dir = Path(model_dir).resolve() if model_dir is not None else default_model_dir()
+    # Failed results are reported here, once; Ray would log each unread one again.
+    os.environ.setdefault("RAY_IGNORE_UNHANDLED_ERRORS", "1")
+    with ray_session(address, cpus) as ray:
+        actors = []
+        try:
+            return _run(ray, scene, str(model_dir), tiles, foot_contact, progress, actors,
+                        run_info)  # fmt: skip
+        except _TileFailure as failure:
+            raise LDPError(f"ray engine: {_describe(*failure.args, actors)}") from None
+        except ray.exceptions.RayError as exc:
+            raise LDPError(f"ray engine: {_describe(exc, None, actors)}") from None
+        finally:
+            for actor in actors:
+                ray.kill(actor)
+
+
+def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info):
+    clock = time.perf_counter()
+    seconds = {}
+    inp, heading, height, protocol = build_inputs(scene)
+    steps = inp.push.shape[2]
+    n = len(scene.people)
+    cluster_cpus = float(ray.cluster_resources().get("CPU", 1.0))
+    if tiles is None:
+        tiles = max(1, min(int(cluster_cpus), n // 10))
+    tiling = plan_tiles(initial_world_xy(inp), tiles)
+    k = tiling.count
+    chunks = k
+    total = steps + chunks
+    report = _reporter(progress, total)
+    report(0)
+    scenario = "single" if n == 1 else "group"
+    remote = ray.remote(num_cpus=min(1.0, cluster_cpus / k), max_restarts=0)(TileActor)
+    run = secrets.token_hex(4)
+    friction = None if protocol else scene.friction
+    for tile in range(k):
+        named = remote.options(name=f"{ACTOR_PREFIX}{run}-tile-{tile}")
+        args = (tile, tiling, model_dir, foot_contact, scenario, protocol, friction, steps)
+        actors.append(named.remote(*args))
+    ids = _get(ray, [a.load.remote() for a in actors])
+    if len(set(ids)) != 1:
+        raise LDPError(f"ray engine: the actors loaded different model sets: {sorted(set(ids))}")
+    peers = [tiling.adjacent(tile) for tile in range(k)]
+    parts = split_inputs(inp, tiling)
+    outgoing = [
+        _refs(a.start.options(num_returns=num_returns(peers[i])).remote(*parts[i]))
+        for i, a in enumerate(actors)
+    ]
+    seconds["start"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    in_flight = []
+    for t in range(steps):
+        incoming = [route(outgoing, peers, tile) if peers[tile] else [] for tile in range(k)]
+        outgoing = [
+            _refs(a.step.options(num_returns=num_returns(peers[i])).remote(
+                t, t == steps - 1, *incoming[i]))
+            for i, a in enumerate(actors)
+        ]  # fmt: skip
+        in_flight.append(outgoing)
+        if len(in_flight) > WINDOW:
+            _wait(ray, [ref for refs in in_flight.pop(0) for ref in refs])
+            report(t - WINDOW + 1)
+    for refs in in_flight:
+        _get(ray, refs)
+    report(steps)
+    seconds["simulate"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    records = _get(ray, [a.records.remote() for a in actors])
+    stats = _get(ray, [a.stats.remote() for a in actors])
+    out = gather(records, inp, steps)
+    del records
+    q_world, qd_world = world_states(out, heading)
+    seconds["gather"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    bounds = np.linspace(0, n, chunks + 1).astype(int)
+    jobs = []
+    for c in range(chunks):
+        a, b = int(bounds[c]), int(bounds[c + 1])
+        part = dataclasses.replace(scene, people=scene.people[a:b], pushes=())
+        jobs.append(actors[c % k].restore.remote(part, out.q[0, a:b], out.qd[0, a:b],
+                                                 out.rod[0, a:b], q_world[a:b], height[a:b],
+                                                 protocol))  # fmt: skip
+    motions = []
+    for c, job in enumerate(jobs):
+        motions += _get(ray, [job], [c % k])[0]
+        report(steps + c + 1)
+    seconds["restore"] = time.perf_counter() - clock
+    if run_info is not None:
+        run_info.append(RayRun(k, (tiling.kx, tiling.ky), stats, seconds))
+    sampled = dict(zip(scene.names, motions, strict=True))
+    forces = forces_dict(out)
+    return Prediction(scene, sampled, heading, q_world, qd_world, out.rod[0], height, forces,
+                      protocol, ids[0])  # fmt: skip
+
+
+def _refs(value) -> list:
+    return list(value) if isinstance(value, (list, tuple)) else [value]
+
+
+def _wait(ray, refs: list) -> None:
+    """Until ``refs`` are done, without fetching them (a failed one counts as done: every
+    later step depends on it and fails too, and the final ``ray.get`` raises the error)."""
+    ready, _ = ray.wait(refs, num_returns=len(refs), fetch_local=False)
+    del ready
+
+
+def _reporter(progress, total: int):
+    def report(done: int) -> None:
+        if progress is not None and progress(done, total) is False:
+            raise Cancelled("prediction cancelled")
+
+    return report
+
+
+class _TileFailure(Exception):
+    """(Ray error, tile) of a result that could not be had."""
+
+
+def _get(ray, refs: list, tiles: list[int] | None = None) -> list:
+    """``ray.get`` of each tile's reference (``refs[i]`` from tile ``tiles[i]``, default i),
+    one after the other, so that a failure names the tile it came from."""
+    results = []
+    for i, ref in enumerate(refs):
+        try:
+            results.append(ray.get(ref))
+        except ray.exceptions.RayError as exc:
+            raise _TileFailure(exc, i if tiles is None else tiles[i]) from None
+    return results
+
+
+def _describe(exc, tile, actors) -> str:
+    """One line for a Ray error: the tile whose actor failed (the one that died, if an actor
+    died, else the one whose result failed), and the root cause."""
+    cause = exc
+    while getattr(cause, "cause", None) is not None and cause.cause is not cause:
+        cause = cause.cause
+    names = {actor._actor_id.hex(): i for i, actor in enumerate(actors)}
+    for err in (cause, exc):
+        if getattr(err, "actor_id", None) in names:
+            tile = names[err.actor_id]
+            break
+    where = "an actor" if tile is None else f"tile {tile}"
+    if isinstance(cause, LDPError):
+        return f"{where}: {cause}"
+    lines = [line.strip() for line in str(cause).splitlines() if line.strip()]
+    return f"{where} failed: {type(cause).__name__}: {lines[0] if lines else ''}"

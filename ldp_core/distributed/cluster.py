@@ -50,8 +50,13 @@ def _import_ray():
 
 @contextmanager
 def _environment(values: dict):
+    """Set (None: unset) environment variables for the duration, then restore them."""
     saved = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
+    for k, v in values.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
     try:
         yield
     finally:
@@ -63,8 +68,9 @@ def _environment(values: dict):
 
 
 def local_environment() -> dict:
-    """The variables set while a private local cluster runs (a new token each time)."""
-    return {**LOCAL_ENV, "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+    """The variables set while a private local cluster runs (a new token each time; no
+    ``RAY_ADDRESS``, which would make Ray join that cluster instead)."""
+    return {**LOCAL_ENV, "RAY_AUTH_TOKEN": secrets.token_hex(32), "RAY_ADDRESS": None}
 
 
 def _check_loopback(ray) -> None:

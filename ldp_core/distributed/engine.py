@@ -76,6 +76,21 @@ def predict_ray(
     progress(done, total) as in ``Predictor.predict``; run_info: a list that receives the
     run's ``RayRun``. Raises ``LDPError`` for a failing actor, bad tiles, a cluster that
     cannot be joined."""
+    return _with_actors(scene, model_dir, tiles, address, cpus, foot_contact, progress,
+                        run_info, restore=True)  # fmt: skip
+
+
+def simulate_ray(scene, model_dir=None, tiles=None, address=None, cpus=None, progress=None,
+                 run_info=None):  # fmt: skip
+    """The IPM rollout alone on Ray, like ``Predictor.simulate`` → (RolloutOutput local to
+    each person's frame, heading (N,), cart height (N,), protocol flag); arguments as in
+    ``predict_ray``."""
+    return _with_actors(scene, model_dir, tiles, address, cpus, True, progress, run_info,
+                        restore=False)  # fmt: skip
+
+
+def _with_actors(scene, model_dir, tiles, address, cpus, foot_contact, progress, run_info,
+                 restore):  # fmt: skip
     model_dir = Path(model_dir).resolve() if model_dir is not None else default_model_dir()
     # Failed results are reported here, once; Ray would log each unread one again.
     os.environ.setdefault("RAY_IGNORE_UNHANDLED_ERRORS", "1")
@@ -83,7 +98,7 @@ def predict_ray(
         actors = []
         try:
             return _run(ray, scene, str(model_dir), tiles, foot_contact, progress, actors,
-                        run_info)  # fmt: skip
+                        run_info, restore)  # fmt: skip
         except _TileFailure as failure:
             raise LDPError(f"ray engine: {_describe(*failure.args, actors)}") from None
         except ray.exceptions.RayError as exc:
@@ -93,7 +108,7 @@ def predict_ray(
                 ray.kill(actor)
 
 
-def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info):
+def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info, restore):
     clock = time.perf_counter()
     seconds = {}
     inp, heading, height, protocol = build_inputs(scene)
@@ -104,9 +119,8 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info)
         tiles = max(1, min(int(cluster_cpus), n // 10))
     tiling = plan_tiles(initial_world_xy(inp), tiles)
     k = tiling.count
-    chunks = k
-    total = steps + chunks
-    report = _reporter(progress, total)
+    chunks = k if restore else 0
+    report = _reporter(progress, steps + chunks)
     report(0)
     scenario = "single" if n == 1 else "group"
     remote = ray.remote(num_cpus=min(1.0, cluster_cpus / k), max_restarts=0)(TileActor)
@@ -119,38 +133,21 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info)
     ids = _get(ray, [a.load.remote() for a in actors])
     if len(set(ids)) != 1:
         raise LDPError(f"ray engine: the actors loaded different model sets: {sorted(set(ids))}")
-    peers = [tiling.adjacent(tile) for tile in range(k)]
-    parts = split_inputs(inp, tiling)
-    outgoing = [
-        _refs(a.start.options(num_returns=num_returns(peers[i])).remote(*parts[i]))
-        for i, a in enumerate(actors)
-    ]
     seconds["start"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    in_flight = []
-    for t in range(steps):
-        incoming = [route(outgoing, peers, tile) if peers[tile] else [] for tile in range(k)]
-        outgoing = [
-            _refs(a.step.options(num_returns=num_returns(peers[i])).remote(
-                t, t == steps - 1, *incoming[i]))
-            for i, a in enumerate(actors)
-        ]  # fmt: skip
-        in_flight.append(outgoing)
-        if len(in_flight) > WINDOW:
-            _wait(ray, [ref for refs in in_flight.pop(0) for ref in refs])
-            report(t - WINDOW + 1)
-    for refs in in_flight:
-        _get(ray, refs)
-    report(steps)
+    _steps(ray, actors, tiling, split_inputs(inp, tiling), steps, report)
     seconds["simulate"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    records = _get(ray, [a.records.remote() for a in actors])
     stats = _get(ray, [a.stats.remote() for a in actors])
-    out = gather(records, inp, steps)
-    del records
-    q_world, qd_world = world_states(out, heading)
+    out = gather(_get(ray, [a.records.remote() for a in actors]), inp, steps)
     seconds["gather"] = time.perf_counter() - clock
+    info = RayRun(k, (tiling.kx, tiling.ky), stats, seconds)
+    if run_info is not None:
+        run_info.append(info)
+    if not restore:
+        return out, heading, height, protocol
     clock = time.perf_counter()
+    q_world, qd_world = world_states(out, heading)
     bounds = np.linspace(0, n, chunks + 1).astype(int)
     jobs = []
     for c in range(chunks):
@@ -164,12 +161,37 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info)
         motions += _get(ray, [job], [c % k])[0]
         report(steps + c + 1)
     seconds["restore"] = time.perf_counter() - clock
-    if run_info is not None:
-        run_info.append(RayRun(k, (tiling.kx, tiling.ky), stats, seconds))
     sampled = dict(zip(scene.names, motions, strict=True))
     forces = forces_dict(out)
     return Prediction(scene, sampled, heading, q_world, qd_world, out.rod[0], height, forces,
                       protocol, ids[0])  # fmt: skip
+
+
+def _steps(ray, actors, tiling, parts, steps: int, report) -> None:
+    """Frame 0 and every step on the actors, bulk-synchronously: step t of a tile gets the
+    references of its peers' messages of frame t; ``WINDOW`` steps stay in flight."""
+    peers = [tiling.adjacent(tile) for tile in range(len(actors))]
+    outgoing = [
+        _refs(a.start.options(num_returns=num_returns(peers[i])).remote(*parts[i]))
+        for i, a in enumerate(actors)
+    ]
+    in_flight = []
+    for t in range(steps):
+        incoming = [
+            route(outgoing, peers, tile) if peers[tile] else [] for tile in range(len(actors))
+        ]
+        outgoing = [
+            _refs(a.step.options(num_returns=num_returns(peers[i])).remote(
+                t, t == steps - 1, *incoming[i]))
+            for i, a in enumerate(actors)
+        ]  # fmt: skip
+        in_flight.append(outgoing)
+        if len(in_flight) > WINDOW:
+            _wait(ray, [ref for refs in in_flight.pop(0) for ref in refs])
+            report(t - WINDOW + 1)
+    for refs in in_flight:
+        _get(ray, refs)
+    report(steps)
 
 
 def _refs(value) -> list:

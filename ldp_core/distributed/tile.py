@@ -120,10 +120,10 @@ class TileSimulator:
                 message["ghosts"] = P.take(owned, ghost, P.GHOST_FIELDS)
             messages.append(message or None)
         leaving = dest != self.tile
-        self.near = P.take(owned, leaving & close[:, -1], P.GHOST_FIELDS)
-        if not P.size(self.near):
-            self.near = {}
-        self.owned = P.take(owned, ~leaving)
+        self.near = {}
+        if leaving.any():  # (copying the table, push rows and all, only when someone left)
+            self.near = P.take(owned, leaving & close[:, -1], P.GHOST_FIELDS)
+            self.owned = P.take(owned, ~leaving)
         return messages
 
     def records(self) -> dict:

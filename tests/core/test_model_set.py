@@ -132,7 +132,8 @@ def test_network_from_another_run_is_refused(models, write_manifest_script, caps
     assert write_manifest_script.main([str(models)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("write_manifest: error:") and "ipm_group_self_force.onnx" in err
-    assert "config.fraction: 1.0 vs 0.25" in err
+    # the 25 % set is another run and another configuration; either difference is named
+    assert "config.fraction: 1.0 vs 0.25" in err or "(run_id) than the rest of the set" in err
 
 
 def test_restoration_network_from_another_run_is_refused(models, write_manifest_script, capsys):

@@ -2,6 +2,7 @@
 
     python scripts/bench_ray.py --people 10000 --frames 120 --json docs/scaling.json --docs
     python scripts/bench_ray.py --smoke          # 300 people, 20 frames, no files
+    python scripts/bench_ray.py --address HEAD:6379 --people 100000 --tiles 64   # a cluster
 
 One process: the crowd of ``bench.crowd_scene`` (rows 0.4 m × 0.55 m, one person in 40
 pushed), a local Ray cluster on 127.0.0.1 with ``--cpus`` CPUs (its start-up timed), then,
@@ -136,6 +137,23 @@ def two_processes(args) -> dict:
     return {"alone_s": alone, "together_s": both, "ideal_speed_up": sum(alone) / max(both)}
 
 
+def compute_scan(predictor, args, sizes=(300, 1000, 3000)) -> list[dict]:
+    """A tile's median step compute (merge + ``rollout_step``) against its people, one tile
+    in this process (no Ray, no second process competing): the points t0 and c are fitted
+    to, with the run of the whole crowd."""
+    from ldp_core.distributed.assemble import simulate_tiles
+    from ldp_core.predict import build_inputs
+    from ldp_core.scene import load_scene
+
+    points = []
+    for n in (*sizes, args.people):
+        inp, *_ = build_inputs(load_scene(crowd_scene(n, 31)))
+        config = predictor.physics("group", False, None)
+        _, _, stats = simulate_tiles(inp, 30, predictor.core.forces["group"], config, 1)
+        points.append({"people": n, "compute_ms": 1e3 * _median(stats[0]["compute_s"])})
+    return points
+
+
 def measure(args) -> dict:
     from ldp_core.distributed.cluster import ray_session
     from ldp_core.distributed.engine import predict_ray, simulate_ray
@@ -155,10 +173,13 @@ def measure(args) -> dict:
     steps = reference.q.shape[2] - 1
     result["steps"] = steps
     result["local_simulate_s"] = local
-    result["two_processes"] = two_processes(args)
+    result["compute_scan"] = compute_scan(predictor, args)
+    if args.address is None:
+        result["two_processes"] = two_processes(args)
     start = time.perf_counter()
-    with ray_session(cpus=args.cpus) as ray:
+    with ray_session(args.address, None if args.address else args.cpus) as ray:
         result["cluster_start_s"] = time.perf_counter() - start
+        result["cpus"] = ray.cluster_resources().get("CPU")
         result["ray_overheads"] = _ray_overheads(ray)
         for tiles in (1, args.tiles):
             runs = []
@@ -208,16 +229,14 @@ def _motion_bytes(prediction) -> str:
 def cost_model(result: dict) -> dict:
     """The per-step cost model's parameters from the measurements, and its projection
     (docs/SCALING.md explains each term): a tile's step costs ``t0 + c·M`` for M people
-    (owned and ghosts; t0 and c fitted by least squares to every tile of every Ray run),
+    (owned and ghosts),
     plus the per-step latency L (driver wall per step − slowest tile), and the driver needs
-    ``s`` per task it submits (one per tile and step)."""
-    m, t = [], []
-    for tiles in (1, result["tiles"]):
-        for run in result[f"ray_simulate_{tiles}"]:
-            for row in run["tiles"]:
-                m.append(row["owned"] + row["ghosts"])
-                t.append(row["compute_ms"] * 1e-3)
-    c_p, t0 = np.polyfit(m, t, 1) if len(set(m)) > 1 else (t[0] / m[0], 0.0)
+    ``s`` per task it submits (one per tile and step). t0 and c are fitted (least squares)
+    to the compute scan: one tile in one process, so that another process on the machine
+    does not enter them."""
+    m = [p["people"] for p in result["compute_scan"]]
+    t = [p["compute_ms"] * 1e-3 for p in result["compute_scan"]]
+    c_p, t0 = np.polyfit(m, t, 1)
     tiled = result[f"ray_simulate_{result['tiles']}"]
     latency = _median([r["step_ms"] - r["slowest_tile_ms"] for r in tiled]) * 1e-3
     over = result["ray_overheads"]
@@ -272,12 +291,16 @@ def markdown(result: dict, model: dict) -> str:
             f"{_median([r['step_ms'] - r['slowest_tile_ms'] for r in runs]):.1f} | "
             f"{'yes' if all(r['identical'] for r in runs) else 'NO'} |"
         )
-    two = result["two_processes"]
-    lines += ["", f"Control without Ray: the rollout of each half of the crowd took "
-              f"{two['alone_s'][0]:.2f} s and {two['alone_s'][1]:.2f} s alone, "
-              f"{max(two['together_s']):.2f} s for both at once in two processes: this machine "
-              f"offered two CPU-bound processes a speed-up of {two['ideal_speed_up']:.2f}× during "
-              "the run (2.0× on two free cores)."]  # fmt: skip
+    two = result.get("two_processes")
+    if two is not None:
+        lines += [
+            "",
+            "Control without Ray: the rollout of each half of the crowd took "
+            f"{two['alone_s'][0]:.2f} s and {two['alone_s'][1]:.2f} s alone, "
+            f"{max(two['together_s']):.2f} s for both at once in two processes: this "
+            f"machine offered two CPU-bound processes a speed-up of "
+            f"{two['ideal_speed_up']:.2f}× during the run (2.0× on two free cores).",
+        ]
     best = _median([r["wall_s"] for r in result[f"ray_simulate_{t}"]])
     steps_only = _median([r["stages_s"]["simulate"] for r in result[f"ray_simulate_{t}"]])
     lines += ["", f"Speed-up of the rollout with {t} actors on {result['cpus']} cores: "
@@ -303,6 +326,8 @@ def markdown(result: dict, model: dict) -> str:
                      f"{row['owned']:.0f} | {row['ghosts']:.0f} | {row['sent_bytes']:.0f}, "
                      f"{row['max_sent_bytes']:.0f} |")  # fmt: skip
     p, over = model["params"], result["ray_overheads"]
+    scan = ", ".join(f"{q['people']:,}: {q['compute_ms']:.1f} ms" for q in result["compute_scan"])
+    lines += ["", f"One tile in one process (no Ray), median step compute by people: {scan}."]
     lines += ["", f"Ray on this machine: an empty actor round trip {over['round_trip_ms']:.2f} ms,"
               f" submitting one task {over['submit_ms']:.3f} ms (medians of 200).", "",
               "Model parameters from these runs: a tile's step t0 + c·M with "
@@ -338,7 +363,8 @@ def main() -> int:
     ap.add_argument("--people", type=int, default=10_000)
     ap.add_argument("--frames", type=int, default=120)
     ap.add_argument("--tiles", type=int, default=2)
-    ap.add_argument("--cpus", type=int, default=2)
+    ap.add_argument("--cpus", type=int, default=2, help="CPUs of the local cluster.")
+    ap.add_argument("--address", help="Join this Ray cluster instead (host:port).")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--whole", action="store_true", help="Also the whole prediction.")
     ap.add_argument("--json", help="Write the measurements here.")

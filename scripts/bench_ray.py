@@ -3,6 +3,7 @@
     python scripts/bench_ray.py --people 10000 --frames 120 --json docs/scaling.json --docs
     python scripts/bench_ray.py --smoke          # 300 people, 20 frames, no files
     python scripts/bench_ray.py --address HEAD:6379 --people 100000 --tiles 64   # a cluster
+    python scripts/bench_ray.py --report docs/scaling.json --docs   # tables of a past run
 
 One process: the crowd of ``bench.crowd_scene`` (rows 0.4 m × 0.55 m, one person in 40
 pushed), a local Ray cluster on 127.0.0.1 with ``--cpus`` CPUs (its start-up timed), then,
@@ -231,12 +232,14 @@ def cost_model(result: dict) -> dict:
     (docs/SCALING.md explains each term): a tile's step costs ``t0 + c·M`` for M people
     (owned and ghosts),
     plus the per-step latency L (driver wall per step − slowest tile), and the driver needs
-    ``s`` per task it submits (one per tile and step). t0 and c are fitted (least squares)
-    to the compute scan: one tile in one process, so that another process on the machine
-    does not enter them."""
-    m = [p["people"] for p in result["compute_scan"]]
-    t = [p["compute_ms"] * 1e-3 for p in result["compute_scan"]]
-    c_p, t0 = np.polyfit(m, t, 1)
+    ``s`` per task it submits (one per tile and step). t0 and c are fitted (least squares of
+    the relative error, t0 ≥ 0) to the compute scan: one tile in one process, so that a
+    second process competing for the machine does not enter them."""
+    m = np.array([p["people"] for p in result["compute_scan"]], dtype=float)
+    t = np.array([p["compute_ms"] * 1e-3 for p in result["compute_scan"]])
+    c_p, t0 = np.polyfit(m, t, 1, w=1.0 / t)  # relative residuals: small tiles count too
+    if t0 < 0:  # the fixed part cannot be negative: a line through the origin then
+        c_p, t0 = float(np.sum(m * t / t) / np.sum(m * m / t)), 0.0
     tiled = result[f"ray_simulate_{result['tiles']}"]
     latency = _median([r["step_ms"] - r["slowest_tile_ms"] for r in tiled]) * 1e-3
     over = result["ray_overheads"]
@@ -370,7 +373,17 @@ def main() -> int:
     ap.add_argument("--json", help="Write the measurements here.")
     ap.add_argument("--docs", action="store_true", help="Rewrite the section of SCALING.md.")
     ap.add_argument("--smoke", action="store_true", help="300 people, 20 frames, no files.")
+    ap.add_argument("--report", help="Measure nothing: the tables from this JSON of a run.")
     args = ap.parse_args()
+    if args.report:
+        result = json.loads(Path(args.report).read_text())
+        result["cost_model"] = cost_model(result)
+        text = markdown(result, result["cost_model"])
+        print(text)
+        Path(args.report).write_text(json.dumps(result, indent=1) + "\n")
+        if args.docs:
+            write_doc(text)
+        return 0
     if args.smoke:
         args.people, args.frames, args.json, args.docs = 300, 20, None, False
     before = os.getloadavg()

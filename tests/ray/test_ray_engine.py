@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -84,6 +85,9 @@ def test_ray_engine_equals_the_local_engine(ray_cluster, scene, local, tiles):
     assert (
         max(travel[i] for i in range(len(scene.names)) if history[i, 0] not in pushed_tiles) > 0.05
     )
+    deadline = time.monotonic() + 20.0  # ray.kill is asynchronous
+    while ray.util.list_named_actors() and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert not ray.util.list_named_actors(), "actors left behind"
 
 

@@ -329,6 +329,16 @@ def _check_overlap(people: tuple[Person, ...]) -> None:
         )
 
 
+def read_scene_json(path: Path):
+    """The parsed JSON of a scene file; ``SceneError`` if it is missing or not JSON."""
+    if not path.is_file():
+        raise SceneError(f"scene: file not found: {path}")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SceneError(f"scene: {path} is not valid JSON: {exc}") from None
+
+
 def load_scene(scene: str | os.PathLike | dict, base_dir: str | os.PathLike | None = None):
     """Read and validate a scene (a JSON file path or a dict) → ``Scene``.
 
@@ -340,12 +350,7 @@ def load_scene(scene: str | os.PathLike | dict, base_dir: str | os.PathLike | No
         base = Path(base_dir) if base_dir is not None else None
     else:
         path = Path(scene)
-        if not path.is_file():
-            raise SceneError(f"scene: file not found: {path}")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise SceneError(f"scene: {path} is not valid JSON: {exc}") from None
+        data = read_scene_json(path)
         base = Path(base_dir) if base_dir is not None else path.resolve().parent
     _check_keys(data, _TOP_KEYS, "scene")
     if data.get("version") != SCENE_VERSION:
@@ -386,12 +391,7 @@ def check_scene_file(path: str | os.PathLike) -> None:
     are checked with a stand-in pose placed out of everybody's way. Raises ``SceneError``.
     """
     path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"scene: file not found: {path}")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SceneError(f"scene: {path} is not valid JSON: {exc}") from None
+    data = read_scene_json(path)
     people = data.get("people") if isinstance(data, dict) else None
     if isinstance(people, list):
         stand_ins = []

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -143,7 +144,7 @@ def main() -> None:
     with open(args.out, "w") as f:
         f.write(text)
     with open(Path(args.out).with_name("plausibility.json"), "w") as f:
-        json.dump(record, f, indent=1, default=float)
+        json.dump(_finite(record), f, indent=1, default=float, allow_nan=False)
     sys.stdout.write(text)
 
 
@@ -154,6 +155,17 @@ def _commit() -> str:
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def _finite(value):
+    """The record with inf / nan (e.g. never at rest) as null, so the file is strict JSON."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 if __name__ == "__main__":

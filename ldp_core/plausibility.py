@@ -185,3 +185,15 @@ def bystander_drift(prediction, names) -> float:
         float(np.linalg.norm(prediction.positions(n) - prediction.positions(n)[:1], axis=-1).max())
         for n in names
     )
+
+
+def strict_json(value):
+    """A record with inf / nan (e.g. never at rest) replaced by None, so that it can be
+    written as strict JSON."""
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

@@ -51,7 +51,7 @@ from .rotations import interpolate_rotations
 from .runtime.foot_contact import FootContactConfig, clean_motion
 from .runtime.predictor import LDPPredictor
 from .scene import Push, Scene
-from .skeleton import FPS, HIP
+from .skeleton import FPS
 
 REST_SPEED = 0.05  # m/s: below this hip speed a person is at rest
 PRESETS_FILE = Path(__file__).resolve().parent / "assets" / "presets.json"
@@ -550,8 +550,3 @@ def resample(motion: Motion, fps: int, frames: int) -> Motion:
             np.broadcast_to(w[idx, None], (idx.size, rot.shape[1])),
         )
     return Motion(motion.offsets, root, rot, frame_time=1.0 / fps)
-
-
-def hip_positions(prediction: Prediction) -> dict:
-    """name → world hip positions (frames, 3) m."""
-    return {name: prediction.positions(name)[:, HIP] for name in prediction.names}

@@ -117,20 +117,9 @@ def main() -> None:
             f"min hip distance {s['min_hip_distance_m']}"
         )
     with open(args.out, "w") as f:
-        json.dump(_finite(record), f, indent=1, default=float, allow_nan=False)
+        json.dump(pl.strict_json(record), f, indent=1, default=float, allow_nan=False)
         f.write("\n")
     print(f"\nwrote {args.out}")
-
-
-def _finite(value):
-    """The record with inf / nan (e.g. never at rest) as null, so the file is strict JSON."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -144,7 +143,7 @@ def main() -> None:
     with open(args.out, "w") as f:
         f.write(text)
     with open(Path(args.out).with_name("plausibility.json"), "w") as f:
-        json.dump(_finite(record), f, indent=1, default=float, allow_nan=False)
+        json.dump(pl.strict_json(record), f, indent=1, default=float, allow_nan=False)
     sys.stdout.write(text)
 
 
@@ -155,17 +154,6 @@ def _commit() -> str:
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
-
-
-def _finite(value):
-    """The record with inf / nan (e.g. never at rest) as null, so the file is strict JSON."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ from .forces import (
     interaction_torques_pairs,
     neighbours,
     pair_states,
-    pairwise,
     pd_balance,
     push_to_generalized,
     repulsion_pairs,
@@ -147,16 +146,6 @@ def rod_features(q, qd, f_self, mass, rod, rod0):
     return xp.concat([state, f_self, mass[..., None], rod[..., None], rod0[..., None]], axis=-1)
 
 
-def relative_speed_gate(qd, speed=INTERACTION_GATE_SPEED):
-    """min(1, |ṙ_j − ṙ_n| / speed) per pair (B, N, N): the learned interaction correction
-    vanishes between people at rest relative to each other."""
-    xp = namespace(qd)
-    rel = -pairwise(qd[..., :2])  # ṙ_j − ṙ_n
-    # sqrt(·+ε) − sqrt(ε): smooth, and exactly 0 at rest
-    norm = xp.sqrt(xp.sum(rel * rel, axis=-1) + 1e-12) - 1e-6
-    return xp.clip(norm / speed, None, 1.0)
-
-
 def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
     """Interaction force on every person (B, N, 4), in each person's own frame, from the
     dense (B, N, N) pair arrays: the torch (training) path, and the oracle of the sparse
@@ -245,9 +234,12 @@ def _pair_forces(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, lists, learned, confi
 
 
 def relative_speed_gate_pairs(qd_n, qd_j, speed=INTERACTION_GATE_SPEED):
-    """``relative_speed_gate`` on pair states (see ``forces.pair_states``): (..., N, N)."""
+    """min(1, |ṙ_j − ṙ_n| / speed) per pair (..., N, N) of pair states (see
+    ``forces.pair_states``): the learned interaction and the gated terms vanish between
+    people at rest relative to each other."""
     xp = namespace(qd_n, qd_j)
     rel = qd_j[..., :2] - qd_n[..., :2]
+    # sqrt(·+ε) − sqrt(ε): smooth, and exactly 0 at rest
     norm = xp.sqrt(xp.sum(rel * rel, axis=-1) + 1e-12) - 1e-6
     return xp.clip(norm / speed, None, 1.0)
 

@@ -49,11 +49,7 @@ def test_24_fps_samples_between_60_hz_steps(predictor):
     assert np.abs(a - b).max() < 1e-9
     mid = 0.5 * (p60.positions("a")[2] + p60.positions("a")[3])  # 24 fps frame 1 = 2.5 steps
     assert np.abs(p24.positions("a")[1] - mid).max() < 2e-3
-    assert read_bvh_frame_time(p24) == pytest.approx(1 / 24)
-
-
-def read_bvh_frame_time(prediction):
-    return prediction.motions["a"].frame_time
+    assert p24.motions["a"].frame_time == pytest.approx(1 / 24)
 
 
 @pytest.mark.data

@@ -15,7 +15,11 @@ lower than ``enter_height`` and its horizontal speed is below ``enter_speed``; i
 frames that holds at least one strict frame (hysteresis) and lasts at least
 ``min_frames``. The correction is blended in over ``blend_frames`` frames before the
 onset and out over ``blend_frames`` frames after the end (smoothstep weights), so the foot
-does not pop. Frame 0 is never changed. Units: metres in, heights in cm and speeds in cm
+does not pop, and lifted on the way (``lift_blends``), so it does not slide. A planted foot
+whose restored foot has moved ``replant_distance`` away is re-planted: a quick step of
+``step_frames`` frames through the air (lifted ``step_height``) to where the restored foot
+is — the pushed body's restored feet follow the hip, the recorded people step. Frame 0 is
+never changed. Units: metres in, heights in cm and speeds in cm
 per frame in the settings (as the FSE metric).
 """
 
@@ -48,6 +52,15 @@ class FootContactConfig:
     rotate_ankle: bool = True  # also turn the ankle so the toe stays on its planted spot
     max_reach: float = 0.999  # fraction of thigh + shin length the IK may stretch to
     anchor: str = "onset"  # planted spot: "onset" (the contact's first frame) or "mean"
+    #: Re-planting (a quick step): a planted foot is lifted and set down again where the
+    #: restored foot is once that has moved more than ``replant_distance`` cm (horizontally)
+    #: from where it was planted; inf = never (hold it for the whole contact).
+    replant_distance: float = 8.0
+    step_frames: int = 4  # frames of the step in the air between two planted spots
+    step_height: float = 5.0  # cm, toe and ankle lift at the middle of the step
+    #: Lift the foot by up to ``step_height`` while it blends between its planted spot and
+    #: the restored foot (before and after a contact), so it does not slide on the ground.
+    lift_blends: bool = True
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -89,6 +102,37 @@ def contact_weights(
         anchor[better] = start
     weight[0] = 0.0  # frame 0 is the given frame
     return weight, anchor
+
+
+def split_contacts(
+    contacts: list[tuple[int, int]], ankle: np.ndarray, cfg: FootContactConfig
+) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """Re-planting: split each contact where the restored ankle (``(T, 3)`` m) has moved
+    more than ``cfg.replant_distance`` cm horizontally from the ankle at the segment's
+    onset. Returns the planted segments ``[start, stop)`` and the steps
+    ``[stop_k, start_k+1)`` (``cfg.step_frames`` long) between consecutive segments; no
+    step starts without ``cfg.min_frames`` frames left to land on."""
+    if not np.isfinite(cfg.replant_distance):
+        return list(contacts), []
+    limit = cfg.replant_distance / CM_PER_M
+    segments, steps = [], []
+    for start, stop in contacts:
+        s = start
+        while True:
+            drift = np.linalg.norm(ankle[s + 1 : stop, :2] - ankle[s, :2], axis=-1)
+            hit = np.flatnonzero(drift > limit)
+            if hit.size == 0:
+                segments.append((s, stop))
+                break
+            end = s + 1 + int(hit[0])
+            nxt = end + cfg.step_frames
+            if stop - nxt < cfg.min_frames:  # no room to land: stay planted to the end
+                segments.append((s, stop))
+                break
+            segments.append((s, end))
+            steps.append((end, nxt))
+            s = nxt
+    return segments, steps
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -161,21 +205,35 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
         contacts = detect_contacts(pos[:, toe_j], cfg)
         if not contacts:
             continue
+        thigh = float(np.linalg.norm(motion.offsets[knee_j]))
+        shin = float(np.linalg.norm(motion.offsets[ankle_j]))
+        contacts, steps = split_contacts(contacts, pos[:, ankle_j], cfg)
         weight, anchor = contact_weights(contacts, frames, cfg.blend_frames)
-        idx = np.flatnonzero(weight > 0.0)
-        if idx.size == 0:
-            continue
-        w = weight[idx, None]
-        p = pos[idx]
         spot = pos[:, [ankle_j, toe_j]].copy()  # planted (ankle, toe) per anchor frame
         if cfg.anchor == "mean":
             for start, stop in contacts:
                 if start > 0:  # a contact holding frame 0 stays where the given frame is
                     spot[start] = pos[start:stop, [ankle_j, toe_j]].mean(axis=0)
-        ankle_target = p[:, ankle_j] + w * (spot[anchor[idx], 0] - p[:, ankle_j])
-        toe_target = p[:, toe_j] + w * (spot[anchor[idx], 1] - p[:, toe_j])
-        thigh = float(np.linalg.norm(motion.offsets[knee_j]))
-        shin = float(np.linalg.norm(motion.offsets[ankle_j]))
+        goal = spot[anchor]  # (T, 2, 3) where the ankle and the toe go at weight 1
+        if cfg.lift_blends:  # the target is goal·w + restored·(1 − w): lift = (w − w²)·4h/w
+            lift = 4.0 * (cfg.step_height / CM_PER_M) * (1.0 - weight)
+            goal[:, :, 2] += np.where((weight > 0.0) & (weight < 1.0), lift, 0.0)[:, None]
+        for end, nxt in steps:  # in the air from the spot of one segment to the next
+            prev_start = max(a for a, b in contacts if b == end)
+            k = np.arange(end, nxt) - end + 1.0
+            u = k / (nxt - end + 1.0)  # lift: up and down again on the landing frame
+            h = np.minimum(k / (nxt - end), 1.0)  # across: there one frame before landing
+            ease = (h * h * (3.0 - 2.0 * h))[:, None, None]
+            goal[end:nxt] = spot[prev_start] + ease * (spot[nxt] - spot[prev_start])
+            goal[end:nxt, :, 2] += (cfg.step_height / CM_PER_M) * np.sin(np.pi * u)[:, None]
+            weight[end:nxt] = 1.0
+        idx = np.flatnonzero(weight > 0.0)
+        if idx.size == 0:
+            continue
+        w = weight[idx, None]
+        p = pos[idx]
+        ankle_target = p[:, ankle_j] + w * (goal[idx, 0] - p[:, ankle_j])
+        toe_target = p[:, toe_j] + w * (goal[idx, 1] - p[:, toe_j])
         hip, knee, ankle, toe = p[:, hip_j], p[:, knee_j], p[:, ankle_j], p[:, toe_j]
         new_knee, new_ankle = two_bone_ik(
             hip, knee, ankle_target, thigh, shin, facing[idx], cfg.max_reach

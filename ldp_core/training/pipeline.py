@@ -27,7 +27,7 @@ from .export_ipm import export_model_set
 from .ipm_model import IPMNetConfig, IPMNets
 from .splits import carve_validation
 from .train_group import pretrain_interaction
-from .train_ipm import IPMTrainConfig, train_rollouts
+from .train_ipm import IPMTrainConfig, ipm_rollouts, train_rollouts
 from .train_restoration import RestorationConfig, train_restoration
 
 SINGLE_PHYSICS = PhysicsConfig(keep_friction_in_window=False)
@@ -117,9 +117,18 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
 
     fit_all = split["single"][0] + split["group"][0]
     val_all = split["single"][1] + split["group"][1]
+    rollouts = None
+    if config.restoration.ipm_source != "recorded":
+        rollouts = {}
+        for scenario, ipm_nets, cfg in (("single", nets, config.single),
+                                        ("group", group_nets, config.group)):  # fmt: skip
+            rollouts.update(ipm_rollouts(ipm_nets, split[scenario][0] + split[scenario][1],
+                                         cfg.physics))  # fmt: skip
+        log(f"[restoration] IPM rollouts of {len(rollouts)} trials drive the training")
     stages["restoration"] = train_restoration(
-        fit_all, val_all, config.restoration, out_dir, log=log, data_dir=data_dir
-    )
+        fit_all, val_all, config.restoration, out_dir, log=log, data_dir=data_dir,
+        rollouts=rollouts,
+    )  # fmt: skip
 
     meta = {
         "training_config": _jsonable(asdict(config)),

@@ -4,11 +4,16 @@ A ``SequenceBank`` holds all frames of all sequences flat (F frames) as torch fl
 tensors, so a batch of rollout windows is a gather of frame indices. Per frame: local
 rotations (F, 22, 3, 3), world joints (F, 22, 3) m, IPM state q (F, 4) ``[x, y, θ, φ]``,
 rod length (F,) m, cart height (F,) m, bone offsets (F, 22, 3) m. The IPM states are the
-ground truth mapped from the recorded poses (spec §3), the ones restoration is driven by.
+ground truth mapped from the recorded poses (spec §3), or, for sequences built from IPM
+rollouts (``build_bank(..., rollouts=...)``), the states the trained physics predicts for
+the trial: then the recorded body is moved, frame by frame, so that its hip sits on the
+predicted pendulum's point mass (where inference puts it), and restoration learns to turn
+the physics' own trajectories, errors included, into the recorded body.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,19 +65,50 @@ class SequenceBank:
         return pendulum_to_hip(self.q[index], self.rod[index], self.cart_height[index])
 
 
-def build_bank(trials) -> SequenceBank:
-    """Bank of every person of every trial (person order within a trial kept)."""
+#: ``{trial name: (q (N, T, 4), rod (N, T))}``: IPM states predicted for every person.
+Rollouts = Mapping[str, tuple[np.ndarray, np.ndarray]]
+
+
+def build_bank(trials, rollouts: Rollouts | None = None, recorded: bool = True) -> SequenceBank:
+    """Bank of every person of every trial (person order within a trial kept).
+
+    ``recorded``: one sequence per person driven by the recorded IPM states; ``rollouts``:
+    (also) one sequence per person driven by its predicted states, named ``...#n@rollout``,
+    with the recorded body translated onto the predicted hip."""
+    if not recorded and rollouts is None:
+        raise ValueError("build_bank needs recorded=True or rollouts")
     names, rot, pos, q, rod, h, off, lengths = [], [], [], [], [], [], [], []
-    for trial in trials:
+    sources = [(t, None) for t in trials] if recorded else []
+    if rollouts is not None:
+        missing = [t.name for t in trials if t.name not in rollouts]
+        if missing:
+            raise ValueError(f"build_bank: no IPM rollout for {missing[:3]}")
+        sources += [(t, rollouts[t.name]) for t in trials]
+    for trial, predicted in sources:
         for n, motion in enumerate(trial.motions):
             positions = np.asarray(trial.positions[n])
             pend = skeleton_to_pendulum(positions)
             t = positions.shape[0]
-            names.append(f"{trial.name}#{n}")
+            name = f"{trial.name}#{n}"
+            q_n, rod_n = pend.q, pend.rod_length
+            if predicted is not None:
+                q_n = np.asarray(predicted[0][n], dtype=np.float64)
+                rod_n = np.asarray(predicted[1][n], dtype=np.float64)
+                if q_n.shape != (t, 4) or rod_n.shape != (t,):
+                    raise ValueError(
+                        f"build_bank: rollout of {name} is {q_n.shape}/{rod_n.shape}, "
+                        f"expected ({t}, 4)/({t},)"
+                    )
+                shift = pendulum_to_hip(q_n, rod_n, pend.cart_height) - pendulum_to_hip(
+                    pend.q, pend.rod_length, pend.cart_height
+                )
+                positions = positions + shift[:, None, :]
+                name += "@rollout"
+            names.append(name)
             rot.append(motion.rotations)
             pos.append(positions)
-            q.append(pend.q)
-            rod.append(pend.rod_length)
+            q.append(q_n)
+            rod.append(rod_n)
             h.append(np.full(t, float(pend.cart_height)))
             off.append(np.broadcast_to(motion.offsets, (t, 22, 3)))
             lengths.append(t)

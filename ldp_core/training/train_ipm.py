@@ -120,6 +120,23 @@ def validation_errors(nets: IPMNets, batch: TrialBatch, cfg: IPMTrainConfig):
     return float(ade), float(fde)
 
 
+@torch.no_grad()
+def ipm_rollouts(nets: IPMNets, trials, physics: PhysicsConfig) -> dict:
+    """Full IPM rollouts of ``trials`` with the trained ``nets``, from frame 0 as in the
+    evaluation protocol: ``{trial name: (q (N, T, 4), rod (N, T))}`` float64 numpy, the
+    states that restoration trained on rollouts sees (``restoration_data.build_bank``)."""
+    out = {}
+    for trial in trials:
+        batch = to_torch(batch_trials([trial]))
+        result = rollout(batch.inputs, trial.num_frames - 1, TorchLearnedForces(nets), physics)
+        n = trial.num_people
+        out[trial.name] = (
+            result.q[0, :n].double().numpy(),
+            result.rod[0, :n].double().numpy(),
+        )
+    return out
+
+
 def _horizon(cfg: IPMTrainConfig, it: int) -> int:
     k = min(len(cfg.horizons) - 1, it * len(cfg.horizons) // max(cfg.iterations, 1))
     return cfg.horizons[k]

@@ -78,6 +78,11 @@ class RestorationConfig:
     squared_loss: bool = True
     grad_clip: float = 10.0
     val_every: int = 2
+    #: What drives the training sequences (and the validation rollouts that choose the
+    #: epochs): "recorded" = the IPM states mapped from the recorded poses; "rollouts" =
+    #: the trained physics' own rollouts of the same trials (``build_bank``); "both" = one
+    #: sequence of each per person (twice the frames per epoch).
+    ipm_source: str = "recorded"
     #: Wall-clock guard (s) for the whole restoration training; None = no limit.
     time_budget_s: float | None = 1140.0
     threads: int = 1
@@ -282,15 +287,29 @@ def export_restoration(models: RestorationModels, config, stats, out_dir: Path, 
     return paths
 
 
-def fit_restoration(fit_trials, val_trials, config: RestorationConfig, log=print):
+IPM_SOURCES = ("recorded", "rollouts", "both")
+
+
+def fit_restoration(fit_trials, val_trials, config: RestorationConfig, log=print,
+                    rollouts=None):  # fmt: skip
     """Train the four restoration networks on ``fit_trials`` (every person of every trial),
-    choosing each stage's epoch on ``val_trials``. Returns (models, report): report has
-    ``validation`` (see ``evaluate_restoration``), per-stage ``stages`` histories, the
-    standardisation ``statistics`` and ``seconds``."""
+    choosing each stage's epoch on ``val_trials``. ``rollouts``: the trained physics' IPM
+    states of every fit and validation trial (``train_ipm.ipm_rollouts``), needed unless
+    ``config.ipm_source`` is "recorded". Returns (models, report): report has
+    ``validation`` (see ``evaluate_restoration``; always driven by the recorded IPM), per-stage
+    ``stages`` histories, the standardisation ``statistics`` and ``seconds``."""
+    if config.ipm_source not in IPM_SOURCES:
+        raise ValueError(f"ipm_source must be one of {IPM_SOURCES}, got {config.ipm_source!r}")
+    if config.ipm_source != "recorded" and rollouts is None:
+        raise ValueError(f"ipm_source={config.ipm_source!r} needs the IPM rollouts")
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
     t0 = time.perf_counter()
-    fit, val = build_bank(fit_trials), build_bank(val_trials)
+    recorded = config.ipm_source != "rollouts"
+    driven = None if config.ipm_source == "recorded" else rollouts
+    fit = build_bank(fit_trials, driven, recorded)
+    val = build_bank(val_trials, driven, recorded)
+    report_val = val if config.ipm_source == "recorded" else build_bank(val_trials)
     stats = compute_stats(fit)
     weights = LossWeights(
         config.rotation_weight,
@@ -312,7 +331,7 @@ def fit_restoration(fit_trials, val_trials, config: RestorationConfig, log=print
         share += cost[stage] / sum(cost.values())
         deadline = None if config.time_budget_s is None else t0 + share * config.time_budget_s
         stages[stage] = _train_stage(stage, models, fit, val, weights, config, log, t0, deadline)
-    validation = evaluate_restoration(models, val, weights)
+    validation = evaluate_restoration(models, report_val, weights)
     log(
         "[restoration] validation (GT IPM, from frame 0): "
         + ", ".join(f"{k} {v * 100:.2f} cm" for k, v in validation.items())
@@ -329,16 +348,18 @@ def fit_restoration(fit_trials, val_trials, config: RestorationConfig, log=print
 
 
 def train_restoration(
-    fit_trials, val_trials, config: RestorationConfig, out_dir, log=print, data_dir=None
-) -> dict:
-    """Train (``fit_restoration``) and export the restoration networks to ``out_dir``.
+    fit_trials, val_trials, config: RestorationConfig, out_dir, log=print, data_dir=None,
+    rollouts=None,
+) -> dict:  # fmt: skip
+    """Train (``fit_restoration``; ``rollouts`` as there) and export the restoration
+    networks to ``out_dir``.
 
     Returns a JSON-ready summary: ``validation`` MPJPE (m) of GT-IPM-driven restoration
     from frame 0 (and the frozen-pose reference), per-stage ``stages`` (best epoch, best
     validation MPJPE, history), exported ``paths`` and ``seconds``.
     """
     t0 = time.perf_counter()
-    models, report = fit_restoration(fit_trials, val_trials, config, log)
+    models, report = fit_restoration(fit_trials, val_trials, config, log, rollouts)
     paths = export_trained(models, report, config, out_dir, data_dir)
     seconds = time.perf_counter() - t0
     log(f"[restoration] exported {len(paths)} networks to {out_dir} in {seconds:.0f} s")

@@ -13,6 +13,7 @@ from ldp_core.runtime.foot_contact import (
     contact_weights,
     detect_contacts,
     rotation_between,
+    split_contacts,
 )
 from ldp_core.skeleton import NUM_JOINTS, TOES
 
@@ -131,3 +132,34 @@ def test_random_motions_stay_finite_with_exact_bones():
             bone_lengths(motion_positions(after)), bone_lengths(motion_positions(before)),
             atol=1e-12,
         )  # fmt: skip
+
+
+def test_a_foot_left_far_behind_is_replanted_with_a_lifted_step():
+    # 45 frames sliding 0.5 cm/frame = 22 cm: more than the 8 cm re-plant distance.
+    motion = _sliding_motion(frames=60, slide_frames=45, step_m=0.005)
+    cfg = FootContactConfig()
+    before = motion_positions(motion)
+    after = motion_positions(clean_motion(motion, cfg))
+    for toe in TOES:
+        contacts = detect_contacts(before[:, toe], cfg)
+        segments, steps = split_contacts(contacts, before[:, toe - 1], cfg)
+        assert len(steps) >= 2, (contacts, segments, steps)
+        for end, nxt in steps:
+            lift = after[end:nxt, toe, 2] - after[end - 1, toe, 2]
+            assert lift.max() > 0.8 * cfg.step_height / 100.0, lift
+        for start, stop in segments:  # planted: the toe stands still on every segment
+            drift = np.linalg.norm(after[start:stop, toe] - after[start, toe], axis=-1)
+            assert drift.max() < 1e-6, drift.max()
+        # Never farther behind the restored foot than the re-plant distance (+ one step).
+        lag = np.linalg.norm(after[:45, toe, :2] - before[:45, toe, :2], axis=-1)
+        assert lag.max() < (cfg.replant_distance + 0.5 * (cfg.step_frames + 1)) / 100.0
+    assert foot_skate(after[None]) < 0.05 * foot_skate(before[None])
+
+
+def test_replanting_off_holds_the_foot_for_the_whole_contact():
+    motion = _sliding_motion(frames=60, slide_frames=45, step_m=0.005)
+    cfg = FootContactConfig(replant_distance=float("inf"))
+    after = motion_positions(clean_motion(motion, cfg))
+    for toe in TOES:
+        drift = np.linalg.norm(after[:44, toe] - after[0, toe], axis=-1)
+        assert drift.max() < 1e-6, drift.max()

@@ -1,0 +1,256 @@
+"""Restoration designs over several seeds, scored the way the model is used (validation only).
+
+    # one run per variant and seed (runs can go in parallel, one core each):
+    .venv/bin/python scripts/restoration_study.py train --data ../shared/data/fzj_push \
+        --models models/ --variant both --seed 0
+    # collect every finished run into docs/restoration_study.json and docs/restoration.md:
+    .venv/bin/python scripts/restoration_study.py report
+
+``train`` trains the four restoration networks (``ldp_core.training.train_restoration``)
+with the settings of ``--variant`` and ``--seed`` on the fit trials of ``carve_validation``
+(both scenarios, as ``scripts/train.py`` does), into ``<runs>/<variant>/seed_<k>/``
+(git-ignored), without the wall-clock guard (so a busy machine cannot change the result).
+Variants that train on IPM rollouts get them from the IPM networks of ``--models`` (the
+shipped physics, trained on the same fit trials). Each run is then scored on the
+validation trials: (a) restoration driven by the recorded IPM (``validation`` of the
+training report) and (b) the whole prediction (the IPM of ``--models`` + these
+restoration networks), per scenario, with and without the foot-contact cleanup. The eval
+split is never read.
+
+``report`` writes ``--json`` (every run, and mean ± sample std per variant) and replaces
+the block between the ``restoration-study`` markers of ``--doc`` with the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import shlex
+import statistics
+import subprocess
+import sys
+from dataclasses import asdict, replace
+from pathlib import Path
+
+from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.evaluate import evaluate
+from ldp_core.fileio import write_atomic
+from ldp_core.runtime.foot_contact import clean_foot_contacts
+from ldp_core.runtime.predictor import load_predictor
+from ldp_core.runtime.restoration import Restorer
+from ldp_core.training.splits import carve_validation
+from ldp_core.training.train_restoration import RestorationConfig, train_restoration
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ("single", "group")
+#: Settings that differ from ``RestorationConfig()`` (the shipped configuration). "both"
+#: doubles the sequences of an epoch, so it runs half the epochs: the same number of
+#: gradient steps and about the same time as "recorded".
+VARIANTS = {
+    "recorded": {},
+    "both": {"ipm_source": "both", "cvae_epochs": 10, "sampler_epochs": 15},
+    "rollouts": {"ipm_source": "rollouts"},
+}
+BEGIN, END = "<!-- restoration-study:begin -->", "<!-- restoration-study:end -->"
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
+                             text=True, check=True).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=REPO_ROOT,
+                               capture_output=True, text=True).stdout.strip()  # fmt: skip
+        return out + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+class _Replay:
+    def __init__(self, predictions: dict, clean: bool):
+        self.predictions, self.clean = predictions, clean
+
+    def predict(self, trial):
+        motions = self.predictions[trial.name]
+        return clean_foot_contacts(motions) if self.clean else motions
+
+
+def score(predictor, trials_by_scenario: dict) -> dict:
+    """Validation metrics of the whole prediction per scenario, cleanup off and on."""
+    out = {}
+    for scenario, trials in trials_by_scenario.items():
+        cached = {t.name: predictor.predict(t) for t in trials}
+        for clean in (False, True):
+            m = evaluate(trials, _Replay(cached, clean))["metrics"]
+            out[f"{scenario}_{'clean' if clean else 'raw'}"] = {
+                k: m[k] for k in ("mpjpe", "hip_ade", "hip_fde", "fse", "fse_ground_truth")
+            }
+    return out
+
+
+def train(args) -> int:
+    data = resolve_data_dir(args.data)
+    split = {s: carve_validation(load_trials(data, s, "train")) for s in SCENARIOS}
+    fit = split["single"][0] + split["group"][0]
+    val = split["single"][1] + split["group"][1]
+    settings = VARIANTS[args.variant]
+    if args.smoke:  # tiny networks, a few steps: checks the command, not the design
+        base, settings = (
+            RestorationConfig.smoke(),
+            {"ipm_source": settings.get("ipm_source", "recorded")},
+        )
+    else:
+        base = RestorationConfig()
+    config = replace(base, **settings, seed=args.seed, time_budget_s=None,
+                     threads=args.threads)  # fmt: skip
+    predictor = load_predictor(args.models, foot_contact=False)
+    rollouts = None
+    if config.ipm_source != "recorded":
+        rollouts = {}
+        for trial in fit + val:
+            q, rod, _ = predictor.rollout_trial(trial)
+            rollouts[trial.name] = (q, rod)
+    out_dir = Path(args.runs) / args.variant / f"seed_{args.seed}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log_file = (out_dir / "train.log").open("w", encoding="utf-8")
+
+    def log(line):
+        print(line, flush=True)
+        log_file.write(line + "\n")
+        log_file.flush()
+
+    summary = train_restoration(fit, val, config, out_dir, log=log, data_dir=data,
+                                rollouts=rollouts)  # fmt: skip
+    predictor.restorer = Restorer.load(out_dir)
+    result = {
+        "variant": args.variant,
+        "seed": args.seed,
+        "settings": VARIANTS[args.variant],
+        "config": asdict(config),
+        "ipm_from": str(args.models),
+        "command": "python scripts/restoration_study.py " + shlex.join(sys.argv[1:]),
+        "git_commit": _commit(),
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "train_seconds": summary["seconds"],
+        "best_epochs": {k: v["best_epoch"] for k, v in summary["stages"].items()},
+        "recorded_ipm": summary["validation"],
+        "prediction": score(predictor, {s: split[s][1] for s in SCENARIOS}),
+    }
+    write_atomic(out_dir / "result.json", json.dumps(result, indent=2) + "\n")
+    scores = [f"{k} MPJPE {v['mpjpe'] * 100:.2f} cm" for k, v in result["prediction"].items()]
+    log(f"[study] {args.variant} seed {args.seed}: " + ", ".join(scores))
+    return 0
+
+
+def _mean_std(values: list[float]) -> dict:
+    return {"mean": statistics.fmean(values),
+            "std": statistics.stdev(values) if len(values) > 1 else 0.0}  # fmt: skip
+
+
+def _columns():
+    return [
+        ("val. MPJPE single (cleanup)", lambda r: r["prediction"]["single_clean"]["mpjpe"]),
+        ("val. MPJPE group (cleanup)", lambda r: r["prediction"]["group_clean"]["mpjpe"]),
+        ("val. MPJPE single (raw)", lambda r: r["prediction"]["single_raw"]["mpjpe"]),
+        ("val. MPJPE group (raw)", lambda r: r["prediction"]["group_raw"]["mpjpe"]),
+        ("val. FSE single / group (cleanup)", None),
+        ("recorded IPM: all / lower / upper", None),
+    ]
+
+
+def report(args) -> int:
+    runs = sorted(Path(args.runs).glob("*/seed_*/result.json"))
+    if not runs:
+        print(f"restoration_study: error: no result.json under {args.runs}", file=sys.stderr)
+        return 2
+    results = [json.loads(p.read_text(encoding="utf-8")) for p in runs]
+    by_variant: dict[str, list[dict]] = {}
+    for r in results:
+        by_variant.setdefault(r["variant"], []).append(r)
+    cm = lambda v: f"{v['mean'] * 100:.2f} ± {v['std'] * 100:.2f}"  # noqa: E731
+    summary, rows = {}, []
+    for variant in [v for v in VARIANTS if v in by_variant]:
+        rs = sorted(by_variant[variant], key=lambda r: r["seed"])
+        stats = {name: _mean_std([f(r) for r in rs]) for name, f in _columns() if f}
+        fse = [_mean_std([r["prediction"][f"{s}_clean"]["fse"] for r in rs]) for s in SCENARIOS]
+        gt = [_mean_std([r["recorded_ipm"][f"mpjpe_{p}"] for r in rs])
+              for p in ("all", "lower", "upper")]  # fmt: skip
+        summary[variant] = {"seeds": [r["seed"] for r in rs], **stats,
+                            "fse_single": fse[0], "fse_group": fse[1],
+                            "recorded_ipm_all": gt[0], "recorded_ipm_lower": gt[1],
+                            "recorded_ipm_upper": gt[2]}  # fmt: skip
+        settings = ", ".join(f"{k}={v}" for k, v in VARIANTS[variant].items()) or "shipped"
+        cells = [f"`{variant}` ({settings})", ", ".join(str(r["seed"]) for r in rs)]
+        cells += [cm(stats[name]) for name, f in _columns() if f]
+        cells.append(f"{fse[0]['mean']:.3f} / {fse[1]['mean']:.3f}")
+        cells.append(" / ".join(f"{g['mean'] * 100:.2f}" for g in gt))
+        rows.append("| " + " | ".join(cells) + " |")
+        for r in rs:
+            p = r["prediction"]
+            rows.append(
+                f"| ↳ seed {r['seed']} ({r['train_seconds'] / 60:.1f} min) | | "
+                f"{p['single_clean']['mpjpe'] * 100:.2f} | {p['group_clean']['mpjpe'] * 100:.2f} | "
+                f"{p['single_raw']['mpjpe'] * 100:.2f} | {p['group_raw']['mpjpe'] * 100:.2f} | "
+                f"{p['single_clean']['fse']:.3f} / {p['group_clean']['fse']:.3f} | "
+                + " / ".join(f"{r['recorded_ipm'][f'mpjpe_{k}'] * 100:.2f}"
+                             for k in ("all", "lower", "upper")) + " |"
+            )  # fmt: skip
+    doc = {
+        "command": "python scripts/restoration_study.py " + shlex.join(sys.argv[1:]),
+        "variants": VARIANTS,
+        "summary": summary,
+        "runs": results,
+    }
+    write_atomic(Path(args.json), json.dumps(doc, indent=2) + "\n")
+    head = ["variant", "seeds"] + [name for name, _ in _columns()]
+    hip = {s: results[0]["prediction"][f"{s}_clean"]["hip_ade"] for s in SCENARIOS}
+    block = "\n".join([
+        BEGIN,
+        f"Generated by `python scripts/restoration_study.py report` from `{args.json}`; "
+        "the train commands are in each run's `command`. Validation trials only (20 trials, "
+        "63 people); MPJPE in cm, mean ± sample std over the seeds. Whole prediction = "
+        f"the IPM of `{results[0]['ipm_from']}` (validation hipADE {hip['single'] * 100:.2f} "
+        f"cm single, {hip['group'] * 100:.2f} cm group, the same in every run) + the run's "
+        "restoration; FSE in cm (ground truth: "
+        f"{results[0]['prediction']['single_clean']['fse_ground_truth']:.3f} / "
+        f"{results[0]['prediction']['group_clean']['fse_ground_truth']:.3f}). "
+        "\"Recorded IPM\": restoration alone, driven by the recorded pendulums.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+        *rows,
+        END,
+    ])  # fmt: skip
+    doc_path = Path(args.doc)
+    text = doc_path.read_text(encoding="utf-8")
+    if BEGIN in text and END in text:
+        text = text[: text.index(BEGIN)] + block + text[text.index(END) + len(END) :]
+    else:
+        text = text.rstrip("\n") + "\n\n## Restoration designs over seeds\n\n" + block + "\n"
+    write_atomic(doc_path, text)
+    print(block)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="restoration_study.py",
+                                     description=__doc__.splitlines()[0])  # fmt: skip
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train and score one variant and seed")
+    t.add_argument("--data", default=None)
+    t.add_argument("--models", default="models/", help="model set whose IPM is used")
+    t.add_argument("--variant", choices=sorted(VARIANTS), required=True)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--threads", type=int, default=1)
+    t.add_argument("--runs", default="runs/restoration_study")
+    t.add_argument("--smoke", action="store_true", help="tiny config (tests)")
+    r = sub.add_parser("report", help="collect the finished runs")
+    r.add_argument("--runs", default="runs/restoration_study")
+    r.add_argument("--json", default="docs/restoration_study.json")
+    r.add_argument("--doc", default="docs/restoration.md")
+    args = parser.parse_args(argv)
+    return train(args) if args.command == "train" else report(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -3,6 +3,8 @@
     # one run per variant and seed (runs can go in parallel, one core each):
     .venv/bin/python scripts/restoration_study.py train --data ../shared/data/fzj_push \
         --models models/ --variant both --seed 0
+    # score every finished run again with the current code (e.g. after a cleanup change):
+    .venv/bin/python scripts/restoration_study.py rescore --data ../shared/data/fzj_push
     # collect every finished run into docs/restoration_study.json and docs/restoration.md:
     .venv/bin/python scripts/restoration_study.py report
 
@@ -36,7 +38,7 @@ from pathlib import Path
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import evaluate
 from ldp_core.fileio import write_atomic
-from ldp_core.runtime.foot_contact import clean_foot_contacts
+from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.runtime.restoration import Restorer
 from ldp_core.training.splits import carve_validation
@@ -88,6 +90,22 @@ def score(predictor, trials_by_scenario: dict) -> dict:
     return out
 
 
+def rescore(args) -> int:
+    """Score every finished run again with the current code (e.g. a changed cleanup)."""
+    data = resolve_data_dir(args.data)
+    trials = {s: carve_validation(load_trials(data, s, "train"))[1] for s in SCENARIOS}
+    for path in sorted(Path(args.runs).glob("*/seed_*/result.json")):
+        result = json.loads(path.read_text(encoding="utf-8"))
+        predictor = load_predictor(result["ipm_from"], foot_contact=False)
+        predictor.restorer = Restorer.load(path.parent)
+        result["prediction"] = score(predictor, trials)
+        result["foot_contact"] = asdict(FootContactConfig())
+        result["scored_at"] = _commit()
+        write_atomic(path, json.dumps(result, indent=2, default=str) + "\n")
+        print(f"[study] rescored {path.parent}", flush=True)
+    return 0
+
+
 def train(args) -> int:
     data = resolve_data_dir(args.data)
     split = {s: carve_validation(load_trials(data, s, "train")) for s in SCENARIOS}
@@ -135,8 +153,9 @@ def train(args) -> int:
         "best_epochs": {k: v["best_epoch"] for k, v in summary["stages"].items()},
         "recorded_ipm": summary["validation"],
         "prediction": score(predictor, {s: split[s][1] for s in SCENARIOS}),
+        "foot_contact": asdict(FootContactConfig()),
     }
-    write_atomic(out_dir / "result.json", json.dumps(result, indent=2) + "\n")
+    write_atomic(out_dir / "result.json", json.dumps(result, indent=2, default=str) + "\n")
     scores = [f"{k} MPJPE {v['mpjpe'] * 100:.2f} cm" for k, v in result["prediction"].items()]
     log(f"[study] {args.variant} seed {args.seed}: " + ", ".join(scores))
     return 0
@@ -244,12 +263,15 @@ def main(argv=None) -> int:
     t.add_argument("--threads", type=int, default=1)
     t.add_argument("--runs", default="runs/restoration_study")
     t.add_argument("--smoke", action="store_true", help="tiny config (tests)")
+    c = sub.add_parser("rescore", help="score every finished run again with the current code")
+    c.add_argument("--data", default=None)
+    c.add_argument("--runs", default="runs/restoration_study")
     r = sub.add_parser("report", help="collect the finished runs")
     r.add_argument("--runs", default="runs/restoration_study")
     r.add_argument("--json", default="docs/restoration_study.json")
     r.add_argument("--doc", default="docs/restoration.md")
     args = parser.parse_args(argv)
-    return train(args) if args.command == "train" else report(args)
+    return {"train": train, "rescore": rescore, "report": report}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -237,3 +237,52 @@ def test_runtime_import_leaves_torch_out():
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=repo, env=env
     )
     assert result.returncode == 0, result.stderr
+
+
+def _fake_rollouts(trials, shift_per_frame=0.01, lean=0.05):
+    """IPM 'rollouts' that drift forward ``shift_per_frame`` m per frame and lean more."""
+    out = {}
+    for trial in trials:
+        pend = skeleton_to_pendulum(np.asarray(trial.positions))
+        q = pend.q.copy()
+        q[..., 0] += shift_per_frame * np.arange(trial.num_frames)
+        q[..., 2] += lean
+        out[trial.name] = (q, pend.rod_length.copy())
+    return out
+
+
+def test_bank_from_rollouts_puts_the_recorded_body_on_the_predicted_hip(trials):
+    from ldp_core.training.restoration_data import build_bank
+
+    fit = trials[0]
+    rollouts = _fake_rollouts(fit)
+    both = build_bank(fit, rollouts)
+    only = build_bank(fit, rollouts, recorded=False)
+    recorded = build_bank(fit)
+    assert len(both.names) == 2 * len(recorded.names) == 2 * len(only.names)
+    assert all(n.endswith("@rollout") for n in only.names)
+    # The body sits on the predicted pendulum's hip, its shape (joints around the hip) and
+    # rotations are the recorded ones.
+    np.testing.assert_allclose(only.positions[:, 0], only.hip(torch.arange(only.num_frames)),
+                               atol=2e-5)  # fmt: skip
+    rel = lambda b: b.positions - b.positions[:, :1]  # noqa: E731
+    np.testing.assert_allclose(rel(only), rel(recorded), atol=2e-5)
+    np.testing.assert_array_equal(only.rotations, recorded.rotations)
+    shift = (only.positions[:, 0] - recorded.positions[:, 0]).numpy()
+    assert np.abs(shift).max() > 0.05  # the predicted hips really differ
+    with pytest.raises(ValueError, match="no IPM rollout"):
+        build_bank(fit, {})
+
+
+def test_training_on_rollouts_needs_them_and_runs(trials):
+    config = dataclasses.replace(RestorationConfig.smoke(), ipm_source="both",
+                                 sampler_epochs=1, cvae_epochs=1)  # fmt: skip
+    with pytest.raises(ValueError, match="needs the IPM rollouts"):
+        fit_restoration(*trials, config, log=lambda _: None)
+    rollouts = _fake_rollouts(trials[0] + trials[1])
+    lines: list[str] = []
+    _, report = fit_restoration(*trials, config, log=lines.append, rollouts=rollouts)
+    people = sum(t.num_people for t in trials[0])
+    assert report["fit_sequences"] == 2 * people
+    assert any(f"{2 * people} fit sequences" in line for line in lines)
+    assert np.isfinite(report["validation"]["mpjpe_all"])

@@ -46,13 +46,13 @@ from ldp_core.training.train_restoration import RestorationConfig, train_restora
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ("single", "group")
-#: Settings that differ from ``RestorationConfig()`` (the shipped configuration). "both"
-#: doubles the sequences of an epoch, so it runs half the epochs: the same number of
-#: gradient steps and about the same time as "recorded".
+#: Settings applied on top of ``RestorationConfig()``. "both" doubles the sequences of an
+#: epoch, so it runs half the epochs: the same number of gradient steps and about the
+#: same time as "recorded".
 VARIANTS = {
-    "recorded": {},
+    "recorded": {"ipm_source": "recorded", "cvae_epochs": 20, "sampler_epochs": 30},
     "both": {"ipm_source": "both", "cvae_epochs": 10, "sampler_epochs": 15},
-    "rollouts": {"ipm_source": "rollouts"},
+    "rollouts": {"ipm_source": "rollouts", "cvae_epochs": 20, "sampler_epochs": 30},
 }
 BEGIN, END = "<!-- restoration-study:begin -->", "<!-- restoration-study:end -->"
 
@@ -241,7 +241,7 @@ def report(args) -> int:
         END,
     ])  # fmt: skip
     doc_path = Path(args.doc)
-    text = doc_path.read_text(encoding="utf-8")
+    text = doc_path.read_text(encoding="utf-8") if doc_path.is_file() else ""
     if BEGIN in text and END in text:
         text = text[: text.index(BEGIN)] + block + text[text.index(END) + len(END) :]
     else:

@@ -27,6 +27,7 @@ from ldp_core.evaluate import evaluate
 from ldp_core.fileio import write_atomic
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.predictor import load_predictor
+from ldp_core.runtime.restoration import Restorer
 from ldp_core.training.splits import carve_validation
 
 BEGIN, END = "<!-- foot-contact-search:begin -->", "<!-- foot-contact-search:end -->"
@@ -47,6 +48,8 @@ def _label(cfg: FootContactConfig | None) -> str:
     if cfg is None:
         return "off"
     lift = ", lifted blends" if cfg.lift_blends else ""
+    if cfg.enter_speed != FootContactConfig().enter_speed:
+        lift += f", enter below {cfg.enter_speed:g} cm/frame"
     if cfg.replant_distance == float("inf"):
         return "on, no re-planting" + lift
     return f"on, re-plant at {cfg.replant_distance:g} cm, {cfg.step_frames}-frame steps" + lift
@@ -80,6 +83,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=None)
     parser.add_argument("--models", default="models/")
+    parser.add_argument("--restoration", help="folder of other restoration networks to use")
+    parser.add_argument("--enter-speed", type=float, nargs="+", help="cm/frame, strict contact")
     parser.add_argument("--replant-distance", type=float, nargs="+", help="cm; inf = never")
     parser.add_argument("--step-frames", type=int, nargs="+", help="frames of a re-plant step")
     parser.add_argument(
@@ -95,13 +100,17 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     data = resolve_data_dir(args.data)
     predictor = load_predictor(args.models, foot_contact=False)
+    if args.restoration:
+        predictor.restorer = Restorer.load(args.restoration)
     base = FootContactConfig()
     configs: list[FootContactConfig | None] = [None]
     for distance in args.replant_distance or [base.replant_distance]:
         frames = args.step_frames or [base.step_frames]
         frames = [base.step_frames] if distance == float("inf") else frames
-        configs += [replace(base, replant_distance=distance, step_frames=f, lift_blends=bool(b))
-                    for f in frames for b in args.lift_blends]  # fmt: skip
+        configs += [replace(base, replant_distance=distance, step_frames=f, lift_blends=bool(b),
+                            enter_speed=v)
+                    for f in frames for b in args.lift_blends
+                    for v in args.enter_speed or [base.enter_speed]]  # fmt: skip
     trials = {s: carve_validation(load_trials(data, s, "train"))[1] for s in ("single", "group")}
     cached = {s: {t.name: predictor.predict(t) for t in ts} for s, ts in trials.items()}
     rows = []

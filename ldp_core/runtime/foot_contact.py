@@ -135,6 +135,25 @@ def split_contacts(
     return segments, steps
 
 
+def _within_reach(goal: np.ndarray, hip: np.ndarray, reach: float) -> np.ndarray:
+    """Foot goals ``(F, 2, 3)`` (ankle, toe) moved horizontally towards the hip ``(F, 3)``
+    where the ankle is out of the leg's ``reach`` (m), keeping their heights: a lifted
+    foot stays lifted (the IK alone would pull it down along the hip–ankle line)."""
+    ankle = goal[:, 0]
+    dz = ankle[:, 2] - hip[:, 2]
+    flat = ankle[:, :2] - hip[:, :2]
+    dist = np.linalg.norm(flat, axis=-1)
+    room = np.sqrt(np.maximum(reach**2 - dz**2, 0.0))
+    far = np.hypot(dist, dz) > reach
+    if not np.any(far):
+        return goal
+    scale = np.where(far, room / np.maximum(dist, _EPS), 1.0)
+    shift = flat * (scale - 1.0)[:, None]
+    out = goal.copy()
+    out[:, :, :2] += shift[:, None, :]
+    return out
+
+
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     norm = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.maximum(norm, _EPS), norm[..., 0]
@@ -208,6 +227,7 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
         thigh = float(np.linalg.norm(motion.offsets[knee_j]))
         shin = float(np.linalg.norm(motion.offsets[ankle_j]))
         contacts, steps = split_contacts(contacts, pos[:, ankle_j], cfg)
+        reach = 0.995 * cfg.max_reach * (thigh + shin)
         weight, anchor = contact_weights(contacts, frames, cfg.blend_frames)
         spot = pos[:, [ankle_j, toe_j]].copy()  # planted (ankle, toe) per anchor frame
         if cfg.anchor == "mean":
@@ -222,10 +242,15 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
             prev_start = max(a for a, b in contacts if b == end)
             k = np.arange(end, nxt) - end + 1.0
             u = k / (nxt - end + 1.0)  # lift: up and down again on the landing frame
-            h = np.minimum(k / (nxt - end), 1.0)  # across: there one frame before landing
+            # Across: not on the lift-off frame, and there one frame before the landing.
+            h = np.clip((k - 1.0) / max(nxt - end - 1.0, 1.0), 0.0, 1.0)
             ease = (h * h * (3.0 - 2.0 * h))[:, None, None]
             goal[end:nxt] = spot[prev_start] + ease * (spot[nxt] - spot[prev_start])
-            goal[end:nxt, :, 2] += (cfg.step_height / CM_PER_M) * np.sin(np.pi * u)[:, None]
+            # Lifted above the floor (z = 0) even where the restored foot is below it.
+            under = np.maximum(-goal[end:nxt, 1, 2], 0.0)
+            lift = under + (cfg.step_height / CM_PER_M) * np.sin(np.pi * u)
+            goal[end:nxt, :, 2] += lift[:, None]
+            goal[end:nxt] = _within_reach(goal[end:nxt], pos[end:nxt, hip_j], reach)
             weight[end:nxt] = 1.0
         idx = np.flatnonzero(weight > 0.0)
         if idx.size == 0:

@@ -3,6 +3,9 @@
     # one run per variant and seed (runs can go in parallel, one core each):
     .venv/bin/python scripts/restoration_study.py train --data ../shared/data/fzj_push \
         --models models/ --variant both --seed 0
+    # the shipped restoration is "recorded" seed 0 (checked against its sidecars):
+    .venv/bin/python scripts/restoration_study.py train --data ../shared/data/fzj_push \
+        --models models/ --variant recorded --seed 0 --existing models/
     # score every finished run again with the current code (e.g. after a cleanup change):
     .venv/bin/python scripts/restoration_study.py rescore --data ../shared/data/fzj_push
     # collect every finished run into docs/restoration_study.json and docs/restoration.md:
@@ -29,18 +32,22 @@ import argparse
 import datetime as dt
 import json
 import shlex
+import shutil
 import statistics
 import subprocess
 import sys
 from dataclasses import asdict, replace
 from pathlib import Path
 
+import numpy as np
+
 from ldp_core.data import load_trials, resolve_data_dir
-from ldp_core.evaluate import evaluate
+from ldp_core.evaluate import FrozenPredictor, evaluate, prediction_positions
 from ldp_core.fileio import write_atomic
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
+from ldp_core.runtime.model_files import read_sidecar
 from ldp_core.runtime.predictor import load_predictor
-from ldp_core.runtime.restoration import Restorer
+from ldp_core.runtime.restoration import MODEL_FILES, Restorer
 from ldp_core.training.splits import carve_validation
 from ldp_core.training.train_restoration import RestorationConfig, train_restoration
 
@@ -77,17 +84,72 @@ class _Replay:
         return clean_foot_contacts(motions) if self.clean else motions
 
 
+def _around_hip_error(trials, predictions) -> float:
+    """Mean error (m) of the joints around the hip over the predicted person-frames."""
+    errs = []
+    for trial in trials:
+        pred = prediction_positions(trial, predictions[trial.name])
+        rel_p, rel_t = pred - pred[:, :, :1], trial.positions - trial.positions[:, :, :1]
+        errs.append(np.linalg.norm(rel_p[:, 1:] - rel_t[:, 1:], axis=-1).mean(-1).ravel())
+    return float(np.concatenate(errs).mean())
+
+
 def score(predictor, trials_by_scenario: dict) -> dict:
-    """Validation metrics of the whole prediction per scenario, cleanup off and on."""
+    """Validation metrics of the whole prediction per scenario, cleanup off and on, and
+    ``<scenario>_body``: the error of the uncleaned body around the hip (m)."""
     out = {}
     for scenario, trials in trials_by_scenario.items():
         cached = {t.name: predictor.predict(t) for t in trials}
+        out[f"{scenario}_body"] = {"mpjpe": _around_hip_error(trials, cached)}
+        frozen = {t.name: FrozenPredictor().predict(t) for t in trials}
+        out[f"{scenario}_body_frozen"] = {"mpjpe": _around_hip_error(trials, frozen)}
         for clean in (False, True):
             m = evaluate(trials, _Replay(cached, clean))["metrics"]
             out[f"{scenario}_{'clean' if clean else 'raw'}"] = {
                 k: m[k] for k in ("mpjpe", "hip_ade", "hip_fde", "fse", "fse_ground_truth")
             }
     return out
+
+
+def register_existing(args, config, predictor, split) -> int:
+    """Record an already trained restoration (e.g. the shipped one) as this variant and
+    seed, after checking that its sidecars say it was trained with exactly ``config``
+    (the wall-clock guard and threads aside: a guard that never acted changes nothing)."""
+    source = Path(args.existing)
+    meta = read_sidecar(source / MODEL_FILES["lower_decoder"])["meta"]
+    trained = {"ipm_source": "recorded", **meta["config"]}
+    wanted = asdict(config)
+    differ = {k: (trained.get(k), v) for k, v in wanted.items()
+              if k not in ("time_budget_s", "threads") and trained.get(k) != v}  # fmt: skip
+    if differ:
+        print(f"restoration_study: error: {source} was not trained as {args.variant} seed "
+              f"{args.seed}: {differ}", file=sys.stderr)  # fmt: skip
+        return 2
+    out_dir = Path(args.runs) / args.variant / f"seed_{args.seed}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name in MODEL_FILES.values():
+        for file in (name, name[: -len(".onnx")] + ".json"):
+            shutil.copyfile(source / file, out_dir / file)
+    predictor.restorer = Restorer.load(out_dir)
+    result = {
+        "variant": args.variant,
+        "seed": args.seed,
+        "settings": VARIANTS[args.variant],
+        "config": asdict(config),
+        "ipm_from": str(args.models),
+        "existing": str(source),
+        "command": "python scripts/restoration_study.py " + shlex.join(sys.argv[1:]),
+        "git_commit": _commit(),
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "train_seconds": None,
+        "best_epochs": None,
+        "recorded_ipm": meta["validation"],
+        "prediction": score(predictor, {s: split[s][1] for s in SCENARIOS}),
+        "foot_contact": asdict(FootContactConfig()),
+    }
+    write_atomic(out_dir / "result.json", json.dumps(result, indent=2, default=str) + "\n")
+    print(f"[study] registered {source} as {args.variant} seed {args.seed}")
+    return 0
 
 
 def rescore(args) -> int:
@@ -122,6 +184,8 @@ def train(args) -> int:
     config = replace(base, **settings, seed=args.seed, time_budget_s=None,
                      threads=args.threads)  # fmt: skip
     predictor = load_predictor(args.models, foot_contact=False)
+    if args.existing:
+        return register_existing(args, config, predictor, split)
     rollouts = None
     if config.ipm_source != "recorded":
         rollouts = {}
@@ -161,6 +225,12 @@ def train(args) -> int:
     return 0
 
 
+def _origin(result: dict) -> str:
+    if result.get("existing"):
+        return f"the restoration of `{result['existing']}`"
+    return f"{result['train_seconds'] / 60:.1f} min"
+
+
 def _mean_std(values: list[float]) -> dict:
     return {"mean": statistics.fmean(values),
             "std": statistics.stdev(values) if len(values) > 1 else 0.0}  # fmt: skip
@@ -172,6 +242,11 @@ def _columns():
         ("val. MPJPE group (cleanup)", lambda r: r["prediction"]["group_clean"]["mpjpe"]),
         ("val. MPJPE single (raw)", lambda r: r["prediction"]["single_raw"]["mpjpe"]),
         ("val. MPJPE group (raw)", lambda r: r["prediction"]["group_raw"]["mpjpe"]),
+        (
+            "val. body around the hip, single (raw)",
+            lambda r: r["prediction"]["single_body"]["mpjpe"],
+        ),
+        ("val. body around the hip, group (raw)", lambda r: r["prediction"]["group_body"]["mpjpe"]),
         ("val. FSE single / group (cleanup)", None),
         ("recorded IPM: all / lower / upper", None),
     ]
@@ -207,9 +282,10 @@ def report(args) -> int:
         for r in rs:
             p = r["prediction"]
             rows.append(
-                f"| ↳ seed {r['seed']} ({r['train_seconds'] / 60:.1f} min) | | "
+                f"| ↳ seed {r['seed']} ({_origin(r)}) | | "
                 f"{p['single_clean']['mpjpe'] * 100:.2f} | {p['group_clean']['mpjpe'] * 100:.2f} | "
                 f"{p['single_raw']['mpjpe'] * 100:.2f} | {p['group_raw']['mpjpe'] * 100:.2f} | "
+                f"{p['single_body']['mpjpe'] * 100:.2f} | {p['group_body']['mpjpe'] * 100:.2f} | "
                 f"{p['single_clean']['fse']:.3f} / {p['group_clean']['fse']:.3f} | "
                 + " / ".join(f"{r['recorded_ipm'][f'mpjpe_{k}'] * 100:.2f}"
                              for k in ("all", "lower", "upper")) + " |"
@@ -233,7 +309,12 @@ def report(args) -> int:
         "restoration; FSE in cm (ground truth: "
         f"{results[0]['prediction']['single_clean']['fse_ground_truth']:.3f} / "
         f"{results[0]['prediction']['group_clean']['fse_ground_truth']:.3f}). "
-        "\"Recorded IPM\": restoration alone, driven by the recorded pendulums.",
+        "\"Body around the hip\": the error of the joints relative to the hip, which the "
+        "restoration alone decides (the first pose's body held still around the hip: "
+        f"{results[0]['prediction']['single_body_frozen']['mpjpe'] * 100:.2f} cm single, "
+        f"{results[0]['prediction']['group_body_frozen']['mpjpe'] * 100:.2f} cm group). "
+        "\"Recorded IPM\": restoration alone, driven by the recorded pendulums (all joints / "
+        "lower / upper body).",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -263,6 +344,8 @@ def main(argv=None) -> int:
     t.add_argument("--threads", type=int, default=1)
     t.add_argument("--runs", default="runs/restoration_study")
     t.add_argument("--smoke", action="store_true", help="tiny config (tests)")
+    t.add_argument("--existing", help="no training: record the restoration of this model "
+                   "folder (its sidecars must show this variant's settings and seed)")  # fmt: skip
     c = sub.add_parser("rescore", help="score every finished run again with the current code")
     c.add_argument("--data", default=None)
     c.add_argument("--runs", default="runs/restoration_study")

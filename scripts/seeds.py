@@ -18,6 +18,8 @@ FSE; foot-contact cleanup on). Nothing is chosen on the eval numbers.
 
 The result is stored under ``--name`` in ``--json`` (other names in the file are kept):
 the settings, the command, each seed and the mean ± std (sample standard deviation).
+``--rescore`` trains nothing: it scores the stored seed sets again with the current code
+and the restoration of ``--restoration-from`` (after a restoration or cleanup change).
 """
 
 from __future__ import annotations
@@ -57,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--runs", default="runs/seeds", help="folder of the seed model sets")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--json", required=True, help="JSON file to add the variant to")
+    parser.add_argument("--rescore", action="store_true",
+                        help="no training: score the stored seed sets of --name again with "
+                        "the restoration of --restoration-from")  # fmt: skip
     return parser
 
 
@@ -159,12 +164,16 @@ def _ipm_summary(history: dict) -> dict:
     }
 
 
-def evaluate_set(folder: Path, data_dir: Path, group: bool) -> dict:
-    """Runtime scores of a seed's model set: validation trials, and the eval split."""
+def evaluate_set(folder: Path, data_dir: Path, group: bool, restoration: Path | None = None):
+    """Runtime scores of a seed's model set: validation trials, and the eval split.
+    ``restoration``: score with the restoration networks of that folder instead."""
     from ldp_core.runtime.predictor import load_predictor
+    from ldp_core.runtime.restoration import Restorer
     from ldp_core.training.splits import carve_validation
 
     predictor = load_predictor(folder)
+    if restoration is not None:
+        predictor.restorer = Restorer.load(restoration)
     out = {}
     for scenario in ("single", "group") if group else ("single",):
         _, val = carve_validation(load_trials(data_dir, scenario, "train"))
@@ -214,6 +223,34 @@ def summarise(seeds: list[dict]) -> dict:
     return out
 
 
+def rescore(args, argv: list[str], log) -> int:
+    """Score the stored seed model sets of ``--name`` again with the current code and the
+    restoration of ``--restoration-from`` (no training); keeps each seed's IPM record."""
+    path = Path(args.json)
+    document = json.loads(path.read_text()) if path.is_file() else {}
+    variant = document.get("variants", {}).get(args.name)
+    if variant is None or not args.restoration_from:
+        print(f"seeds: error: --rescore needs --restoration-from and the variant {args.name!r} "
+              f"in {path}", file=sys.stderr)  # fmt: skip
+        return 2
+    data_dir = resolve_data_dir(args.data)
+    for seed in variant["seeds"]:
+        folder = Path(args.runs) / args.name / f"seed_{seed['seed']}"
+        seed["evaluation"] = evaluate_set(folder, data_dir, variant["group"],
+                                          Path(args.restoration_from))  # fmt: skip
+        log(f"[{args.name} seed {seed['seed']}] rescored")
+    variant["summary"] = summarise(variant["seeds"])
+    variant["restoration_from"] = args.restoration_from
+    variant["rescored"] = {
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "command": shlex.join(["python", "scripts/seeds.py", *argv]),
+    }
+    document["frozen"] = frozen_reference(data_dir)
+    write_atomic(path, json.dumps(document, indent=1) + "\n", what="the seeds JSON")
+    log(f"rescored {args.name} in {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
@@ -222,6 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         print("seeds: error: --fraction must be in (0, 1]", file=sys.stderr)
         return 2
     start = time.time()
+    if args.rescore:
+        return rescore(args, argv, log)
     try:
         data_dir = resolve_data_dir(args.data)
         seeds = [run_seed(seed, args, data_dir, log) for seed in args.seeds]

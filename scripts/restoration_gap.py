@@ -1,0 +1,73 @@
+"""Where the restoration error lives, on the validation trials (never the eval split).
+
+    python scripts/restoration_gap.py --data ../shared/data/fzj_push --models models/
+
+Per scenario, over every predicted person-frame of the validation trials carved from the
+training split, in cm: MPJPE and hipADE of the whole prediction; the body around the hip
+(MPJPE of hip-relative joints) when restoration is driven by the IPM rollout, and when it
+is driven by the recorded IPM; and the first pose's body held still around the hip.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.evaluate import prediction_positions
+from ldp_core.physics.mapping import skeleton_to_pendulum
+from ldp_core.runtime.predictor import _first_frame, load_predictor
+from ldp_core.runtime.restoration import Restorer
+from ldp_core.training.splits import carve_validation
+
+
+def _errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """Mean joint error (m) per predicted person-frame (frame 0 excluded)."""
+    return np.linalg.norm(pred[:, 1:] - true[:, 1:], axis=-1).mean(-1).ravel()
+
+
+def _around_hip(positions: np.ndarray) -> np.ndarray:
+    return positions - positions[:, :, :1]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default=None)
+    parser.add_argument("--models", default="models/")
+    parser.add_argument("--restoration", help="folder of other restoration networks to use")
+    args = parser.parse_args(argv)
+    data = resolve_data_dir(args.data)
+    predictor = load_predictor(args.models, foot_contact=False)
+    if args.restoration:
+        predictor.restorer = Restorer.load(args.restoration)
+    print("cm, no foot-contact cleanup; body = joints around the hip")
+    print(f"{'scenario':8s} {'MPJPE':>7s} {'hipADE':>7s} {'body|rollout':>13s} "
+          f"{'body|recorded':>14s} {'body frozen':>12s}")  # fmt: skip
+    for scenario in ("single", "group"):
+        trials = carve_validation(load_trials(data, scenario, "train"))[1]
+        rows = {k: [] for k in ("mpjpe", "hip", "rollout", "recorded", "frozen")}
+        for trial in trials:
+            true = trial.positions
+            pred = prediction_positions(trial, predictor.predict(trial))
+            pend = [skeleton_to_pendulum(np.asarray(p)) for p in true]
+            first = [_first_frame(m) for m in trial.motions]
+            restored = predictor.restorer.restore(
+                first, np.stack([p.q for p in pend]), np.stack([p.rod_length for p in pend]),
+                np.array([float(p.cart_height) for p in pend]),
+            )  # fmt: skip
+            rec = prediction_positions(trial, restored)
+            rel = _around_hip(true)
+            rows["mpjpe"].append(_errors(pred, true))
+            rows["hip"].append(_errors(pred[:, :, :1], true[:, :, :1]))
+            rows["rollout"].append(_errors(_around_hip(pred), rel))
+            rows["recorded"].append(_errors(_around_hip(rec), rel))
+            rows["frozen"].append(_errors(np.repeat(rel[:, :1], rel.shape[1], axis=1), rel))
+        m = {k: np.concatenate(v).mean() * 100 for k, v in rows.items()}
+        print(f"{scenario:8s} {m['mpjpe']:7.2f} {m['hip']:7.2f} {m['rollout']:13.2f} "
+              f"{m['recorded']:14.2f} {m['frozen']:12.2f}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -49,8 +49,10 @@ class RestorationConfig:
     """Hyper-parameters of restoration training; defaults = the full run (about 10–15 min on
     one CPU core). Chosen on validation, see docs/restoration.md: learning rates 10× the
     spec's (1e-4 under-trains in this budget), decoders fine-tuned with the samplers,
-    32-step sampler rollouts. KL weight 0.005 as in the spec; ``squared_loss=False`` (per
-    joint Euclidean errors) was tried and was not better."""
+    32-step sampler rollouts, and sequences driven by both the recorded IPM and the
+    trained physics' own rollouts at half the epochs (``ipm_source="both"``, over three
+    seeds each, ``scripts/restoration_study.py``). KL weight 0.005 as in the spec;
+    ``squared_loss=False`` (per joint Euclidean errors) was tried and was not better."""
 
     latent: int = 64
     hidden: int = 256
@@ -65,8 +67,8 @@ class RestorationConfig:
     latent_match_weight: float = 0.1
     rotation_weight: float = 1.0
     position_weight: float = 1.0
-    cvae_epochs: int = 20
-    sampler_epochs: int = 30
+    cvae_epochs: int = 10
+    sampler_epochs: int = 15
     cvae_window: int = 8
     sampler_window: int = 32
     batch_size: int = 64
@@ -82,7 +84,7 @@ class RestorationConfig:
     #: epochs): "recorded" = the IPM states mapped from the recorded poses; "rollouts" =
     #: the trained physics' own rollouts of the same trials (``build_bank``); "both" = one
     #: sequence of each per person (twice the frames per epoch).
-    ipm_source: str = "recorded"
+    ipm_source: str = "both"
     #: Wall-clock guard (s) for the whole restoration training; None = no limit.
     time_budget_s: float | None = 1140.0
     threads: int = 1

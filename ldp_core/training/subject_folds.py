@@ -31,7 +31,7 @@ from .export_ipm import export_model_set
 from .ipm_model import IPMNetConfig, IPMNets
 from .pipeline import GROUP_PHYSICS, SINGLE_PHYSICS, _jsonable
 from .splits import VALIDATION_EVERY, VALIDATION_OFFSET
-from .train_ipm import IPMTrainConfig, train_rollouts
+from .train_ipm import IPMTrainConfig, ipm_rollouts, train_rollouts
 from .train_restoration import RestorationConfig, train_restoration
 
 SUBJECTS = ("X05", "X07", "X08", "X09")
@@ -117,8 +117,11 @@ def train_fold(data_dir, held_out: str, out_dir, config: FoldConfig = FoldConfig
         )
     }
     restoration = replace(config.restoration, seed=config.seed, threads=config.threads)
+    rollouts = None
+    if restoration.ipm_source != "recorded":  # the fold's own physics drives restoration
+        rollouts = ipm_rollouts(nets, fit + val, config.single.physics)
     stages["restoration"] = train_restoration(
-        fit, val, restoration, out_dir, log=log, data_dir=data_dir
+        fit, val, restoration, out_dir, log=log, data_dir=data_dir, rollouts=rollouts
     )
     training_config = _jsonable(asdict(replace(config, restoration=restoration)))
     training_config["group"] = {

@@ -18,8 +18,9 @@ onset and out over ``blend_frames`` frames after the end (smoothstep weights), s
 does not pop, and lifted on the way (``lift_blends``), so it does not slide. A planted foot
 whose restored foot has moved ``replant_distance`` away is re-planted: a quick step of
 ``step_frames`` frames through the air (lifted ``step_height``) to where the restored foot
-is — the pushed body's restored feet follow the hip, the recorded people step. Frame 0 is
-never changed. Units: metres in, heights in cm and speeds in cm
+is — the pushed body's restored feet follow the hip, the recorded people step. A toe
+under the floor (z < 0) is in contact whatever its speed, and a foot planted under the
+floor stands on it (``floor_contacts``). Frame 0 is never changed. Units: metres in, heights in cm and speeds in cm
 per frame in the settings (as the FSE metric).
 """
 
@@ -61,6 +62,9 @@ class FootContactConfig:
     #: Lift the foot by up to ``step_height`` while it blends between its planted spot and
     #: the restored foot (before and after a contact), so it does not slide on the ground.
     lift_blends: bool = True
+    #: A toe below the floor (z < 0) is in contact whatever its speed, and a planted spot
+    #: below the floor is raised onto it (restored feet can sink and slide under it).
+    floor_contacts: bool = True
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -79,6 +83,8 @@ def detect_contacts(toe: np.ndarray, cfg: FootContactConfig) -> list[tuple[int, 
         speed[0] = speed[1]
     height = toe_cm[:, 2]
     strict = (height < cfg.enter_height) & (speed < cfg.enter_speed)
+    if cfg.floor_contacts:
+        strict |= height < 0.0
     loose = (height < cfg.exit_height) & (speed < cfg.exit_speed)
     return [
         (a, b) for a, b in _runs(loose | strict) if b - a >= cfg.min_frames and strict[a:b].any()
@@ -230,6 +236,8 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
         reach = 0.995 * cfg.max_reach * (thigh + shin)
         weight, anchor = contact_weights(contacts, frames, cfg.blend_frames)
         spot = pos[:, [ankle_j, toe_j]].copy()  # planted (ankle, toe) per anchor frame
+        if cfg.floor_contacts:  # a foot planted under the floor stands on it instead
+            spot[:, :, 2] += np.maximum(-spot[:, 1:, 2], 0.0)
         if cfg.anchor == "mean":
             for start, stop in contacts:
                 if start > 0:  # a contact holding frame 0 stays where the given frame is

@@ -163,3 +163,22 @@ def test_replanting_off_holds_the_foot_for_the_whole_contact():
     for toe in TOES:
         drift = np.linalg.norm(after[:44, toe] - after[0, toe], axis=-1)
         assert drift.max() < 1e-6, drift.max()
+
+
+def test_a_foot_sliding_under_the_floor_is_planted_on_it():
+    # Toes 3 cm under the floor, sliding 3 cm/frame: too fast for an ordinary contact.
+    motion = _sliding_motion(frames=40, slide_frames=30, step_m=0.03)
+    motion = Motion(motion.offsets, motion.root_positions - [0.0, 0.0, 0.04], motion.rotations)
+    before = motion_positions(motion)
+    assert before[1:30, list(TOES), 2].max() < 0.0
+    off = motion_positions(clean_motion(motion, FootContactConfig(floor_contacts=False)))
+    np.testing.assert_array_equal(off, before)  # never strictly in contact: untouched
+    after = motion_positions(clean_motion(motion))
+    for toe in TOES:
+        contacts = detect_contacts(before[:, toe], FootContactConfig())
+        segments, _ = split_contacts(contacts, before[:, toe - 1], FootContactConfig())
+        for start, stop in segments[1:]:  # planted on the floor, standing still
+            assert np.all(after[start:stop, toe, 2] > -1e-6)
+            drift = np.linalg.norm(after[start:stop, toe] - after[start, toe], axis=-1)
+            assert drift.max() < 1e-6
+    assert foot_skate(after[None]) < 0.2 * foot_skate(before[None])

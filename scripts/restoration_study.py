@@ -297,6 +297,18 @@ def report(args) -> int:
         "runs": results,
     }
     write_atomic(Path(args.json), json.dumps(doc, indent=2) + "\n")
+    rank = {v: (d["val. MPJPE single (cleanup)"]["mean"] + d["val. MPJPE group (cleanup)"]["mean"])
+            / 2 for v, d in summary.items()}  # fmt: skip
+    fse_gt = {s: results[0]["prediction"][f"{s}_clean"]["fse_ground_truth"] for s in SCENARIOS}
+    allowed = [v for v, d in summary.items()
+               if all(d[f"fse_{s}"]["mean"] <= 2 * fse_gt[s] for s in SCENARIOS)]  # fmt: skip
+    chosen = min(allowed, key=rank.get) if allowed else None
+    doc["chosen"] = chosen
+    write_atomic(Path(args.json), json.dumps(doc, indent=2) + "\n")
+    verdict = (f"Rule: the lowest mean over the seeds of (single + group) / 2 validation MPJPE "
+               f"with the cleanup, among variants whose mean FSE is within 2× the ground "
+               f"truth's in both scenarios: **`{chosen}`** ("
+               + ", ".join(f"`{v}` {rank[v] * 100:.2f} cm" for v in rank) + ").")  # fmt: skip
     head = ["variant", "seeds"] + [name for name, _ in _columns()]
     hip = {s: results[0]["prediction"][f"{s}_clean"]["hip_ade"] for s in SCENARIOS}
     block = "\n".join([
@@ -319,6 +331,8 @@ def report(args) -> int:
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
         *rows,
+        "",
+        verdict,
         END,
     ])  # fmt: skip
     doc_path = Path(args.doc)

@@ -1,0 +1,58 @@
+"""Would an ensemble of IPM seeds help? Validation hip errors of each seed and of their mean.
+
+    python scripts/ipm_ensemble.py --data ../shared/data/fzj_push \
+        runs/seeds/full/seed_0 runs/seeds/full/seed_1 runs/seeds/full/seed_2
+
+Each argument is a model set (e.g. the seed sets of ``scripts/seeds.py``). For the
+single-person validation trials carved from the training split (never the eval split),
+prints hipADE and hipFDE (m) of every set's IPM rollout and of the ensemble that averages
+the sets' hip trajectories frame by frame. A study, not a shipped mode: the runtime
+predicts with one IPM network set per scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.physics.mapping import pendulum_to_hip, skeleton_to_pendulum
+from ldp_core.runtime.predictor import load_predictor
+from ldp_core.training.splits import carve_validation
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default=None)
+    parser.add_argument("--scenario", choices=("single", "group"), default="single")
+    parser.add_argument("models", nargs="+", help="model sets (two or more)")
+    args = parser.parse_args(argv)
+    data = resolve_data_dir(args.data)
+    predictors = [load_predictor(m, foot_contact=False) for m in args.models]
+    trials = carve_validation(load_trials(data, args.scenario, "train"))[1]
+    names = [*args.models, "ensemble (mean hip)"]
+    ade: dict[str, list] = {n: [] for n in names}
+    fde: dict[str, list] = {n: [] for n in names}
+    for trial in trials:
+        true = skeleton_to_pendulum(np.asarray(trial.positions))
+        hip_true = pendulum_to_hip(true.q, true.rod_length, np.asarray(true.cart_height)[:, None])
+        hips = []
+        for p in predictors:
+            q, rod, height = p.rollout_trial(trial)
+            hips.append(
+                pendulum_to_hip(np.asarray(q), np.asarray(rod), np.asarray(height)[:, None])
+            )
+        for name, hip in zip(names, [*hips, np.mean(hips, axis=0)], strict=True):
+            err = np.linalg.norm(hip - hip_true, axis=-1)
+            ade[name].append(err[:, 1:].ravel())
+            fde[name].append(err[:, -1])
+    print(f"{args.scenario} validation ({len(trials)} trials): hipADE m, hipFDE m")
+    for name in names:
+        print(f"  {name:40s} {np.concatenate(ade[name]).mean():.4f} "
+              f"{np.concatenate(fde[name]).mean():.4f}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -20,8 +20,8 @@ whose restored foot has moved ``replant_distance`` away is re-planted: a quick s
 ``step_frames`` frames through the air (lifted ``step_height``) to where the restored foot
 is — the pushed body's restored feet follow the hip, the recorded people step. A toe
 under the floor (z < 0) is in contact whatever its speed, and a foot planted under the
-floor stands on it (``floor_contacts``). Frame 0 is never changed. Units: metres in, heights in cm and speeds in cm
-per frame in the settings (as the FSE metric).
+floor stands on it (``floor_contacts``). Frame 0 is never changed. Units: metres in,
+heights in cm and speeds in cm per frame in the settings (as the FSE metric).
 """
 
 from __future__ import annotations

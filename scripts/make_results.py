@@ -438,7 +438,11 @@ def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
         *_table(header, rows),
         "",
     ]
-    lines += [f"* `{name}`: `{v['command']}`" for name, v in variants.items()]
+    for name, v in variants.items():
+        line = f"* `{name}`: `{v['command']}`"
+        if v.get("rescored"):  # scored again, no training: a later restoration or cleanup
+            line += f"; scored again with `{v['rescored']['command']}`"
+        lines.append(line)
     return [*lines, ""]
 
 

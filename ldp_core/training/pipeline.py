@@ -71,7 +71,7 @@ class TrainConfig:
             group=IPMTrainConfig(iterations=2, batch_size=2, horizons=(10,), validate_every=1,
                                  physics=GROUP_PHYSICS),
             pretrain_iterations=2,
-            restoration=RestorationConfig.smoke(),
+            restoration=replace(RestorationConfig.smoke(), ipm_source="both"),
             threads=1,
         )  # fmt: skip
 

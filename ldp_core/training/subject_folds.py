@@ -63,7 +63,7 @@ class FoldConfig:
             nets=IPMNetConfig(lstm_hidden=16, rod_hidden=8, interaction_hidden=(16, 16)),
             single=IPMTrainConfig(iterations=2, horizons=(10,), validate_every=1,
                                   physics=SINGLE_PHYSICS),
-            restoration=RestorationConfig.smoke(),
+            restoration=replace(RestorationConfig.smoke(), ipm_source="both"),
         )  # fmt: skip
 
 

@@ -8,7 +8,9 @@ an autoregressive restoration of the whole validation sequences from frame 0, dr
 the recorded (ground-truth) IPM states. Validation trials come from ``carve_validation``;
 the eval split is never used here.
 
-Run: ``python -m ldp_core.training.train_restoration --out DIR [--smoke]``.
+Run: ``python -m ldp_core.training.train_restoration --out DIR --ipm-from models/
+[--smoke] [--ipm-source recorded|rollouts|both]`` (the rollouts come from the IPM of the
+model set ``--ipm-from``; the pipeline uses the IPM it has just trained).
 """
 
 from __future__ import annotations
@@ -98,7 +100,7 @@ class RestorationConfig:
             cvae_lr=1e-3, cvae_lr_end=1e-4, sampler_lr=1e-3, sampler_lr_end=1e-4,
             cvae_epochs=2, sampler_epochs=2, cvae_window=4, sampler_window=6,
             batch_size=16, sampler_batch_size=16, teacher_fraction=0.0, ramp_fraction=1.0,
-            val_every=1, threads=1, time_budget_s=None,
+            val_every=1, threads=1, time_budget_s=None, ipm_source="recorded",
         )  # fmt: skip
 
 
@@ -394,15 +396,28 @@ def main(argv=None) -> dict:
     parser.add_argument("--data", default=None, help="FZJ Push data folder (default: LDP_DATA)")
     parser.add_argument("--out", required=True, help="output folder for the ONNX files")
     parser.add_argument("--smoke", action="store_true", help="tiny run for testing")
+    parser.add_argument("--ipm-source", choices=IPM_SOURCES, help="default: the config's")
+    parser.add_argument("--ipm-from", help="model set whose IPM rolls out the trials "
+                        "(needed unless --ipm-source recorded)")  # fmt: skip
     args = parser.parse_args(argv)
     data_dir = resolve_data_dir(args.data)
     config = RestorationConfig.smoke() if args.smoke else RestorationConfig()
+    if args.ipm_source:
+        config = dataclasses.replace(config, ipm_source=args.ipm_source)
+    if config.ipm_source != "recorded" and not args.ipm_from:
+        parser.error(f"--ipm-source {config.ipm_source} needs --ipm-from MODEL_DIR")
     fit, val = [], []
     for scenario in ("single", "group"):
         f, v = carve_validation(load_trials(data_dir, scenario, "train"))
         fit += f
         val += v
-    summary = train_restoration(fit, val, config, args.out, data_dir=data_dir)
+    rollouts = None
+    if config.ipm_source != "recorded":
+        from ..runtime.predictor import load_predictor
+
+        predictor = load_predictor(args.ipm_from, foot_contact=False)
+        rollouts = {t.name: predictor.rollout_trial(t)[:2] for t in fit + val}
+    summary = train_restoration(fit, val, config, args.out, data_dir=data_dir, rollouts=rollouts)
     return {k: summary[k] for k in ("validation", "seconds", "paths")}
 
 

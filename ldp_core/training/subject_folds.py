@@ -29,7 +29,7 @@ from ..errors import DataError
 from ..runtime.model_files import data_hash
 from .export_ipm import export_model_set
 from .ipm_model import IPMNetConfig, IPMNets
-from .pipeline import GROUP_PHYSICS, SINGLE_PHYSICS, _jsonable
+from .pipeline import GROUP_PHYSICS, SINGLE_PHYSICS, TrainConfig, _jsonable
 from .splits import VALIDATION_EVERY, VALIDATION_OFFSET
 from .train_ipm import IPMTrainConfig, ipm_rollouts, train_rollouts
 from .train_restoration import RestorationConfig, train_restoration
@@ -58,13 +58,9 @@ class FoldConfig:
 
     @classmethod
     def smoke(cls) -> FoldConfig:
-        """A few steps of every stage (tests)."""
-        return cls(
-            nets=IPMNetConfig(lstm_hidden=16, rod_hidden=8, interaction_hidden=(16, 16)),
-            single=IPMTrainConfig(iterations=2, horizons=(10,), validate_every=1,
-                                  physics=SINGLE_PHYSICS),
-            restoration=replace(RestorationConfig.smoke(), ipm_source="both"),
-        )  # fmt: skip
+        """A few steps of every stage (tests): the stages of ``TrainConfig.smoke``."""
+        train = TrainConfig.smoke()
+        return cls(nets=train.nets, single=train.single, restoration=train.restoration)
 
 
 def subject_fold(trials, held_out: str) -> tuple[list, list, list]:

@@ -56,6 +56,25 @@ class FrozenPredictor:
         ]
 
 
+class ReplayPredictor:
+    """Replays predictions made once (``{trial name: motions}``), each passed through
+    ``transform`` if given (e.g. a foot-contact cleanup): scores several post-processes of
+    one model run without running the model again."""
+
+    name = "replay"
+
+    def __init__(
+        self,
+        predictions: dict[str, list[Motion]],
+        transform: Callable[[list[Motion]], list[Motion]] | None = None,
+    ) -> None:
+        self.predictions, self.transform = predictions, transform
+
+    def predict(self, trial: Trial) -> list[Motion]:
+        motions = self.predictions[trial.name]
+        return motions if self.transform is None else self.transform(motions)
+
+
 def prediction_positions(trial: Trial, motions: list[Motion]) -> np.ndarray:
     """Check a predictor's output for ``trial`` and return its positions ``(N, T, 22, 3)`` m.
 

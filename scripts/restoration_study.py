@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ldp_core.data import load_trials, resolve_data_dir
-from ldp_core.evaluate import FrozenPredictor, evaluate, prediction_positions
+from ldp_core.evaluate import FrozenPredictor, ReplayPredictor, evaluate, prediction_positions
 from ldp_core.fileio import write_atomic
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.model_files import read_sidecar
@@ -75,15 +75,6 @@ def _commit() -> str:
         return "unknown"
 
 
-class _Replay:
-    def __init__(self, predictions: dict, clean: bool):
-        self.predictions, self.clean = predictions, clean
-
-    def predict(self, trial):
-        motions = self.predictions[trial.name]
-        return clean_foot_contacts(motions) if self.clean else motions
-
-
 def _around_hip_error(trials, predictions) -> float:
     """Mean error (m) of the joints around the hip over the predicted person-frames."""
     errs = []
@@ -104,7 +95,8 @@ def score(predictor, trials_by_scenario: dict) -> dict:
         frozen = {t.name: FrozenPredictor().predict(t) for t in trials}
         out[f"{scenario}_body_frozen"] = {"mpjpe": _around_hip_error(trials, frozen)}
         for clean in (False, True):
-            m = evaluate(trials, _Replay(cached, clean))["metrics"]
+            replay = ReplayPredictor(cached, clean_foot_contacts if clean else None)
+            m = evaluate(trials, replay)["metrics"]
             out[f"{scenario}_{'clean' if clean else 'raw'}"] = {
                 k: m[k] for k in ("mpjpe", "hip_ade", "hip_fde", "fse", "fse_ground_truth")
             }

@@ -16,6 +16,7 @@ Markdown file with the table.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import shlex
 import sys
@@ -23,7 +24,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from ldp_core.data import load_trials, resolve_data_dir
-from ldp_core.evaluate import evaluate
+from ldp_core.evaluate import ReplayPredictor, evaluate
 from ldp_core.fileio import write_atomic
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.predictor import load_predictor
@@ -31,17 +32,6 @@ from ldp_core.runtime.restoration import Restorer
 from ldp_core.training.splits import carve_validation
 
 BEGIN, END = "<!-- foot-contact-search:begin -->", "<!-- foot-contact-search:end -->"
-
-
-class _Cached:
-    """Replays stored predictions, optionally cleaned (so the model runs once per trial)."""
-
-    def __init__(self, predictions: dict, cfg: FootContactConfig | None):
-        self.predictions, self.cfg = predictions, cfg
-
-    def predict(self, trial):
-        motions = self.predictions[trial.name]
-        return motions if self.cfg is None else clean_foot_contacts(motions, self.cfg)
 
 
 def _label(cfg: FootContactConfig | None) -> str:
@@ -118,7 +108,8 @@ def main(argv=None) -> int:
     for cfg in configs:
         row = {"label": _label(cfg), "config": None if cfg is None else asdict(cfg)}
         for scenario, ts in trials.items():
-            m = evaluate(ts, _Cached(cached[scenario], cfg))["metrics"]
+            clean = None if cfg is None else functools.partial(clean_foot_contacts, cfg=cfg)
+            m = evaluate(ts, ReplayPredictor(cached[scenario], clean))["metrics"]
             row[scenario] = {k: m[k] for k in ("mpjpe", "fse", "fse_ground_truth", "mble")}
             row[scenario]["frames"] = m["person_frames"]
         frames = {sc: row[sc]["frames"] for sc in trials}

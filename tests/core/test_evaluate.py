@@ -9,7 +9,7 @@ import pytest
 from ldp_core.bvh import Motion, read_bvh
 from ldp_core.data import load_trials
 from ldp_core.errors import ModelError
-from ldp_core.evaluate import FrozenPredictor, Predictor, evaluate
+from ldp_core.evaluate import FrozenPredictor, Predictor, ReplayPredictor, evaluate
 from ldp_core.kinematics import motion_positions
 
 from ._synthetic import synthetic_trial
@@ -49,6 +49,18 @@ def test_frozen_predictor_repeats_frame_zero():
         positions = motion_positions(motion)
         np.testing.assert_allclose(positions, np.repeat(positions[:1], trial.num_frames, axis=0))
         np.testing.assert_allclose(positions[0], motion_positions(true)[0])
+
+
+def test_replay_predictor_returns_the_stored_motions_or_their_transform():
+    trial = synthetic_trial(np.random.default_rng(1))
+    stored = FrozenPredictor().predict(trial)
+    replay = ReplayPredictor({trial.name: stored})
+    assert isinstance(replay, Predictor) and replay.predict(trial) is stored
+    calls = []
+    changed = ReplayPredictor({trial.name: stored}, lambda m: calls.append(m) or m[:1])
+    assert changed.predict(trial) == stored[:1] and calls == [stored]
+    with pytest.raises(KeyError):
+        ReplayPredictor({}).predict(trial)
 
 
 def test_evaluate_scores_a_known_shift_and_reports_labels():

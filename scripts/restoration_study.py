@@ -34,7 +34,6 @@ import json
 import shlex
 import shutil
 import statistics
-import subprocess
 import sys
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -45,13 +44,16 @@ from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import FrozenPredictor, ReplayPredictor, evaluate, prediction_positions
 from ldp_core.fileio import write_atomic
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
-from ldp_core.runtime.model_files import read_sidecar
+from ldp_core.runtime.model_files import read_sidecar, with_sidecars
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.runtime.restoration import MODEL_FILES, Restorer
 from ldp_core.training.splits import carve_validation
 from ldp_core.training.train_restoration import RestorationConfig, train_restoration
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO_ROOT / "scripts"))
+from make_results import git_state  # noqa: E402
+
 SCENARIOS = ("single", "group")
 #: Settings applied on top of ``RestorationConfig()``. "both" doubles the sequences of an
 #: epoch, so it runs half the epochs: the same number of gradient steps and about the
@@ -62,17 +64,6 @@ VARIANTS = {
     "rollouts": {"ipm_source": "rollouts", "cvae_epochs": 20, "sampler_epochs": 30},
 }
 BEGIN, END = "<!-- restoration-study:begin -->", "<!-- restoration-study:end -->"
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
-                             text=True, check=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=REPO_ROOT,
-                               capture_output=True, text=True).stdout.strip()  # fmt: skip
-        return out + (" (with uncommitted changes)" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def _around_hip_error(trials, predictions) -> float:
@@ -117,11 +108,25 @@ def register_existing(args, config, predictor, split) -> int:
         print(f"restoration_study: error: {source} was not trained as {args.variant} seed "
               f"{args.seed}: {differ}", file=sys.stderr)  # fmt: skip
         return 2
+    out_dir = _run_dir(args)
+    for file in with_sidecars(MODEL_FILES.values()):
+        shutil.copyfile(source / file, out_dir / file)
+    write_result(args, config, predictor, split, out_dir, existing=str(source),
+                 train_seconds=None, best_epochs=None, recorded_ipm=meta["validation"])  # fmt: skip
+    print(f"[study] registered {source} as {args.variant} seed {args.seed}")
+    return 0
+
+
+def _run_dir(args) -> Path:
     out_dir = Path(args.runs) / args.variant / f"seed_{args.seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
-    for name in MODEL_FILES.values():
-        for file in (name, name[: -len(".onnx")] + ".json"):
-            shutil.copyfile(source / file, out_dir / file)
+    return out_dir
+
+
+def write_result(args, config, predictor, split, out_dir: Path, **specific) -> dict:
+    """Score the restoration networks in ``out_dir`` (with the IPM of ``predictor``) on the
+    validation trials and write ``out_dir/result.json``: the run's settings and command,
+    the scores and ``specific`` (how the networks came to be)."""
     predictor.restorer = Restorer.load(out_dir)
     result = {
         "variant": args.variant,
@@ -129,19 +134,16 @@ def register_existing(args, config, predictor, split) -> int:
         "settings": VARIANTS[args.variant],
         "config": asdict(config),
         "ipm_from": str(args.models),
-        "existing": str(source),
+        "ipm_note": args.ipm_note,
         "command": "python scripts/restoration_study.py " + shlex.join(sys.argv[1:]),
-        "git_commit": _commit(),
+        "git_commit": git_state(),
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "train_seconds": None,
-        "best_epochs": None,
-        "recorded_ipm": meta["validation"],
+        **specific,
         "prediction": score(predictor, {s: split[s][1] for s in SCENARIOS}),
         "foot_contact": asdict(FootContactConfig()),
     }
     write_atomic(out_dir / "result.json", json.dumps(result, indent=2, default=str) + "\n")
-    print(f"[study] registered {source} as {args.variant} seed {args.seed}")
-    return 0
+    return result
 
 
 def rescore(args) -> int:
@@ -154,7 +156,7 @@ def rescore(args) -> int:
         predictor.restorer = Restorer.load(path.parent)
         result["prediction"] = score(predictor, trials)
         result["foot_contact"] = asdict(FootContactConfig())
-        result["scored_at"] = _commit()
+        result["scored_at"] = git_state()
         write_atomic(path, json.dumps(result, indent=2, default=str) + "\n")
         print(f"[study] rescored {path.parent}", flush=True)
     return 0
@@ -179,13 +181,9 @@ def train(args) -> int:
     if args.existing:
         return register_existing(args, config, predictor, split)
     rollouts = None
-    if config.ipm_source != "recorded":
-        rollouts = {}
-        for trial in fit + val:
-            q, rod, _ = predictor.rollout_trial(trial)
-            rollouts[trial.name] = (q, rod)
-    out_dir = Path(args.runs) / args.variant / f"seed_{args.seed}"
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if config.ipm_source != "recorded":  # (q, rod) of every fit and validation trial
+        rollouts = {t.name: predictor.rollout_trial(t)[:2] for t in fit + val}
+    out_dir = _run_dir(args)
     log_file = (out_dir / "train.log").open("w", encoding="utf-8")
 
     def log(line):
@@ -195,24 +193,11 @@ def train(args) -> int:
 
     summary = train_restoration(fit, val, config, out_dir, log=log, data_dir=data,
                                 rollouts=rollouts)  # fmt: skip
-    predictor.restorer = Restorer.load(out_dir)
-    result = {
-        "variant": args.variant,
-        "seed": args.seed,
-        "settings": VARIANTS[args.variant],
-        "config": asdict(config),
-        "ipm_from": str(args.models),
-        "ipm_note": args.ipm_note,
-        "command": "python scripts/restoration_study.py " + shlex.join(sys.argv[1:]),
-        "git_commit": _commit(),
-        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "train_seconds": summary["seconds"],
-        "best_epochs": {k: v["best_epoch"] for k, v in summary["stages"].items()},
-        "recorded_ipm": summary["validation"],
-        "prediction": score(predictor, {s: split[s][1] for s in SCENARIOS}),
-        "foot_contact": asdict(FootContactConfig()),
-    }
-    write_atomic(out_dir / "result.json", json.dumps(result, indent=2, default=str) + "\n")
+    result = write_result(
+        args, config, predictor, split, out_dir, train_seconds=summary["seconds"],
+        best_epochs={k: v["best_epoch"] for k, v in summary["stages"].items()},
+        recorded_ipm=summary["validation"],
+    )  # fmt: skip
     scores = [f"{k} MPJPE {v['mpjpe'] * 100:.2f} cm" for k, v in result["prediction"].items()]
     log(f"[study] {args.variant} seed {args.seed}: " + ", ".join(scores))
     return 0

@@ -81,15 +81,14 @@ def stage_config(args):
 
 def export_with_restoration(out_dir: Path, nets, group_nets, source: Path, config) -> Path:
     """A loadable model set: these IPM networks and the restoration files of ``source``."""
-    from ldp_core.runtime.model_files import read_sidecar
+    from ldp_core.runtime.model_files import read_sidecar, with_sidecars
     from ldp_core.runtime.restoration import MODEL_FILES
     from ldp_core.training.export_ipm import export_model_set
     from ldp_core.training.pipeline import _jsonable
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    for name in MODEL_FILES.values():
-        for file in (name, name[: -len(".onnx")] + ".json"):
-            shutil.copyfile(source / file, out_dir / file)
+    for file in with_sidecars(MODEL_FILES.values()):
+        shutil.copyfile(source / file, out_dir / file)
     sidecar = read_sidecar(out_dir / MODEL_FILES["lower_decoder"])
     training_config = _jsonable(asdict(config))
     training_config["restoration"] = sidecar["meta"]["config"]

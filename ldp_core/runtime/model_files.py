@@ -65,6 +65,11 @@ def git_commit(repo_dir: str | os.PathLike | None = None) -> str:
     return commit if out.returncode == 0 and commit else "unknown"
 
 
+def with_sidecars(onnx_names) -> list[str]:
+    """File names of networks and their sidecars: ``a.onnx`` → ``a.onnx``, ``a.json``."""
+    return [f for name in onnx_names for f in (name, name[: -len(".onnx")] + ".json")]
+
+
 def tensor_spec(name: str, shape: Sequence[int | str], dtype: str = "float32") -> dict:
     """One input/output entry of a sidecar; the first axis is always ``"batch"``."""
     dims = [BATCH_AXIS, *[int(d) if not isinstance(d, str) else d for d in list(shape)[1:]]]

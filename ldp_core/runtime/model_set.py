@@ -36,7 +36,7 @@ from ..errors import ModelError
 from ..fileio import write_atomic
 from ..physics.rollout import PhysicsConfig
 from .ipm_forces import INTERACTION, ROD_LENGTH, SELF_FORCE, ipm_file
-from .model_files import read_sidecar, sha256_file
+from .model_files import read_sidecar, sha256_file, with_sidecars
 from .restoration import MODEL_FILES
 
 MANIFEST = "ldp.json"
@@ -117,10 +117,9 @@ def read_model_set(model_dir: str | os.PathLike) -> dict:
     listed = manifest["files"]
     if not isinstance(listed, dict):
         raise ModelError(f"{path}: 'files' must map file names to SHA-256, got {listed!r}")
-    for name in set_networks(manifest["ipm"]):
-        for file in (name, name[: -len(".onnx")] + ".json"):
-            if file not in listed:
-                raise ModelError(f"{folder / file} is part of the set but not listed in {path}")
+    for file in with_sidecars(set_networks(manifest["ipm"])):
+        if file not in listed:
+            raise ModelError(f"{folder / file} is part of the set but not listed in {path}")
     for file, digest in sorted(listed.items()):
         target = folder / file
         if not target.is_file():
@@ -311,10 +310,9 @@ def build_manifest(model_dir: str | os.PathLike, ipm: Mapping) -> dict:
             "physics": dict(entry.get("physics") or info["physics"][scenario]),
         }
     _check_ipm_settings(folder / MANIFEST, settings)
-    files = {}
-    for name in sorted(set_networks(settings)):
-        for file in (name, name[: -len(".onnx")] + ".json"):
-            files[file] = sha256_file(folder / file)
+    files = {
+        file: sha256_file(folder / file) for file in with_sidecars(sorted(set_networks(settings)))
+    }
     manifest = {
         "format_version": MANIFEST_VERSION,
         "run_id": info["run_id"],

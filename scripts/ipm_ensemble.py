@@ -17,7 +17,7 @@ import argparse
 import numpy as np
 
 from ldp_core.data import load_trials, resolve_data_dir
-from ldp_core.physics.mapping import pendulum_to_hip, skeleton_to_pendulum
+from ldp_core.physics.mapping import pendulum_to_hip
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.training.splits import carve_validation
 
@@ -35,8 +35,7 @@ def main(argv=None) -> int:
     ade: dict[str, list] = {n: [] for n in names}
     fde: dict[str, list] = {n: [] for n in names}
     for trial in trials:
-        true = skeleton_to_pendulum(np.asarray(trial.positions))
-        hip_true = pendulum_to_hip(true.q, true.rod_length, np.asarray(true.cart_height)[:, None])
+        hip_true = trial.positions[:, :, 0]  # the recorded hip, as hipADE scores it
         hips = []
         for p in predictors:
             q, rod, height = p.rollout_trial(trial)

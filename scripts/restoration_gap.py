@@ -16,7 +16,7 @@ import numpy as np
 
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import prediction_positions
-from ldp_core.physics.mapping import skeleton_to_pendulum
+from ldp_core.physics.inputs import trial_pendulum
 from ldp_core.runtime.predictor import _first_frame, load_predictor
 from ldp_core.runtime.restoration import Restorer
 from ldp_core.training.splits import carve_validation
@@ -29,6 +29,12 @@ def _errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
 
 def _around_hip(positions: np.ndarray) -> np.ndarray:
     return positions - positions[:, :, :1]
+
+
+def around_hip_errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """Mean error (m) of the joints around the hip per predicted person-frame, positions
+    ``(N, T, 22, 3)``: the part of the error that restoration alone decides."""
+    return _errors(_around_hip(pred), _around_hip(true))
 
 
 def main(argv=None) -> int:
@@ -50,19 +56,17 @@ def main(argv=None) -> int:
         for trial in trials:
             true = trial.positions
             pred = prediction_positions(trial, predictor.predict(trial))
-            pend = [skeleton_to_pendulum(np.asarray(p)) for p in true]
+            pend = trial_pendulum(trial)
             first = [_first_frame(m) for m in trial.motions]
-            restored = predictor.restorer.restore(
-                first, np.stack([p.q for p in pend]), np.stack([p.rod_length for p in pend]),
-                np.array([float(p.cart_height) for p in pend]),
-            )  # fmt: skip
+            restored = predictor.restorer.restore(first, pend.q, pend.rod_length,
+                                                  pend.cart_height)  # fmt: skip
             rec = prediction_positions(trial, restored)
-            rel = _around_hip(true)
             rows["mpjpe"].append(_errors(pred, true))
             rows["hip"].append(_errors(pred[:, :, :1], true[:, :, :1]))
-            rows["rollout"].append(_errors(_around_hip(pred), rel))
-            rows["recorded"].append(_errors(_around_hip(rec), rel))
-            rows["frozen"].append(_errors(np.repeat(rel[:, :1], rel.shape[1], axis=1), rel))
+            rows["rollout"].append(around_hip_errors(pred, true))
+            rows["recorded"].append(around_hip_errors(rec, true))
+            still = np.repeat(true[:, :1], true.shape[1], axis=1)
+            rows["frozen"].append(around_hip_errors(still, true))
         m = {k: np.concatenate(v).mean() * 100 for k, v in rows.items()}
         print(f"{scenario:8s} {m['mpjpe']:7.2f} {m['hip']:7.2f} {m['rollout']:13.2f} "
               f"{m['recorded']:14.2f} {m['frozen']:12.2f}")  # fmt: skip

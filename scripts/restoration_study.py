@@ -53,6 +53,7 @@ from ldp_core.training.train_restoration import RestorationConfig, train_restora
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT / "scripts"))
 from make_results import git_state  # noqa: E402
+from restoration_gap import around_hip_errors  # noqa: E402
 
 SCENARIOS = ("single", "group")
 #: Settings applied on top of ``RestorationConfig()``. "both" doubles the sequences of an
@@ -68,11 +69,8 @@ BEGIN, END = "<!-- restoration-study:begin -->", "<!-- restoration-study:end -->
 
 def _around_hip_error(trials, predictions) -> float:
     """Mean error (m) of the joints around the hip over the predicted person-frames."""
-    errs = []
-    for trial in trials:
-        pred = prediction_positions(trial, predictions[trial.name])
-        rel_p, rel_t = pred - pred[:, :, :1], trial.positions - trial.positions[:, :, :1]
-        errs.append(np.linalg.norm(rel_p[:, 1:] - rel_t[:, 1:], axis=-1).mean(-1).ravel())
+    errs = [around_hip_errors(prediction_positions(t, predictions[t.name]), t.positions)
+            for t in trials]  # fmt: skip
     return float(np.concatenate(errs).mean())
 
 

@@ -112,12 +112,14 @@ def contact_weights(
 
 def split_contacts(
     contacts: list[tuple[int, int]], ankle: np.ndarray, cfg: FootContactConfig
-) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+) -> tuple[list[tuple[int, int]], list[tuple[int, int, int]]]:
     """Re-planting: split each contact where the restored ankle (``(T, 3)`` m) has moved
     more than ``cfg.replant_distance`` cm horizontally from the ankle at the segment's
-    onset. Returns the planted segments ``[start, stop)`` and the steps
-    ``[stop_k, start_k+1)`` (``cfg.step_frames`` long) between consecutive segments; no
-    step starts without ``cfg.min_frames`` frames left to land on."""
+    onset. Returns the planted segments ``[start, stop)`` and the steps between consecutive
+    segments as ``(start_k, stop_k, start_k+1)``: the step leaves the spot planted at
+    ``start_k`` on frame ``stop_k`` and lands on frame ``start_k+1``
+    (``cfg.step_frames`` later); no step starts without ``cfg.min_frames`` frames left to
+    land on."""
     if not np.isfinite(cfg.replant_distance):
         return list(contacts), []
     limit = cfg.replant_distance / CM_PER_M
@@ -136,7 +138,7 @@ def split_contacts(
                 segments.append((s, stop))
                 break
             segments.append((s, end))
-            steps.append((end, nxt))
+            steps.append((s, end, nxt))
             s = nxt
     return segments, steps
 
@@ -246,14 +248,13 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
         if cfg.lift_blends:  # the target is goal·w + restored·(1 − w): lift = (w − w²)·4h/w
             lift = 4.0 * (cfg.step_height / CM_PER_M) * (1.0 - weight)
             goal[:, :, 2] += np.where((weight > 0.0) & (weight < 1.0), lift, 0.0)[:, None]
-        for end, nxt in steps:  # in the air from the spot of one segment to the next
-            prev_start = max(a for a, b in contacts if b == end)
+        for planted, end, nxt in steps:  # in the air from one segment's spot to the next
             k = np.arange(end, nxt) - end + 1.0
             u = k / (nxt - end + 1.0)  # lift: up and down again on the landing frame
             # Across: not on the lift-off frame, and there one frame before the landing.
             h = np.clip((k - 1.0) / max(nxt - end - 1.0, 1.0), 0.0, 1.0)
             ease = (h * h * (3.0 - 2.0 * h))[:, None, None]
-            goal[end:nxt] = spot[prev_start] + ease * (spot[nxt] - spot[prev_start])
+            goal[end:nxt] = spot[planted] + ease * (spot[nxt] - spot[planted])
             # Lifted above the floor (z = 0) even where the restored foot is below it.
             under = np.maximum(-goal[end:nxt, 1, 2], 0.0)
             lift = under + (cfg.step_height / CM_PER_M) * np.sin(np.pi * u)

@@ -144,7 +144,7 @@ def test_a_foot_left_far_behind_is_replanted_with_a_lifted_step():
         contacts = detect_contacts(before[:, toe], cfg)
         segments, steps = split_contacts(contacts, before[:, toe - 1], cfg)
         assert len(steps) >= 2, (contacts, segments, steps)
-        for end, nxt in steps:
+        for _, end, nxt in steps:
             lift = after[end:nxt, toe, 2] - after[end - 1, toe, 2]
             assert lift.max() > 0.8 * cfg.step_height / 100.0, lift
         for start, stop in segments:  # planted: the toe stands still on every segment

@@ -38,6 +38,7 @@ from .forces import (
 )
 from .frames import rotate_xy, state_in_frame
 from .neighbours import find_neighbours
+from .self_frame import balance_features, balance_force, balance_frame
 
 
 class RolloutInput(NamedTuple):
@@ -126,6 +127,7 @@ class PhysicsConfig:
     friction_override: float | None = None
     symmetric_repulsion: bool = False
     learned_interaction: bool = True
+    balance_frame: bool = False
 
 
 INTERACTION_GATE_SPEED = 0.2  # m/s
@@ -320,7 +322,10 @@ def rollout_init(
     pair_present = inp.present[..., :, None] * inp.present[..., None, :] if dense else None
     use_lstm = learned is not None and config.learned_self_force
     rest_self = rest_rod = hidden = None
-    if learned is not None:
+    if learned is not None and config.balance_frame:
+        rest_rod = 0 * inp.rod0
+        hidden = learned.initial_hidden(q, (2, *q.shape[:-1])) if use_lstm else None
+    elif learned is not None:
         at_rest = 0 * inp.q0
         rest_self = self_features(inp.q0, at_rest, inp.mass)
         rest_force = pd_balance(target, target, target, inp.rod0, inp.mass) if config.use_pd else 0
@@ -357,7 +362,14 @@ def rollout_step(
     s = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
     f_pd = pd_balance(s, state.s_prev, params.target, rod, params.mass) if config.use_pd else 0 * q
     f_nn = 0 * q
-    if use_lstm:
+    delta_nn = None
+    if use_lstm and config.balance_frame:
+        frame = balance_frame(q, qd, rod, params.target, params.rod0)
+        rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame)
+        both = xp.stack([balance_features(q, qd, rod, params.mass, frame), rest], axis=0)
+        out_nn, hidden = learned.self_force(both, hidden)
+        f_nn, delta_nn = balance_force(out_nn[0] - out_nn[1], frame, q, rod)
+    elif use_lstm:
         both = xp.stack([self_features(q, qd, params.mass), params.rest_self], axis=0)
         out_nn, hidden = learned.self_force(both, hidden)
         f_nn = out_nn[0] - out_nn[1]
@@ -378,7 +390,9 @@ def rollout_step(
     rep = push.replace[..., None]
     kept = f_fric if config.keep_friction_in_window else 0 * f_fric
     f_net = (1 - rep) * (f_self + f_fric + f_inta) + rep * kept + f_push
-    if learned is not None:
+    if delta_nn is not None:
+        rod = xp.clip(rod + delta_nn, K.ROD_MIN, K.ROD_MAX)
+    elif learned is not None and not config.balance_frame:
         delta = learned.rod_delta(rod_features(q, qd, f_self, params.mass, rod, params.rod0))
         rod = xp.clip(rod + delta - params.rest_rod, K.ROD_MIN, K.ROD_MAX)
     components = None

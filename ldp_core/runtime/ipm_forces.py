@@ -24,9 +24,13 @@ def ipm_file(prefix: str, part: str) -> str:
 
 
 class OnnxLearnedForces:
-    """LSTM self-force, rod-length MLP, interaction MLP and friction μ from ONNX files."""
+    """LSTM self-force, rod-length MLP, interaction MLP and friction μ from ONNX files.
 
-    def __init__(self, self_force: OnnxModel, rod: OnnxModel, interaction: OnnxModel, mu: float):
+    The artist set (``physics.self_frame``) has the self-force alone: its LSTM takes the
+    9 balance-frame features and gives 6 outputs; ``rod`` and ``interaction`` are None."""
+
+    def __init__(self, self_force: OnnxModel, rod: OnnxModel | None,
+                 interaction: OnnxModel | None, mu: float):  # fmt: skip
         self.self_force_model = self_force
         self.rod_model = rod
         self.interaction_model = interaction
@@ -34,10 +38,13 @@ class OnnxLearnedForces:
         self.hidden = int(self_force.meta["lstm_hidden"])
 
     @classmethod
-    def load(cls, model_dir, prefix: str, mu: float) -> OnnxLearnedForces:
-        """Load and validate the three networks ``<prefix>_*.onnx`` of ``model_dir``."""
+    def load(cls, model_dir, prefix: str, mu: float, parts=(SELF_FORCE, ROD_LENGTH, INTERACTION)):
+        """Load and validate the networks ``<prefix>_<part>.onnx`` of ``model_dir`` (the
+        self-force always; the others where ``parts`` names them)."""
         load = lambda part: OnnxModel.load(Path(model_dir) / f"{ipm_file(prefix, part)}.onnx")  # noqa: E731
-        return cls(load(SELF_FORCE), load(ROD_LENGTH), load(INTERACTION), mu)
+        rod = load(ROD_LENGTH) if ROD_LENGTH in parts else None
+        interaction = load(INTERACTION) if INTERACTION in parts else None
+        return cls(load(SELF_FORCE), rod, interaction, mu)
 
     def initial_hidden(self, like, batch):
         z = np.zeros((math.prod(batch), self.hidden), dtype=np.float32)
@@ -46,9 +53,9 @@ class OnnxLearnedForces:
     def self_force(self, features, hidden):
         shape = features.shape[:-1]
         out = self.self_force_model.run(
-            {"features": features.reshape(-1, 7), "h": hidden[0], "c": hidden[1]}
+            {"features": features.reshape(-1, features.shape[-1]), "h": hidden[0], "c": hidden[1]}
         )
-        force = out["force"].astype(np.float64).reshape(*shape, 4)
+        force = out["force"].astype(np.float64).reshape(*shape, -1)
         return force, (out["h_next"], out["c_next"])
 
     def rod_delta(self, features):

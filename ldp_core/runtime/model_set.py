@@ -1,14 +1,18 @@
 """The model set of one training run: ``ldp.json``, the manifest of a model folder.
 
-A model folder holds ten networks, each ``<name>.onnx`` + ``<name>.json`` sidecar
-(``model_files``): three IPM networks per scenario (file prefix per scenario, e.g.
-``ipm_single_*``, ``ipm_group_*``; ``ipm_forces``) and the four restoration networks
-(``restoration.MODEL_FILES``). ``ldp.json`` binds them into one set (``format_version`` 3)::
+A model folder holds ten or eleven networks, each ``<name>.onnx`` + ``<name>.json``
+sidecar (``model_files``): three IPM networks per dataset scenario (file prefix per
+scenario, e.g. ``ipm_single_*``, ``ipm_group_*``; ``ipm_forces``), optionally the artist
+self-force ``ipm_artist_self_force`` (the learned reaction of artist scenes, trained by
+``training.train_artist``, with the force level of each push preset) and the four
+restoration networks (``restoration.MODEL_FILES``). ``ldp.json`` binds them into one set
+(``format_version`` 3)::
 
     {"format_version": 3, "run_id": str, "git_commit": str, "data_hash": hex,
      "initial_velocity": "zero",
      "ipm": {"single" | "group": {"prefix": str, "friction_mu": float (N·s/m),
-                                  "physics": {PhysicsConfig fields}}},
+                                  "physics": {PhysicsConfig fields}},
+             "artist": {... the same, "presets_N": {"weak" | "medium" | "strong": N}}},
      "files": {"<file name>": "<sha256 hex>", ...},  # every .onnx and .json of the set
      "manifest_sha256": hex}  # SHA-256 of the canonical JSON of every other key
 
@@ -42,7 +46,13 @@ from .restoration import MODEL_FILES
 MANIFEST = "ldp.json"
 MANIFEST_VERSION = 3
 SCENARIOS = ("single", "group")
+#: Scenarios a set may have besides ``SCENARIOS`` (older sets have none).
+OPTIONAL_SCENARIOS = ("artist",)
 IPM_PARTS = (SELF_FORCE, ROD_LENGTH, INTERACTION)
+#: The networks of each scenario: the artist set is its self-force alone (it gives the
+#: rod change too, and artist scenes use no learned interaction).
+SCENARIO_PARTS = {"single": IPM_PARTS, "group": IPM_PARTS, "artist": (SELF_FORCE,)}
+PRESET_LABELS = ("weak", "medium", "strong")
 _KEYS = ("run_id", "git_commit", "data_hash", "initial_velocity", "ipm", "files")
 _REWRITE = "rewrite it with `python scripts/write_manifest.py {folder}` if the set is right"
 
@@ -54,12 +64,18 @@ def manifest_digest(manifest: Mapping) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def set_scenarios(ipm: Mapping) -> tuple[str, ...]:
+    """The IPM scenarios of a set: ``SCENARIOS`` and the optional ones it has."""
+    extra = tuple(s for s in OPTIONAL_SCENARIOS if isinstance(ipm, Mapping) and s in ipm)
+    return SCENARIOS + extra
+
+
 def set_networks(ipm: Mapping) -> dict[str, str]:
     """``{.onnx file name: role}`` of every network of a set whose IPM prefixes are ``ipm``
     (``{scenario: {"prefix": ...}}``); role is ``"<scenario> <part>"`` or a restoration role."""
     out = {}
-    for scenario in SCENARIOS:
-        for part in IPM_PARTS:
+    for scenario in set_scenarios(ipm):
+        for part in SCENARIO_PARTS[scenario]:
             out[f"{ipm_file(ipm[scenario]['prefix'], part)}.onnx"] = f"{scenario} {part}"
     out.update({name: role for role, name in MODEL_FILES.items()})
     return out
@@ -141,7 +157,10 @@ def read_model_set(model_dir: str | os.PathLike) -> dict:
 
 def _check_ipm_settings(path: Path, ipm) -> None:
     names = {f.name for f in fields(PhysicsConfig)}
-    for scenario in SCENARIOS:
+    if isinstance(ipm, dict) and set(ipm) - set(SCENARIOS + OPTIONAL_SCENARIOS):
+        unknown = sorted(set(ipm) - set(SCENARIOS + OPTIONAL_SCENARIOS))
+        raise ModelError(f"{path}: unknown IPM scenarios {unknown}")
+    for scenario in set_scenarios(ipm):
         entry = ipm.get(scenario) if isinstance(ipm, dict) else None
         if not isinstance(entry, dict) or not {"prefix", "friction_mu", "physics"} <= set(entry):
             raise ModelError(
@@ -158,6 +177,28 @@ def _check_ipm_settings(path: Path, ipm) -> None:
                 f"{path}: {scenario} physics must be PhysicsConfig settings "
                 f"{sorted(names)}, found {found}"
             )
+        if scenario == "artist":
+            _check_presets(path, entry.get("presets_N"))
+
+
+def _check_presets(path: Path, presets) -> None:
+    ok = isinstance(presets, dict) and set(presets) == set(PRESET_LABELS)
+    ok = ok and all(
+        not isinstance(v, bool) and isinstance(v, int | float) and 0 < v < 1e4
+        for v in presets.values()
+    )
+    if not ok:
+        raise ModelError(
+            f"{path}: artist presets_N must give a force level (N, > 0) for each of "
+            f"{list(PRESET_LABELS)}, got {presets!r}"
+        )
+
+
+def _without_artist(config):
+    """A training configuration without its artist stage (trained onto a set later)."""
+    if isinstance(config, dict):
+        return {k: v for k, v in config.items() if k != "artist"}
+    return config
 
 
 def _difference(a, b, where: str) -> str | None:
@@ -200,7 +241,8 @@ def describe_set(model_dir: str | os.PathLike, ipm: Mapping) -> dict:
     restore_names = [n for n in sidecars if n not in ipm_names]
     reference = sidecars[ipm_names[0]]["meta"].get("training_config")
     for name in ipm_names[1:]:
-        diff = _difference(reference, sidecars[name]["meta"].get("training_config"), "config")
+        found = sidecars[name]["meta"].get("training_config")
+        diff = _difference(_without_artist(reference), _without_artist(found), "config")
         if diff:
             raise ModelError(
                 f"{folder / name} was trained with another configuration than "
@@ -217,9 +259,18 @@ def describe_set(model_dir: str | os.PathLike, ipm: Mapping) -> dict:
                 f"{folder / name} was trained with another restoration configuration than "
                 f"the rest of the set ({diff})"
             )
-    friction, physics = {}, {}
-    for scenario in SCENARIOS:
-        names = [f"{ipm_file(ipm[scenario]['prefix'], p)}.onnx" for p in IPM_PARTS]
+    friction, physics, presets = {}, {}, {}
+    for scenario in set_scenarios(ipm):
+        parts = SCENARIO_PARTS[scenario]
+        names = [f"{ipm_file(ipm[scenario]['prefix'], p)}.onnx" for p in parts]
+        if scenario == "artist":
+            presets[scenario] = sidecars[names[0]]["meta"].get("presets_N")
+            given = ipm[scenario].get("presets_N")
+            if given is not None and given != presets[scenario]:
+                raise ModelError(
+                    f"{MANIFEST} does not match {folder / names[0]}: artist presets_N "
+                    f"{given!r} in the manifest, {presets[scenario]!r} in the sidecar"
+                )
         mus = {n: sidecars[n]["meta"].get("friction_mu") for n in names}
         friction[scenario] = _one_value(folder, mus, f"{scenario} friction_mu", optional=True)
         recorded = {}
@@ -253,6 +304,7 @@ def describe_set(model_dir: str | os.PathLike, ipm: Mapping) -> dict:
         "git_commit": commits.most_common(1)[0][0],
         "friction_mu": friction,
         "physics": physics,
+        "presets_N": presets,
     }
 
 
@@ -295,7 +347,7 @@ def build_manifest(model_dir: str | os.PathLike, ipm: Mapping) -> dict:
     folder = Path(model_dir)
     info = describe_set(folder, ipm)
     settings = {}
-    for scenario in SCENARIOS:
+    for scenario in set_scenarios(ipm):
         entry = ipm[scenario]
         mu = entry.get("friction_mu")
         mu = info["friction_mu"][scenario] if mu is None else mu
@@ -309,6 +361,8 @@ def build_manifest(model_dir: str | os.PathLike, ipm: Mapping) -> dict:
             "friction_mu": float(mu),
             "physics": dict(entry.get("physics") or info["physics"][scenario]),
         }
+        if scenario == "artist":
+            settings[scenario]["presets_N"] = info["presets_N"][scenario]
     _check_ipm_settings(folder / MANIFEST, settings)
     files = {
         file: sha256_file(folder / file) for file in with_sidecars(sorted(set_networks(settings)))

@@ -17,7 +17,7 @@ from ..runtime.model_files import read_sidecar
 from ..runtime.model_set import write_manifest
 from ..runtime.restoration import MODEL_FILES
 from .export import export_onnx
-from .ipm_model import IPMNets
+from .ipm_model import ArtistNets, IPMNets
 
 
 class _Single(nn.Module):
@@ -91,3 +91,61 @@ def export_model_set(
         mu = read_sidecar(paths[0])["meta"]["friction_mu"]
         ipm[scenario] = {"prefix": prefix, "friction_mu": mu, "physics": asdict(physics)}
     return write_manifest(out_dir, ipm)
+
+
+def export_artist(nets: ArtistNets, out_dir: Path, meta: dict, prefix: str = "ipm_artist") -> Path:
+    """Write the artist self-force as ``<prefix>_self_force.onnx`` + sidecar; its meta is
+    ``meta`` plus μ (``friction_mu``), the preset force levels (``presets_N``) and the LSTM
+    width. Returns the path."""
+    nets = nets.float().eval()
+    hidden = nets.self_force.hidden
+    meta = {
+        **meta,
+        "friction_mu": float(nets.mu().detach()),
+        "presets_N": {k: round(v, 3) for k, v in nets.presets().items()},
+        "lstm_hidden": hidden,
+        "description": "artist self-force, one LSTM step in the balance frame "
+        "(physics.self_frame: 9 features in, 6 outputs)",
+    }
+    b = 3
+    inputs = {
+        "features": torch.zeros(b, 9),
+        "h": torch.zeros(b, hidden),
+        "c": torch.zeros(b, hidden),
+    }
+    return export_onnx(
+        nets.self_force, inputs, ["force", "h_next", "c_next"],
+        out_dir / f"{ipm_file(prefix, SELF_FORCE)}.onnx", meta,
+    )  # fmt: skip
+
+
+def add_artist_stage(model_dir: Path, nets: ArtistNets, config: dict, physics: PhysicsConfig,
+                     prefix: str = "ipm_artist") -> Path:  # fmt: skip
+    """Export the artist self-force into an existing model set and rewrite its manifest.
+
+    The sidecar records the set's run id, data hash and training configuration (from the
+    single-person self-force's sidecar) with this stage's own settings under ``artist``
+    (``config``, its ``physics`` included), so the set stays one checked whole. Returns the
+    manifest path."""
+    import json
+
+    from ..runtime.model_set import MANIFEST, read_model_set
+
+    model_dir = Path(model_dir)
+    manifest = read_model_set(model_dir)
+    ipm = {k: v for k, v in manifest["ipm"].items() if k != "artist"}
+    reference = read_sidecar(model_dir / f"{ipm_file(ipm['single']['prefix'], SELF_FORCE)}.onnx")
+    base = reference["meta"]
+    training = dict(base.get("training_config") or {})
+    training["artist"] = {**config, "physics": asdict(physics)}
+    meta = {
+        "run_id": base["run_id"],
+        "data_hash": base["data_hash"],
+        "training_config": json.loads(json.dumps(training, default=str)),
+    }
+    export_artist(nets, model_dir, meta, prefix)
+    ipm["artist"] = {"prefix": prefix, "friction_mu": None, "physics": asdict(physics)}
+    path = write_manifest(model_dir, ipm)
+    read_model_set(model_dir)
+    assert path.name == MANIFEST
+    return path

@@ -137,3 +137,78 @@ class TorchLearnedForces:
 
     def friction_coefficient(self):
         return self.nets.mu()
+
+
+#: Input scales of the balance-frame features (``physics.self_frame``): rod vector m,
+#: cart velocity m/s, relative hip velocity m/s, mass kg.
+BALANCE_SCALE = (0.2, 0.2, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 100.0)
+#: Output scales: cart force N (2), hip force N (3); the rod change is tanh-bounded.
+BALANCE_OUT_SCALE = (100.0, 100.0, 100.0, 100.0, 100.0)
+PRESET_LABELS = ("weak", "medium", "strong")
+
+
+class BalanceLSTM(nn.Module):
+    """The artist self-force, one step in the balance frame (``physics.self_frame``):
+    features (B, 9), h, c (B, H) → outputs (B, 6) ``[F_cart (2) N, F_hip (3) N, Δl m]``,
+    h, c. Starts as physics only (zero output)."""
+
+    def __init__(self, hidden: int = 128):
+        super().__init__()
+        self.hidden = hidden
+        self.cell = nn.LSTMCell(9, hidden)
+        self.head = mlp([hidden, hidden, 6])
+        _zero_last(self.head)
+        self.register_buffer("in_scale", torch.tensor(BALANCE_SCALE))
+        self.register_buffer("out_scale", torch.tensor(BALANCE_OUT_SCALE))
+
+    def forward(self, features, h, c):
+        h, c = self.cell(features / self.in_scale, (h, c))
+        raw = self.head(h)
+        force = raw[:, :5] * self.out_scale
+        delta = K.ROD_STEP_MAX * torch.tanh(raw[:, 5:6])
+        return torch.cat([force, delta], dim=-1), h, c
+
+
+class ArtistNets(nn.Module):
+    """The learned parts of artist scenes: the balance-frame LSTM, friction μ, and the
+    force level (N) of each push preset, learned with them (``train_artist``)."""
+
+    def __init__(self, hidden: int = 128, preset_init=(150.0, 200.0, 250.0)):
+        super().__init__()
+        self.self_force = BalanceLSTM(hidden)
+        self.log_mu = nn.Parameter(torch.tensor(math.log(K.FRICTION)))
+        self.log_preset = nn.Parameter(torch.log(torch.tensor(preset_init)))
+
+    def mu(self):
+        return torch.exp(self.log_mu)
+
+    def presets(self) -> dict[str, float]:
+        """Preset label → force level (N)."""
+        values = torch.exp(self.log_preset).detach().tolist()
+        return dict(zip(PRESET_LABELS, values, strict=True))
+
+
+class TorchArtistForces:
+    """``LearnedForces`` of ``ArtistNets`` (physics with ``balance_frame=True``)."""
+
+    def __init__(self, nets: ArtistNets):
+        self.nets = nets
+
+    def initial_hidden(self, like, batch):
+        rows = math.prod(batch)
+        z = like.new_zeros((rows, self.nets.self_force.hidden))
+        return (z, z)
+
+    def self_force(self, features, hidden):
+        shape = features.shape[:-1]
+        out, h, c = self.nets.self_force(features.reshape(-1, 9), *hidden)
+        return out.reshape(*shape, 6), (h, c)
+
+    def rod_delta(self, features):
+        raise NotImplementedError("the artist network gives the rod change with the force")
+
+    def interaction(self, features):
+        raise NotImplementedError("artist scenes use no learned interaction")
+
+    def friction_coefficient(self):
+        return self.nets.mu()

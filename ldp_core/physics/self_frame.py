@@ -1,0 +1,98 @@
+"""The balance frame of the artist self-force: learned balance that turns with the push.
+
+The artist self-force (``PhysicsConfig.balance_frame``) is a network that sees each
+person's pendulum in the **balance frame**: the horizontal frame whose x axis points where
+the body falls to — the offset of the capture point (extrapolated centre of mass, Hof
+2008) from where it is when the person stands,
+
+    u = (p_xy + v_hip,xy / ω₀) − p₀,xy,   ω₀ = √(g / l),
+
+with ``p = hip − cart`` the rod vector and ``p₀`` its value in the standing pose. The
+features are Cartesian vectors turned into that frame, the network answers with Cartesian
+forces in it (a horizontal force on the cart, a 3-D force on the point mass, and the rod's
+length change), and those are turned back. Turning a person's whole motion about the
+vertical therefore turns the learned force with it, exactly (rotation equivariance by
+construction): a push from the side gets the reaction of a push from behind, along the
+push. Trained on pushes from behind, this is the only way the side and front get a
+reaction at all (the data has none).
+
+The frame is ``(cos α, sin α) = u / √(|u|² + ε²)``: the rotation fades to zero for
+perturbations well below ε = ``FRAME_EPS`` m, so the learned force fades smoothly to
+nothing there (the PD balance holds small sways) and is continuous everywhere, with no
+division by zero.
+
+Features (..., 9), in the balance frame: ``[p_x, p_y, p_z, ẋ_c, ẏ_c, v_x, v_y, v_z, M]``
+— rod vector (m), cart velocity (m/s), hip velocity relative to the cart (m/s), mass (kg).
+Network outputs (..., 6) in the balance frame: ``[F_cart,x, F_cart,y, F_hip,x, F_hip,y,
+F_hip,z, Δl]`` (N, m per step). Works on numpy and torch.
+"""
+
+from __future__ import annotations
+
+from .backend import namespace
+from .forces import push_to_generalized
+from .mapping import rod_direction
+
+G = 9.81
+FRAME_EPS = 0.02  # m: capture-point offset below which the learned force fades out
+NUM_FEATURES = 9
+NUM_OUTPUTS = 6
+
+
+def rod_kinematics(q, qd, rod):
+    """Rod vector p = hip − cart (..., 3) m and the hip's velocity relative to the cart
+    (..., 3) m/s from q, qd (..., 4) and rod (...) m (``l̇`` neglected, as in the dynamics)."""
+    xp = namespace(q, qd)
+    th, ph, thd, phd = q[..., 2], q[..., 3], qd[..., 2], qd[..., 3]
+    st, ct, sp, cp = xp.sin(th), xp.cos(th), xp.sin(ph), xp.cos(ph)
+    p = rod[..., None] * rod_direction(th, ph)
+    d_th = xp.stack([ct, st * sp, -st * cp], axis=-1)
+    d_ph = xp.stack([0 * ct, -ct * cp, -ct * sp], axis=-1)
+    v = rod[..., None] * (d_th * thd[..., None] + d_ph * phd[..., None])
+    return p, v
+
+
+def balance_frame(q, qd, rod, q_rest, rod_rest):
+    """(cos α, sin α) (..., 2) of the balance frame (module docstring), scaled by
+    |u| / √(|u|² + ε²); q_rest, rod_rest: the standing pose (zero velocity)."""
+    xp = namespace(q, qd)
+    p, v = rod_kinematics(q, qd, rod)
+    p0 = rod_rest[..., None] * rod_direction(q_rest[..., 2], q_rest[..., 3])
+    omega = xp.sqrt(G / rod)[..., None]
+    u = p[..., :2] + (qd[..., :2] + v[..., :2]) / omega - p0[..., :2]
+    norm = xp.sqrt(xp.sum(u * u, axis=-1) + FRAME_EPS**2)
+    return u / norm[..., None]
+
+
+def _turn(vec_xy, frame, inverse: bool):
+    """Turn horizontal vectors (..., 2) by the frame's α (back to own axes) or −α."""
+    xp = namespace(vec_xy, frame)
+    c, s = frame[..., 0], frame[..., 1]
+    x, y = vec_xy[..., 0], vec_xy[..., 1]
+    if inverse:
+        return xp.stack([c * x + s * y, -s * x + c * y], axis=-1)
+    return xp.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+
+def balance_features(q, qd, rod, mass, frame):
+    """Network inputs (..., 9) of the state q, qd (..., 4), rod (...) in ``frame``."""
+    xp = namespace(q, qd)
+    p, v = rod_kinematics(q, qd, rod)
+    p_f = _turn(p[..., :2], frame, inverse=True)
+    c_f = _turn(qd[..., :2], frame, inverse=True)
+    v_f = _turn(v[..., :2], frame, inverse=True)
+    return xp.concat(
+        [p_f, p[..., 2:], c_f, v_f, v[..., 2:], mass[..., None] + 0 * p[..., :1]], axis=-1
+    )
+
+
+def balance_force(out, frame, q, rod):
+    """Network outputs (..., 6) in ``frame`` → (generalized force (..., 4) on [x, y, θ, φ]
+    in the person's own axes, Δl (...) m): the cart force plus ``Jᵀ F_hip`` at the hip."""
+    xp = namespace(out, q)
+    f_cart = _turn(out[..., 0:2], frame, inverse=False)
+    f_hip_xy = _turn(out[..., 2:4], frame, inverse=False)
+    f_hip = xp.concat([f_hip_xy, out[..., 4:5]], axis=-1)
+    z = 0 * f_cart[..., 0]
+    q_force = push_to_generalized(f_hip, rod, q)
+    return q_force + xp.stack([f_cart[..., 0], f_cart[..., 1], z, z], axis=-1), out[..., 5]

@@ -1,0 +1,305 @@
+"""Training of the artist self-force: the learned reaction of artist scenes.
+
+Artist scenes push people with external forces *added* to their own (``ldp predict``),
+not with the dataset's inverse-dynamics rows that replace them. This stage trains the
+balance-frame LSTM (``physics.self_frame``, ``ipm_model.ArtistNets``) for exactly that
+formulation, on the single-person fit trials, in the artist protocol itself:
+
+* every trial becomes an artist scene — its frame-0 pose standing still (zero velocity),
+  its mass, a push from behind (+x) at 1.3 m above the floor from frame 0 for the trial's
+  push duration, at the **force level of the trial's label**, a parameter learned with the
+  network (``ArtistNets.log_preset``; the presets of ``ldp_core/assets/presets.json``);
+* the rollout runs ``extra_steps`` past the recording's end; inside the recording the loss
+  is the IPM loss of ``train_ipm`` (L1 on the state, its rates and the hip point); past it
+  no data exists and a physical prior takes over: people come to rest — the cart and hip
+  speeds and the lean away from the standing lean are penalised with a weight that ramps
+  from 0 at the recording's end to ``rest_weight`` over ``rest_ramp`` steps, so the motion
+  runs on (people are still walking at 1 m/s when the recordings stop) and then stops.
+
+The checkpoint kept is the one with the best validation score: hipADE of the artist
+protocol over the validation trials' recordings plus the mean hip speed over the last
+second of the extended rollout (a model that does not stop is not a candidate).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..physics.inputs import batch_trials
+from ..physics.mapping import pendulum_to_hip
+from ..physics.rollout import PhysicsConfig, rollout
+from ..physics.self_frame import rod_kinematics
+from .ipm_model import PRESET_LABELS, ArtistNets, TorchArtistForces
+
+#: Physics of artist scenes for one person (the group terms are set by the predictor).
+ARTIST_PHYSICS = PhysicsConfig(
+    learned_self_force=True, learned_interaction=False, balance_frame=True
+)
+PUSH_HEIGHT = 1.3  # m above the floor: the protocol's contact point (upper back)
+
+
+@dataclass(frozen=True)
+class ArtistTrainConfig:
+    """Optimisation of the artist stage."""
+
+    hidden: int = 128
+    lr: float = 1e-3
+    preset_lr: float = 2e-2
+    final_lr_fraction: float = 0.1
+    iterations: int = 300
+    extra_steps: int = 180  # 3 s past the longest recording
+    horizons: tuple[int, ...] = (60, 140, 10_000)  # curriculum, capped by the batch length
+    state_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
+    velocity_weights: tuple[float, ...] = (0.1, 0.1, 0.1, 0.03)
+    hip_weight: float = 1.0
+    rest_weight: float = 0.5
+    rest_ramp: int = 90  # steps from the recording's end to full rest weight
+    grad_clip: float = 1.0
+    validate_every: int = 20
+    seed: int = 0
+    physics: PhysicsConfig = field(default_factory=lambda: ARTIST_PHYSICS)
+
+    @classmethod
+    def smoke(cls) -> ArtistTrainConfig:
+        return cls(hidden=8, iterations=2, extra_steps=10, horizons=(10_000,), validate_every=1)
+
+
+class ArtistBatch:
+    """Artist-protocol inputs and recorded truth of B single-person trials, torch float32.
+
+    q0, rod0, mass, height: (B, 1, ...) as in ``RolloutInput``; label: (B,) preset index;
+    active: (B, 1, S) 1 while the push acts (step t < D); q_true, rod_true: (B, 1, T, 4/…)
+    recorded states padded with the last frame; lengths: (B,) recorded frames; steps: S.
+    """
+
+    def __init__(self, trials, extra_steps: int):
+        tb = batch_trials(trials)
+        t_max = int(max(t.num_frames for t in trials))
+        steps = t_max - 1 + extra_steps
+        b = len(trials)
+
+        def conv(a):
+            return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+        self.inputs = tb.inputs
+        self.q0 = conv(tb.inputs.q0)
+        self.rod0 = conv(tb.inputs.rod0)
+        self.mass = conv(tb.inputs.mass)
+        self.height = conv(tb.cart_height)
+        self.q_true = conv(tb.q_true)
+        self.qd_true = conv(tb.qd_true)
+        self.rod_true = conv(tb.rod_true)
+        self.lengths = torch.as_tensor(tb.lengths)
+        self.label = torch.as_tensor(
+            [PRESET_LABELS.index(t.push_label or "medium") for t in trials]
+        )
+        active = np.zeros((b, 1, steps))
+        for i, t in enumerate(trials):
+            active[i, 0, : min(t.push.shape[0], steps)] = 1.0
+        self.active = conv(active)
+        self.steps = steps
+        self.t_max = t_max
+
+
+def artist_rollout(nets: ArtistNets, batch: ArtistBatch, steps: int, physics: PhysicsConfig):
+    """Roll the batch's artist scenes ``steps`` steps with the presets of ``nets``."""
+    from ..physics.rollout import RolloutInput
+
+    force = torch.exp(nets.log_preset)[batch.label]  # (B,)
+    active = batch.active[..., :steps]
+    push_force = torch.zeros((*active.shape, 3))
+    push_force = push_force + torch.stack(
+        [force[:, None, None] * active, 0 * active, 0 * active], dim=-1
+    )
+    distance = (PUSH_HEIGHT - batch.height)[..., None].clamp(min=0.05) + 0 * active
+    b = batch.q0.shape[0]
+    zeros = torch.zeros((b, 1, steps, 4))
+    inp = RolloutInput(
+        q0=batch.q0,
+        qd0=0 * batch.q0,
+        rod0=batch.rod0,
+        mass=batch.mass,
+        push=zeros,
+        replace=zeros[..., 0],
+        present=torch.ones((b, 1)),
+        push_force=push_force,
+        push_distance=distance,
+    )
+    return rollout(inp, steps, TorchArtistForces(nets), physics)
+
+
+def _hip_speed(q, qd, rod):
+    """Horizontal hip speed (B, N, T) m/s of states q, qd (B, N, T, 4)."""
+    _, v = rod_kinematics(q, qd, rod)
+    return torch.linalg.norm(qd[..., :2] + v[..., :2], dim=-1)
+
+
+def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistTrainConfig):
+    """(loss, hip error m) of the artist rollouts over ``horizon`` steps (module docstring)."""
+    steps = min(horizon, batch.steps)
+    out = artist_rollout(nets, batch, steps, cfg.physics)
+    t = torch.arange(steps + 1)
+    recorded = (t[None, :] < batch.lengths[:, None]) & (t[None, :] > 0)  # (B, T)
+    recorded = recorded[:, None, :].float()
+    tt = min(steps + 1, batch.t_max)
+    q_t = batch.q_true[:, :, :tt]
+    qd_t = batch.qd_true[:, :, :tt]
+    sw, vw = torch.tensor(cfg.state_weights), torch.tensor(cfg.velocity_weights)
+    per = (torch.abs(out.q[:, :, :tt] - q_t) * sw).sum(-1)
+    per = per + (torch.abs(out.qd[:, :, :tt] - qd_t) * vw).sum(-1)
+    h = batch.height[..., None]
+    hip = pendulum_to_hip(out.q[:, :, :tt], out.rod[:, :, :tt], h)
+    hip_t = pendulum_to_hip(q_t, batch.rod_true[:, :, :tt], h)
+    per = per + cfg.hip_weight * torch.abs(hip - hip_t).sum(-1)
+    mask = recorded[..., :tt]
+    data = (per * mask).sum() / mask.sum().clamp(min=1.0)
+    hip_err = (torch.linalg.norm(hip - hip_t, dim=-1) * mask).sum() / mask.sum().clamp(min=1.0)
+    past = (t[None, :] - batch.lengths[:, None] + 1).float() / cfg.rest_ramp
+    ramp = past.clamp(0.0, 1.0)[:, None, :]  # (B, 1, T)
+    speed = _hip_speed(out.q, out.qd, out.rod)
+    lean = torch.abs(out.q[..., 2:] - batch.q0[..., None, 2:]).sum(-1)
+    cart = torch.linalg.norm(out.qd[..., :2], dim=-1)
+    rest = speed + cart + lean + 0.1 * torch.abs(out.qd[..., 2:]).sum(-1)
+    rest_term = (ramp * rest).sum() / ramp.gt(0).float().sum().clamp(min=1.0)
+    return data + cfg.rest_weight * rest_term, hip_err
+
+
+@torch.no_grad()
+def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConfig) -> dict:
+    """hipADE (m) over the recordings, hip travel error at their ends (m), and the mean hip
+    speed (m/s) over the last second of the extended rollout (``extra_steps`` ≥ 60)."""
+    out = artist_rollout(nets, batch, batch.steps, cfg.physics)
+    tt = batch.t_max
+    h = batch.height[..., None]
+    hip = pendulum_to_hip(out.q[:, :, :tt], out.rod[:, :, :tt], h)
+    hip_t = pendulum_to_hip(batch.q_true[:, :, :tt], batch.rod_true[:, :, :tt], h)
+    t = torch.arange(tt)
+    mask = ((t[None, :] < batch.lengths[:, None]) & (t[None, :] > 0))[:, None, :].float()
+    err = torch.linalg.norm(hip - hip_t, dim=-1)
+    ade = float((err * mask).sum() / mask.sum())
+    last = (batch.lengths - 1).long()
+    idx = last[:, None, None, None].expand(-1, 1, 1, 3)
+    end_pred = hip.gather(2, idx)[:, 0, 0, :2] - hip[:, 0, 0, :2]
+    end_true = hip_t.gather(2, idx)[:, 0, 0, :2] - hip_t[:, 0, 0, :2]
+    travel_pred = torch.linalg.norm(end_pred, dim=-1)
+    travel_true = torch.linalg.norm(end_true, dim=-1)
+    speed = _hip_speed(out.q, out.qd, out.rod)
+    tail = float(speed[..., -60:].mean()) if batch.steps >= 60 else 0.0
+    return {
+        "hip_ade": ade,
+        "travel_pred": float(travel_pred.mean()),
+        "travel_true": float(travel_true.mean()),
+        "end_speed": tail,
+        "score": ade + tail,
+    }
+
+
+def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=print,
+                 nets: ArtistNets | None = None) -> tuple[ArtistNets, dict]:  # fmt: skip
+    """Train ``ArtistNets`` on single-person ``fit`` trials (module docstring); keep the
+    best validation checkpoint. Returns (nets, history)."""
+    torch.manual_seed(cfg.seed)
+    nets = nets if nets is not None else ArtistNets(cfg.hidden)
+    net_params = [p for n, p in nets.named_parameters() if n != "log_preset"]
+    opt = torch.optim.AdamW(
+        [{"params": net_params, "lr": cfg.lr}, {"params": [nets.log_preset], "lr": cfg.preset_lr}],
+        weight_decay=0.0,
+    )
+    decay = torch.optim.lr_scheduler.LinearLR(
+        opt, 1.0, cfg.final_lr_fraction, total_iters=max(cfg.iterations, 1)
+    )
+    train_batch = ArtistBatch(fit, cfg.extra_steps)
+    val_batch = ArtistBatch(val, max(cfg.extra_steps, 60))
+    v = artist_validation(nets, val_batch, cfg)
+    best = (v["score"], 0, copy.deepcopy(nets.state_dict()), v)
+    log(f"[artist] start: validation {_fmt(v)}")
+    history: dict = {"val": [(0, v)], "loss": []}
+    start = time.time()
+    for it in range(1, cfg.iterations + 1):
+        k = min(len(cfg.horizons) - 1, (it - 1) * len(cfg.horizons) // max(cfg.iterations, 1))
+        loss, hip = artist_loss(nets, train_batch, cfg.horizons[k], cfg)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(list(nets.parameters()), cfg.grad_clip)
+        opt.step()
+        decay.step()
+        history["loss"].append(float(loss.detach()))
+        if it % cfg.validate_every == 0 or it == cfg.iterations:
+            v = artist_validation(nets, val_batch, cfg)
+            history["val"].append((it, v))
+            if v["score"] < best[0]:
+                best = (v["score"], it, copy.deepcopy(nets.state_dict()), v)
+            presets = ", ".join(f"{k} {f:.0f}" for k, f in nets.presets().items())
+            log(
+                f"[artist] it {it}/{cfg.iterations} loss {history['loss'][-1]:.4f} "
+                f"train hip {float(hip.detach()):.4f} val {_fmt(v)} presets N: {presets} "
+                f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
+            )
+    nets.load_state_dict(best[2])
+    history.update(best_iteration=best[1], best=best[3], seconds=time.time() - start,
+                   presets_N=nets.presets(), friction_mu=float(nets.mu()))  # fmt: skip
+    return nets, history
+
+
+def _fmt(v: dict) -> str:
+    return (
+        f"hipADE {v['hip_ade']:.4f} travel {v['travel_pred']:.3f}/{v['travel_true']:.3f} m "
+        f"end speed {v['end_speed']:.3f} m/s"
+    )
+
+
+def add_to_model_set(data_dir, model_dir, cfg: ArtistTrainConfig = ArtistTrainConfig(),
+                     log=print, limit_trials: int | None = None) -> dict:  # fmt: skip
+    """Train the artist stage on the single-person fit trials of the set's data and add it
+    to the model set in ``model_dir`` (``export_ipm.add_artist_stage``). Returns the
+    history (JSON-able)."""
+    from dataclasses import asdict
+
+    from ..data import load_trials, resolve_data_dir
+    from .export_ipm import add_artist_stage
+    from .splits import carve_validation
+
+    data_dir = resolve_data_dir(data_dir)
+    fit, val = carve_validation(load_trials(data_dir, "single", "train"))
+    if limit_trials is not None:
+        fit, val = fit[:limit_trials], val[:limit_trials]
+    log(f"[artist] {len(fit)} fit / {len(val)} validation single-person trials")
+    nets, history = train_artist(fit, val, cfg, log=log)
+    settings = {k: v for k, v in asdict(cfg).items() if k != "physics"}
+    add_artist_stage(Path(model_dir), nets, settings, cfg.physics)
+    log(f"[artist] added to {model_dir}: presets N {nets.presets()}")
+    return {k: v for k, v in history.items() if k != "loss"}
+
+
+def main(argv=None) -> int:
+    """``python -m ldp_core.training.train_artist --model-dir DIR``: train the artist stage
+    and add it to an existing model set (the set's manifest is rewritten)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m ldp_core.training.train_artist",
+        description="Train the artist self-force (the learned reaction of artist scenes) and "
+        "add it to an existing model folder.",
+    )
+    parser.add_argument("--model-dir", required=True, help="model folder to extend (ldp.json)")
+    parser.add_argument("--data", default=None, help="FZJ Push folder (default: LDP_DATA or "
+                        "../shared/data/fzj_push)")  # fmt: skip
+    parser.add_argument("--iterations", type=int, default=ArtistTrainConfig.iterations,
+                        help="optimisation steps (default %(default)s)")  # fmt: skip
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    cfg = ArtistTrainConfig(iterations=args.iterations, seed=args.seed)
+    add_to_model_set(args.data, args.model_dir, cfg)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,98 @@
+"""The artist stage: the balance-frame self-force in torch and onnxruntime, its training
+and its place in a model set."""
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from ldp_core.errors import ModelError  # noqa: E402
+from ldp_core.physics.rollout import RolloutInput, rollout  # noqa: E402
+from ldp_core.runtime.ipm_forces import OnnxLearnedForces  # noqa: E402
+from ldp_core.runtime.model_set import read_model_set  # noqa: E402
+from ldp_core.training.export_ipm import export_artist  # noqa: E402
+from ldp_core.training.ipm_model import ArtistNets, TorchArtistForces  # noqa: E402
+from ldp_core.training.train_artist import ARTIST_PHYSICS  # noqa: E402
+
+pytestmark = [pytest.mark.torch]
+
+
+def random_artist(seed=0, hidden=16):
+    torch.manual_seed(seed)
+    nets = ArtistNets(hidden)
+    for p in nets.self_force.parameters():
+        torch.nn.init.normal_(p, std=0.2)
+    return nets
+
+
+def artist_input(lib, steps=90, push=True, n=1):
+    q0 = np.zeros((1, n, 4))
+    q0[..., 0] = -0.6 * np.arange(n)
+    q0[..., 2] = 0.05
+    force = np.zeros((1, n, steps, 3))
+    if push:
+        force[:, 0, :10] = [200.0, 80.0, 0.0]
+    arrays = dict(q0=q0, qd0=0 * q0, rod0=np.full((1, n), 0.95), mass=np.full((1, n), 75.0),
+                  push=np.zeros((1, n, steps, 4)), replace=np.zeros((1, n, steps)),
+                  present=np.ones((1, n)), push_force=force,
+                  push_distance=np.full((1, n, steps), 0.4))  # fmt: skip
+    if lib == "torch":
+        arrays = {k: torch.tensor(v, dtype=torch.float64) for k, v in arrays.items()}
+    return RolloutInput(**arrays)
+
+
+def test_unpushed_person_stays_exactly_still_with_any_network():
+    nets = random_artist().double()
+    with torch.no_grad():
+        out = rollout(artist_input("torch", push=False), 90, TorchArtistForces(nets),
+                      ARTIST_PHYSICS)  # fmt: skip
+    q0 = torch.tensor(artist_input("numpy", push=False).q0)
+    assert float((out.q - q0[:, :, None]).abs().max()) < 1e-12
+    assert float((out.rod - 0.95).abs().max()) < 1e-12
+
+
+def test_gradients_reach_the_network_and_are_finite():
+    nets = random_artist().double()
+    out = rollout(artist_input("torch"), 90, TorchArtistForces(nets), ARTIST_PHYSICS)
+    out.q[..., -1, :2].sum().backward()
+    grads = [p.grad for p in nets.self_force.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+    assert sum(float(g.abs().sum()) for g in grads) > 1e-6
+
+
+def test_onnx_rollout_matches_torch(tmp_path):
+    nets = random_artist(1)
+    export_artist(nets, tmp_path, {"data_hash": "test"})
+    sidecar = json.loads((tmp_path / "ipm_artist_self_force.json").read_text())
+    assert set(sidecar["meta"]["presets_N"]) == {"weak", "medium", "strong"}
+    mu = float(nets.mu().detach())
+    forces = OnnxLearnedForces.load(tmp_path, "ipm_artist", mu, ("self_force",))
+    ours = rollout(artist_input("numpy"), 90, forces, ARTIST_PHYSICS)
+    with torch.no_grad():
+        ref = rollout(artist_input("torch"), 90, TorchArtistForces(nets.double()), ARTIST_PHYSICS)
+    gap = np.abs(ours.q[..., :2] - ref.q[..., :2].numpy()).max()
+    assert gap < 1e-3
+    assert np.abs(ours.q[0, 0, -1, :2]).max() > 0.01  # the push moved the person
+
+
+def test_model_set_with_artist_stage_is_checked(tmp_path, data_dir):
+    """A set extended by the artist stage loads; edited presets are refused."""
+    import shutil
+
+    from ldp_core.predict import Predictor
+    from ldp_core.training.train_artist import ArtistTrainConfig, add_to_model_set
+
+    shutil.copytree("models", tmp_path / "m", ignore=shutil.ignore_patterns("fraction_25"))
+    add_to_model_set(data_dir, tmp_path / "m", ArtistTrainConfig.smoke(), log=lambda m: None,
+                     limit_trials=2)  # fmt: skip
+    predictor = Predictor(tmp_path / "m")
+    assert predictor.has_artist_stage and set(predictor.presets()["force_N"]) == {
+        "weak", "medium", "strong"}  # fmt: skip
+    manifest_path = tmp_path / "m" / "ldp.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest["ipm"]["artist"]["presets_N"]["strong"] = 9999.0
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(ModelError, match="changed after it was written"):
+        read_model_set(tmp_path / "m")

@@ -36,7 +36,6 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -47,8 +46,7 @@ from .kinematics import motion_positions
 from .physics.frames import heading_from_pose, rotate_xy, state_in_frame
 from .physics.mapping import pendulum_to_hip, skeleton_to_pendulum
 from .physics.rollout import COMPONENTS, RolloutInput, rollout
-from .rotations import interpolate_rotations
-from .runtime.foot_contact import FootContactConfig, clean_motion
+from .runtime.body_stage import BodyConfig, BodyInput, BodyStage
 from .runtime.predictor import LDPPredictor
 from .scene import Push, Scene
 from .skeleton import FPS
@@ -67,11 +65,6 @@ ARTIST_SWITCHES = {
     "gate_torques": True,
     "contact": True,
 }
-
-
-#: Foot-contact cleanup of artist scenes: the IK may stretch a leg fully (the default
-#: 0.999 bends a straight standing leg by ~1 cm, so bystanders' knees would move).
-ARTIST_FOOT_CONTACT = FootContactConfig(max_reach=1.0)
 
 
 class Cancelled(LDPError):
@@ -279,10 +272,12 @@ class Predictor:
     """Loads a model set once and predicts scenes (see the module docstring).
 
     model_dir: a folder with ``ldp.json`` (None = the shipped ``models/``); foot_contact:
-    plant the feet during ground contacts after restoration (on by default); threads:
-    worker threads for the body (restoration, foot contact, resampling) of groups of people
-    (1 = all in the calling thread). The output does not depend on ``threads``: each person's
-    body depends on their own pendulum only, and the networks' rows on their own inputs.
+    the feet of the body stage (artist scenes: capture-point steps and settling; dataset
+    protocol: the contact cleanup; on by default); threads: worker threads for the body
+    stage (``runtime.body_stage``: restoration, feet, settling, resampling) of groups of
+    people (1 = all in the calling thread). The output does not depend on ``threads``: each
+    person's body depends on their own pendulum only, and the networks' rows on their own
+    inputs.
     ``last_timings`` holds the seconds spent per stage by the last prediction.
     """
 
@@ -293,6 +288,7 @@ class Predictor:
         self.core = LDPPredictor(self.model_dir, foot_contact=foot_contact)
         self.foot_contact = bool(foot_contact)
         self.threads = threads
+        self.body = BodyStage(self.core.restorer, BodyConfig(feet=self.foot_contact), threads)
         self.last_timings: dict[str, float] = {}
         manifest = json.dumps(self.core.manifest, sort_keys=True).encode()
         self.model_id = hashlib.sha256(manifest).hexdigest()[:16]
@@ -392,74 +388,32 @@ class Predictor:
 
     def restore_people(self, scene, q_local, qd_local, rod, q_world, cart_height, protocol):
         """The bodies of ``scene``'s people from their pendulums, exactly as ``predict`` makes
-        them (restoration, foot contact, resampling): q_local, qd_local (N, S+1, 4) in each
-        person's own frame, rod (N, S+1) m, q_world (N, S+1, 4), cart_height (N,) m → one
-        ``Motion`` per person. A scene that holds only some of the people restores those
-        (a body depends on its own pendulum only; the Ray engine restores in batches)."""
+        them (``runtime.body_stage``): q_local, qd_local (N, S+1, 4) in each person's own
+        frame (unused: the stage works in world axes), rod (N, S+1) m, q_world (N, S+1, 4),
+        cart_height (N,) m → one ``Motion`` per person. A scene that holds only some of the
+        people restores those (a body depends on its own pendulum only; the Ray engine
+        restores in batches)."""
         built = (None, None, cart_height, protocol)
         out = (q_local, qd_local, rod, None, q_world, None)
         return self._bodies([scene], [built], [out], lambda _: None)[0]
 
     def _bodies(self, scenes, inputs, outs, report_fraction) -> list[list[Motion]]:
-        """Restored, foot-cleaned, resampled motions of every person of every scene, in
-        groups of at most ``BODY_GROUP`` people (one network call per group and frame;
-        the groups run on ``threads`` threads)."""
-        people = []  # (scene index, person index)
-        for i, scene in enumerate(scenes):
-            people += [(i, k) for k in range(len(scene.people))]
+        """The body stage of every person of every scene; ``report_fraction(k)`` with k in
+        [0, frames − 1] as it goes (every restored frame of a group)."""
+        people = [
+            BodyInput(
+                person.pose, out[4][k], out[2][k], built[2][k], built[3], scene.fps, scene.frames
+            )
+            for scene, built, out in zip(scenes, inputs, outs, strict=True)
+            for k, person in enumerate(scene.people)
+        ]
         frames = max(out[0].shape[1] for out in outs)
-        size = min(BODY_GROUP, -(-len(people) // self.threads))
-        groups = [people[a : a + size] for a in range(0, len(people), size)]
-
-        def body(group):
-            first = [scenes[i].people[k].pose for i, k in group]
-
-            def series(part):
-                return np.stack([_hold(outs[i][part][k], frames) for i, k in group])
-
-            q, qd, rod, q_world = series(0), series(1), series(2), series(4)
-            height = np.array([inputs[i][2][k] for i, k in group])
-            activity = body_activity(q, qd, rod)
-            for j, (i, _) in enumerate(group):
-                if inputs[i][3]:  # dataset protocol: the restoration as trained
-                    activity[j] = 1.0
-            restored = self.core.restorer.restore(first, q_world, rod, height, activity=activity)
-            result = []
-            for (i, _), motion in zip(group, restored, strict=True):
-                scene, protocol = scenes[i], inputs[i][3]
-                motion = _trim(motion, outs[i][0].shape[1])
-                if self.foot_contact:
-                    motion = clean_motion(motion, None if protocol else ARTIST_FOOT_CONTACT)
-                result.append(resample(motion, scene.fps, scene.frames))
-            return result
-
-        motions: list[list[Motion]] = [[] for _ in scenes]
-        finished = 0
-        with ThreadPoolExecutor(self.threads) if self.threads > 1 else _Inline() as pool:
-            for group, result in zip(groups, pool.map(body, groups), strict=True):
-                for (i, _), motion in zip(group, result, strict=True):
-                    motions[i].append(motion)
-                finished += len(group)
-                report_fraction((frames - 1) * finished // len(people))
-        return motions
-
-
-#: Most people whose bodies are restored in one batch: large enough that the networks
-#: run at full speed, small enough that the transient copies stay small at 10,000 people.
-BODY_GROUP = 1024
-
-
-class _Inline:
-    """A stand-in for a one-thread executor: ``map`` runs in the calling thread, lazily."""
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def map(self, fn, items):
-        return (fn(item) for item in items)
+        motions = self.body.run(people, lambda f: report_fraction(int((frames - 1) * f)))
+        result, start = [], 0
+        for scene in scenes:
+            result.append(motions[start : start + len(scene.people)])
+            start += len(scene.people)
+        return result
 
 
 def _join_inputs(parts: list[RolloutInput]) -> tuple[RolloutInput, list[tuple[int, int]]]:
@@ -497,56 +451,3 @@ def _scene_output(out, a: int, b: int, steps: int, heading: np.ndarray):
     for name in COMPONENTS:
         forces.setdefault(name, np.zeros((n, 0, 4)))
     return q_local, qd_local, out.rod[0, a:b, : steps + 1], forces, q, qd
-
-
-def _hold(x: np.ndarray, frames: int) -> np.ndarray:
-    """A per-step series (T, ...) held at its last value up to ``frames``."""
-    if x.shape[0] >= frames:
-        return x
-    return np.concatenate([x, np.repeat(x[-1:], frames - x.shape[0], axis=0)])
-
-
-def _trim(motion: Motion, frames: int) -> Motion:
-    if motion.num_frames == frames:
-        return motion
-    return Motion(motion.offsets, motion.root_positions[:frames], motion.rotations[:frames],
-                  frame_time=motion.frame_time)  # fmt: skip
-
-
-#: Pendulum speeds at which the restored body moves fully (artist scenes): cart speed m/s,
-#: lean rate rad/s. Below them the body's own motion fades out, so a person at rest stands.
-ACTIVE_CART_SPEED = 0.15
-ACTIVE_LEAN_RATE = 0.3
-
-
-def body_activity(q, qd, rod) -> np.ndarray:
-    """How much the restored body may move per 60 Hz frame (N, T) in [0, 1], from the
-    pendulum: 0 before the pendulum first moves (the first pose is kept exactly), then
-    ``min(1, max(|cart velocity| / 0.15 m/s, |lean rate| / 0.3 rad/s))``."""
-    cart_v = np.linalg.norm(qd[..., :2], axis=-1)
-    lean = np.max(np.abs(qd[..., 2:]), axis=-1)
-    act = np.clip(np.maximum(cart_v / ACTIVE_CART_SPEED, lean / ACTIVE_LEAN_RATE), 0.0, 1.0)
-    moved = np.any(np.abs(q - q[:, :1]) > 1e-9, axis=-1) | (np.abs(rod - rod[:, :1]) > 1e-9)
-    act[~np.logical_or.accumulate(moved, axis=1)] = 0.0
-    return act
-
-
-def resample(motion: Motion, fps: int, frames: int) -> Motion:
-    """A 60 Hz motion sampled at ``fps`` for ``frames`` frames (frame k at k / fps s)."""
-    pos = np.arange(frames) * FPS / fps
-    lo = np.floor(pos + 1e-9).astype(int)
-    lo = np.clip(lo, 0, motion.num_frames - 1)
-    hi = np.clip(lo + 1, 0, motion.num_frames - 1)
-    w = np.clip(pos - lo, 0.0, 1.0)
-    exact = w < 1e-9
-    root = np.where(exact[:, None], motion.root_positions[lo],
-                    (1 - w[:, None]) * motion.root_positions[lo] + w[:, None] * motion.root_positions[hi])  # fmt: skip # noqa: E501
-    rot = motion.rotations[lo].copy()
-    if not exact.all():
-        idx = np.flatnonzero(~exact)
-        rot[idx] = interpolate_rotations(
-            motion.rotations[lo[idx]],
-            motion.rotations[hi[idx]],
-            np.broadcast_to(w[idx, None], (idx.size, rot.shape[1])),
-        )
-    return Motion(motion.offsets, root, rot, frame_time=1.0 / fps)

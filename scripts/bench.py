@@ -93,6 +93,7 @@ class _Clock:
 
 def _instrument(predictor, clock: _Clock) -> None:
     import ldp_core.predict as predict_module
+    import ldp_core.runtime.body_stage as body_stage
 
     for forces in predictor.core.forces.values():
         for part in IPM_NETWORKS:
@@ -101,7 +102,8 @@ def _instrument(predictor, clock: _Clock) -> None:
     for role, model in predictor.core.restorer.models.items():
         model.run = clock.wrap(role, model.run)
     predict_module.rollout = clock.wrap("rollout", predict_module.rollout)
-    predict_module.clean_motion = clock.wrap("foot_contact", predict_module.clean_motion)
+    for name in ("clean_motion", "place_feet"):  # the feet of the body stage
+        setattr(body_stage, name, clock.wrap("foot_contact", getattr(body_stage, name)))
     restorer = predictor.core.restorer
     restorer.restore = clock.wrap("restore", restorer.restore)
 

@@ -218,6 +218,49 @@ def two_bone_ik(
     return new_knee, new_ankle
 
 
+def solve_leg(
+    rot: np.ndarray,
+    pos: np.ndarray,
+    glob: np.ndarray,
+    leg: tuple[int, int, int, int],
+    idx: np.ndarray,
+    ankle_target: np.ndarray,
+    toe_target: np.ndarray,
+    pole: np.ndarray,
+    thigh: float,
+    shin: float,
+    max_reach: float = 0.999,
+    rotate_ankle: bool = True,
+) -> None:
+    """Turn one leg so that its ankle reaches ``ankle_target`` and its toe points at
+    ``toe_target`` (``(F, 3)`` m) on frames ``idx`` (``(F,)``): analytic two-bone IK with
+    the knee in the plane of the hip, the target and ``pole`` (``(F, 3)``, a point the knee
+    bends towards), then shortest-arc turns of the thigh, the shin and the foot. Writes the
+    local rotations of the leg's hip, knee and ankle into ``rot`` (``(T, 22, 3, 3)``) in
+    place; ``pos`` (``(T, 22, 3)``) and ``glob`` (``(T, 22, 3, 3)``) are the motion's
+    positions and global rotations before the change (read only). Bone lengths stay exact.
+    """
+    hip_j, knee_j, ankle_j, toe_j = leg
+    p = pos[idx]
+    hip, knee, ankle, toe = p[:, hip_j], p[:, knee_j], p[:, ankle_j], p[:, toe_j]
+    facing = glob[idx, HIP, :, 0]
+    new_knee, new_ankle = two_bone_ik(hip, pole, ankle_target, thigh, shin, facing, max_reach)
+    g = glob[idx]
+    r1 = rotation_between(knee - hip, new_knee - hip)
+    g_hip = r1 @ g[:, hip_j]
+    shin_dir = (r1 @ (ankle - knee)[..., None])[..., 0]
+    r2 = rotation_between(shin_dir, new_ankle - new_knee)
+    g_knee = r2 @ r1 @ g[:, knee_j]
+    g_ankle = r2 @ r1 @ g[:, ankle_j]
+    if rotate_ankle:
+        foot_dir = (r2 @ r1 @ (toe - ankle)[..., None])[..., 0]
+        g_ankle = rotation_between(foot_dir, toe_target - new_ankle) @ g_ankle
+    parent = g[:, HIP]
+    rot[idx, hip_j] = np.swapaxes(parent, -1, -2) @ g_hip
+    rot[idx, knee_j] = np.swapaxes(g_hip, -1, -2) @ g_knee
+    rot[idx, ankle_j] = np.swapaxes(g_knee, -1, -2) @ g_ankle
+
+
 def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion:
     """One motion with its foot contacts planted (see the module docstring)."""
     cfg = cfg or FootContactConfig()
@@ -227,7 +270,6 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
     rot = motion.rotations.copy()
     pos = forward_kinematics(motion.offsets, motion.root_positions, rot)
     glob = global_rotations(rot)
-    facing = glob[:, HIP, :, 0]
     for hip_j, knee_j, ankle_j, toe_j in LEGS:
         contacts = detect_contacts(pos[:, toe_j], cfg)
         if not contacts:
@@ -268,24 +310,9 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
         p = pos[idx]
         ankle_target = p[:, ankle_j] + w * (goal[idx, 0] - p[:, ankle_j])
         toe_target = p[:, toe_j] + w * (goal[idx, 1] - p[:, toe_j])
-        hip, knee, ankle, toe = p[:, hip_j], p[:, knee_j], p[:, ankle_j], p[:, toe_j]
-        new_knee, new_ankle = two_bone_ik(
-            hip, knee, ankle_target, thigh, shin, facing[idx], cfg.max_reach
-        )
-        g = glob[idx]
-        r1 = rotation_between(knee - hip, new_knee - hip)
-        g_hip = r1 @ g[:, hip_j]
-        shin_dir = (r1 @ (ankle - knee)[..., None])[..., 0]
-        r2 = rotation_between(shin_dir, new_ankle - new_knee)
-        g_knee = r2 @ r1 @ g[:, knee_j]
-        g_ankle = r2 @ r1 @ g[:, ankle_j]
-        if cfg.rotate_ankle:
-            foot_dir = (r2 @ r1 @ (toe - ankle)[..., None])[..., 0]
-            g_ankle = rotation_between(foot_dir, toe_target - new_ankle) @ g_ankle
-        parent = g[:, HIP]
-        rot[idx, hip_j] = np.swapaxes(parent, -1, -2) @ g_hip
-        rot[idx, knee_j] = np.swapaxes(g_hip, -1, -2) @ g_knee
-        rot[idx, ankle_j] = np.swapaxes(g_knee, -1, -2) @ g_ankle
+        leg = (hip_j, knee_j, ankle_j, toe_j)
+        solve_leg(rot, pos, glob, leg, idx, ankle_target, toe_target, p[:, knee_j], thigh,
+                  shin, cfg.max_reach, cfg.rotate_ankle)  # fmt: skip
         # The legs are independent chains under the root: the positions of the other leg
         # and the globals used above stay valid.
     return Motion(

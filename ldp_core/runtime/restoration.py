@@ -13,14 +13,13 @@ are exact. Units: metres, radians; +z up; 60 Hz.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from ..bvh import Motion
 from ..errors import ModelError, SceneError
-from ..rotations import interpolate_rotations
 from . import restoration_features as rf
 from .model_files import OnnxModel
 
@@ -36,21 +35,6 @@ _WIDTHS = {
     "lower_next": rf.LOWER_FRAME_DIM,
     "ipm": rf.IPM_DIM,
 }
-
-
-def _damp(before: rf.PoseState, after: rf.PoseState, weight: np.ndarray) -> rf.PoseState:
-    """Apply only ``weight`` (B,) of the step's change of local rotations; the root stays
-    where the step put it (the IPM hip). People with weight 1 keep ``after`` exactly, so a
-    person's motion does not depend on whom else the batch damps."""
-    w = np.broadcast_to(np.clip(weight, 0.0, 1.0)[:, None], before.rotations.shape[:2])
-    rot = interpolate_rotations(before.rotations, after.rotations, w)
-    rot = np.where((w == 1.0)[..., None, None], after.rotations, rot)
-    rot = np.where((w == 0.0)[..., None, None], before.rotations, rot)
-    root = after.positions[:, 0] - after.offsets[:, 0]
-    positions = rf.forward_kinematics(after.offsets, root, rot)
-    positions = np.where((w[:, :1] == 1.0)[..., None], after.positions, positions)
-    return rf.PoseState(rot, positions, before.positions, after.prev_heading, after.offsets,
-                        after.cart_height)  # fmt: skip
 
 
 def _check_set(models: dict[str, OnnxModel]) -> None:
@@ -117,17 +101,15 @@ class Restorer:
         q: np.ndarray,
         rod: np.ndarray,
         cart_height: np.ndarray,
-        activity: np.ndarray | None = None,
+        on_frame: Callable[[int], object] | None = None,
     ) -> list[Motion]:
         """Full-body motions of N people from their first frames and IPM trajectories.
 
         first_frames: N motions, frame 0 of each is used (pose, bone offsets, frame time);
         q: (N, T, 4) ``[x, y, θ, φ]`` (m, rad); rod: (N, T) rod lengths (m); cart_height:
-        (N,) cart heights (m); activity: optional (N, T) weights in [0, 1] of how much of each
-        frame's restored change of the joint rotations is applied (1 = all, as trained; 0 =
-        the body keeps its previous rotations while the hip still follows the IPM) — used
-        by artist scenes so that a body whose pendulum is at rest stands still. Returns N
-        motions of T frames (frame 0 = the given frame).
+        (N,) cart heights (m); on_frame: called with t after frame t is restored (progress;
+        an exception it raises stops the restoration). Returns N motions of T frames
+        (frame 0 = the given frame).
         Raises ``SceneError`` for inconsistent shapes or non-finite values.
         """
         n = len(first_frames)
@@ -159,11 +141,11 @@ class Restorer:
             new = rf.restoration_step(
                 state, q[:, t], rod[:, t], q[:, t + 1], rod[:, t + 1], self.networks
             )
-            if activity is not None and not np.all(activity[:, t + 1] == 1.0):
-                new = _damp(state, new, activity[:, t + 1])
             state = new
             rot_seq[:, t + 1] = state.rotations
             root_seq[:, t + 1] = state.positions[:, 0] - offsets[:, 0]
+            if on_frame is not None:
+                on_frame(t + 1)
         return [
             Motion(m.offsets, root_seq[i], rot_seq[i], frame_time=m.frame_time)
             for i, m in enumerate(first_frames)

@@ -1,0 +1,290 @@
+"""Procedural recovery steps on the pendulum (numpy only): where and when the feet go.
+
+A person's feet are planned from their hip path (the IPM point mass, 60 Hz) with the
+extrapolated centre of mass (Hof 2008, the capture point) ``ξ = x + v / ω``, ``ω = √(g / l)``
+(``x``, ``v``: horizontal hip position and velocity, ``l``: rod length). The base of support
+is the capsule around the segment between the two planted feet's centres (ankle → toe
+midpoints) of radius ``support_radius``. Rules, in continuous time (sub-frame lift-off
+times, so that a slightly different push shifts a step a little instead of a whole frame):
+
+* **Trigger**: once the person has reacted (``reaction_s`` of full-speed motion, ∫ activity
+  dt), a step starts when ξ leaves the base of support; after a landing the next one may
+  start ``double_support_s`` later, again only while ξ is outside.
+* **Stepping foot**: the first step of a series is taken by the foot on the side ξ moves to
+  when it moves sideways (more than ``side_angle_deg`` off the facing axis), else by the
+  trailing foot (the one behind along ξ's direction: the unloaded one); later steps
+  alternate.
+* **Landing**: the foot's centre lands at ξ at the landing time, ``beyond_m`` further along
+  ξ's direction, shifted sideways by the foot's own half stance width, never across the
+  other foot's lateral line (w.r.t. the facing, ``min_gap_m``), and within reach of the hip
+  at landing (allowing the hip to drop by ``max_drop_m``).
+* **Swing**: ``swing_s + swing_per_m · length`` clamped to ``[swing_s, max_swing_s]``;
+  the foot moves on a minimum-jerk profile and is lifted on a ``sin(π·phase)`` bell of up to
+  ``lift_m``; the other foot stays planted (no skating).
+* **Strength**: a step whose ξ only just leaves the support is scaled down smoothly
+  (length and lift ∝ ``smoothstep(excess / ramp_m)``), so there is no threshold whose flip
+  changes the outcome; steps shorter than ``min_step_m`` are not taken.
+* **Settling**: once the hip is calm (slower than ``calm_speed``) or a foot is more than
+  ``comfort_m`` from its home spot while ξ is inside the support, each foot farther than
+  ``home_m`` from its home spot (its offset from the hip in the first pose: under the hip,
+  the person's own stance width) takes a last step there, scaled smoothly the same way.
+
+Units: m, s; world +z up; feet indices 0 = right leg (joints 14–17), 1 = left (18–21).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ..skeleton import ANKLES, FPS, GRAVITY, HIP, TOES
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    """Settings of the step planner (see the module docstring); m, s, degrees."""
+
+    support_radius: float = 0.10  # m: base of support around the feet's centres
+    reaction_s: float = 0.2  # s of full-speed motion before the first step
+    double_support_s: float = 0.08  # s with both feet planted between two steps
+    side_angle_deg: float = 35.0  # ξ more than this off the facing axis: a side-step
+    beyond_m: float = 0.05  # m: the foot lands this far beyond ξ
+    min_gap_m: float = 0.10  # m: least lateral distance between the feet (no crossing)
+    max_drop_m: float = 0.12  # m: how far the hip may drop to reach a long step
+    max_heel_m: float = 0.06  # m: how far a planted heel may rise (pivoting on the toe)
+    reach: float = 0.99  # fraction of thigh + shin a leg may stretch to
+    swing_s: float = 0.30  # s: swing time of the shortest steps
+    swing_per_m: float = 0.35  # s per m of step length
+    max_swing_s: float = 0.50  # s: longest swing
+    lift_m: float = 0.08  # m: highest lift of the foot (long steps)
+    ramp_m: float = 0.04  # m: ξ excess over which a step grows from nothing to full
+    min_step_m: float = 0.005  # m: shorter steps are not taken
+    calm_speed: float = 0.10  # m/s: hip speed below which the feet settle home
+    comfort_m: float = 0.30  # m: a foot this far from its home spot steps there anyway
+    home_m: float = 0.04  # m: a foot nearer its home spot than this stays
+    home_ramp_m: float = 0.08  # m: settling steps grow from nothing to full over this
+    max_steps: int = 40  # per person and shot
+
+
+class Step(NamedTuple):
+    """One planned step: ``foot`` (0 right, 1 left), lift-off and landing times ``t0``,
+    ``t1`` (s from frame 0), ankle xy ``start``/``end`` (m, world), lift (m), ``kind``
+    ('balance' or 'settle')."""
+
+    foot: int
+    t0: float
+    t1: float
+    start: np.ndarray
+    end: np.ndarray
+    lift: float
+    kind: str
+
+
+class FootPlan(NamedTuple):
+    """Planned feet of one person: ankle and toe positions ``(T, 2, 3)`` m (world) per
+    60 Hz frame and the steps."""
+
+    ankles: np.ndarray
+    toes: np.ndarray
+    steps: list[Step]
+
+
+def smoothstep(x):
+    """``3x² − 2x³`` of ``x`` clipped to [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _min_jerk(p):
+    p = np.clip(p, 0.0, 1.0)
+    return p * p * p * (10.0 + p * (-15.0 + 6.0 * p))
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points ``(T, 2)`` from the segment a–b (``(2,)`` each)."""
+    ab = b - a
+    denom = float(ab @ ab)
+    s = np.zeros(len(points)) if denom < 1e-12 else np.clip((points - a) @ ab / denom, 0, 1)
+    return np.linalg.norm(points - (a + s[:, None] * ab), axis=-1)
+
+
+def _first_crossing(values: np.ndarray, t_from: float) -> float | None:
+    """Earliest continuous time ≥ ``t_from`` (frames) where the linearly interpolated
+    ``values`` ``(T,)`` are > 0, or None."""
+    frames = len(values)
+    k0 = int(math.floor(t_from))
+    if k0 >= frames - 1:
+        return None
+    w = t_from - k0
+    start = (1.0 - w) * values[k0] + w * values[k0 + 1]
+    if start > 0.0:
+        return t_from
+    later = np.flatnonzero(values[k0 + 1 :] > 0.0)
+    if later.size == 0:
+        return None
+    k = k0 + 1 + int(later[0])
+    lo_t, lo_v = (t_from, start) if k == k0 + 1 else (k - 1.0, values[k - 1])
+    return lo_t + (k - lo_t) * (-lo_v) / max(values[k] - lo_v, 1e-12)
+
+
+def _at(series: np.ndarray, t: float) -> np.ndarray:
+    """Linear interpolation of a per-frame series ``(T, ...)`` at continuous frame ``t``."""
+    t = min(max(t, 0.0), len(series) - 1.0)
+    k = min(int(math.floor(t)), len(series) - 2) if len(series) > 1 else 0
+    w = t - k
+    return series[k] if len(series) == 1 else (1.0 - w) * series[k] + w * series[k + 1]
+
+
+def plan_feet(
+    hip: np.ndarray,
+    rod: np.ndarray,
+    first: np.ndarray,
+    legs: np.ndarray,
+    activity: np.ndarray,
+    cfg: StepConfig | None = None,
+) -> FootPlan:
+    """Plan one person's feet (module docstring).
+
+    hip: ``(T, 3)`` hip (root joint) path m, world, 60 Hz; rod: ``(T,)`` rod length m;
+    first: ``(22, 3)`` joint positions of the first pose (frame 0); legs: ``(2,)`` thigh +
+    shin length m (right, left); activity: ``(T,)`` in [0, 1], how much the body moves
+    (``body_stage.activity``). Frame 0's feet are the first pose's.
+    """
+    cfg = cfg or StepConfig()
+    frames = len(hip)
+    ankle0 = first[list(ANKLES)]  # (2, 3)
+    toe0 = first[list(TOES)]
+    foot_vec = toe0 - ankle0  # kept for the whole shot (the pendulum does not turn)
+    center_off = 0.5 * foot_vec[:, :2]
+    side = first[18, :2] - first[14, :2]  # right hip → left hip
+    left = side / max(float(np.linalg.norm(side)), 1e-9)
+    forward = np.array([left[1], -left[0]])
+    home = ankle0[:, :2] - first[HIP, :2]  # each ankle's offset from the hip
+    hip_j = first[[14, 18]] - first[HIP]  # leg hip joints' offsets from the hip
+    width = float(abs((ankle0[1, :2] - ankle0[0, :2]) @ left))
+    min_gap = min(cfg.min_gap_m, 0.8 * width)
+    ankles = np.repeat(ankle0[None], frames, axis=0)
+    toes = np.repeat(toe0[None], frames, axis=0)
+    steps: list[Step] = []
+    if frames < 3 or not np.any(activity > 0.0):
+        return FootPlan(ankles, toes, steps)
+    xy = hip[:, :2]
+    vel = np.gradient(xy, 1.0 / FPS, axis=0)
+    xi = xy + vel / np.sqrt(GRAVITY / np.maximum(rod, 0.3))[:, None]
+    speed = np.linalg.norm(vel, axis=-1)
+    moved = np.cumsum(activity) / FPS
+    react = _first_crossing(moved - cfg.reaction_s, 0.0)
+    if react is None:
+        return FootPlan(ankles, toes, steps)
+    feet = ankle0[:, :2].copy()
+    t_free = react
+    last: int | None = None
+    for _ in range(cfg.max_steps):
+        centers = feet + center_off
+        excess = _segment_distance(xi, centers[0], centers[1]) - cfg.support_radius
+        t_cross = _first_crossing(excess, t_free)
+        far = np.linalg.norm(xy[:, None] + home - feet, axis=-1).max(axis=-1) - cfg.comfort_m
+        t_calm = _first_crossing(np.maximum(cfg.calm_speed - speed, far), t_free)
+        if t_calm is not None and (t_cross is None or t_calm < t_cross):
+            kind, t0 = "settle", t_calm
+            near = _at(xy, min(t0 + cfg.max_swing_s * FPS, frames - 1.0))
+            err = np.linalg.norm(near + home - feet, axis=-1)
+            foot = int(np.argmax(err))
+            strength = float(smoothstep((err[foot] - cfg.home_m) / cfg.home_ramp_m))
+            if strength * err[foot] < cfg.min_step_m:  # both feet home: wait for a push
+                if t_cross is None:
+                    break
+                t_free = t_cross
+                continue
+        elif t_cross is not None:
+            kind, t0 = "balance", t_cross
+            window = excess[int(t0) : int(t0) + int(cfg.max_swing_s * FPS) + 2]
+            strength = float(smoothstep(window.max() / cfg.ramp_m))
+            direction = _at(xi, t0) - 0.5 * (centers[0] + centers[1])
+            foot = _choose_foot(direction, centers, forward, left, last, cfg)
+        else:
+            break
+        if t0 >= frames - 1:
+            break
+        other = 1 - foot
+        start = feet[foot].copy()
+        target, swing = start, cfg.swing_s
+        for _ in range(3):  # swing time <-> length
+            t1 = t0 + swing * FPS
+            if kind == "balance":
+                x_land = _at(xi, t1)
+                u = x_land - 0.5 * (centers[0] + centers[1])
+                u = u / max(float(np.linalg.norm(u)), 1e-9)
+                goal = x_land + cfg.beyond_m * u + (home[foot] @ left) * left - center_off[foot]
+            else:
+                goal = _at(xy, t1) + home[foot]
+            goal = _no_crossing(goal, feet[other], left, foot, min_gap)
+            hip_land = _at(hip, t1) + hip_j[foot]
+            goal = _reachable(goal, hip_land, ankle0[foot, 2], legs[foot], cfg)
+            target = start + strength * (goal - start)
+            length = float(np.linalg.norm(target - start))
+            swing = float(np.clip(cfg.swing_s + cfg.swing_per_m * length, cfg.swing_s,
+                                  cfg.max_swing_s))  # fmt: skip
+        t1 = t0 + swing * FPS
+        length = float(np.linalg.norm(target - start))
+        last = foot
+        if length < cfg.min_step_m:  # too small to take: the other foot may go next
+            t_free = t0 + cfg.double_support_s * FPS
+            continue
+        lift = strength * min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))
+        steps.append(Step(foot, t0 / FPS, t1 / FPS, start, target, lift, kind))
+        _swing(ankles, toes, foot, t0, t1, start, target, lift, ankle0[foot], foot_vec[foot])
+        feet[foot] = target
+        t_free = t1 + cfg.double_support_s * FPS
+    return FootPlan(ankles, toes, steps)
+
+
+def _choose_foot(direction, centers, forward, left, last, cfg) -> int:
+    if last is not None:
+        return 1 - last
+    norm = float(np.linalg.norm(direction))
+    lateral = float(direction @ left)
+    if norm > 1e-9 and abs(lateral) > norm * math.sin(math.radians(cfg.side_angle_deg)):
+        return 1 if lateral > 0 else 0
+    along = (centers - centers.mean(axis=0)) @ (direction / max(norm, 1e-9))
+    if abs(along[0] - along[1]) < 0.02:  # side by side: the right foot (a fixed choice)
+        return 0
+    return int(np.argmin(along))
+
+
+def _no_crossing(goal, other, left, foot, gap):
+    """Keep foot ``foot``'s ankle xy at least ``gap`` m on its own side of the other's."""
+    lat = float((goal - other) @ left)
+    want = gap if foot == 1 else -gap
+    if (foot == 1 and lat < gap) or (foot == 0 and lat > -gap):
+        goal = goal + (want - lat) * left
+    return goal
+
+
+def _reachable(goal, hip_joint, ankle_z, leg, cfg):
+    """Ankle xy pulled towards the hip joint so that the leg (``leg`` m) reaches it with
+    the hip dropped by at most ``max_drop_m``."""
+    height = hip_joint[2] - cfg.max_drop_m - ankle_z
+    room = math.sqrt(max((cfg.reach * leg) ** 2 - height**2, 0.0))
+    flat = goal - hip_joint[:2]
+    dist = float(np.linalg.norm(flat))
+    if dist <= room:
+        return goal
+    return hip_joint[:2] + flat * (room / dist)
+
+
+def _swing(ankles, toes, foot, t0, t1, start, end, lift, ankle0, foot_vec) -> None:
+    """Write a step's swing (frames in (t0, t1)) and the landed foot (frames ≥ t1)."""
+    frames = len(ankles)
+    k = np.arange(int(math.floor(t0)) + 1, frames)
+    if k.size == 0:
+        return
+    p = np.clip((k - t0) / max(t1 - t0, 1e-9), 0.0, 1.0)
+    xy = start + _min_jerk(p)[:, None] * (end - start)
+    z = ankle0[2] + lift * np.sin(np.pi * p)
+    ankles[k, foot, :2] = xy
+    ankles[k, foot, 2] = z
+    toes[k, foot] = ankles[k, foot] + foot_vec

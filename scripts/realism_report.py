@@ -1,0 +1,837 @@
+"""Measure how much artist scenes move like the FZJ Push recordings (issue 14) → docs/REALISM.md.
+
+For every trial of the split, an artist scene: every person's pose = frame 0 of their recorded
+BVH, their mass, 60 fps, the recording's length; the pushed person (person 0) gets the preset
+of the trial's label (group trials without one: medium) from behind (direction 0°) at 1.3 m
+from frame 0 for the trial's push duration. Four columns are scored against the recording:
+the recording itself, the artist scene (``Predictor.predict_many``), the benchmark regime
+(the dataset protocol exactly as ``ldp evaluate --model`` predicts it:
+``runtime.predictor.load_predictor(...).predict(trial)``) and the frozen pose. The motion
+statistics are ``ldp_core.realism``'s. Extra sections: 6 s shots of the same scenes (rest and
+the standing pose at the end), side and front pushes, continuity of a 5-person line, and
+stick figures of a weak, a medium and a strong trial.
+
+Usage: ``.venv/bin/python scripts/realism_report.py [--split validation|eval] [--model DIR]
+[--data DIR] [--out docs/REALISM.md] [--json docs/realism.json] [--only single|group]
+[--no-figures] [--no-extras]``. Progress goes to stderr. Validation = the training trials
+held out by ``carve_validation``; ``--split eval`` is for the closing table only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import datetime
+import json
+import math
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ldp_core import realism
+from ldp_core import scene as scene_module
+from ldp_core.data import load_trials
+from ldp_core.errors import SceneError
+from ldp_core.evaluate import FrozenPredictor, prediction_positions
+from ldp_core.metrics import MetricAccumulator
+from ldp_core.predict import Predictor, default_model_dir, preset_force
+from ldp_core.runtime.predictor import load_predictor
+from ldp_core.scene import load_scene
+from ldp_core.training.splits import carve_validation
+
+REPO = Path(__file__).resolve().parents[1]
+COLUMNS = ("recording", "artist", "benchmark", "frozen")
+COLUMN_TITLES = {
+    "recording": "recording",
+    "artist": "artist",
+    "benchmark": "benchmark regime",
+    "frozen": "frozen",
+}
+LABELS = ("weak", "medium", "strong")
+PUSH_HEIGHT_M = 1.3
+LONG_FRAMES = 360  # 6 s shots
+REST_WITHIN_S = 4.0
+SIDE_DIRECTIONS = (90.0, 180.0, -90.0)
+CONTINUITY_SCENE = REPO / "examples" / "line5.json"
+CONTINUITY_MOVE_M = 0.001
+CONTINUITY_PUSH_SCALE = 1.01
+CONTINUITY_LIMIT_M = 0.01
+FIGURE_DIR = Path("img") / "realism"
+RELAXED_HIP_DISTANCE_M = 0.15
+
+
+def log(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------- trials and scenes
+
+
+def split_trials(data, split: str, only: str | None) -> dict[str, list]:
+    """{scenario: trials}: validation = ``carve_validation`` of the training split."""
+    out = {}
+    for scenario in ("single", "group"):
+        if only not in (None, scenario):
+            continue
+        if split == "validation":
+            out[scenario] = carve_validation(load_trials(data, scenario, "train"))[1]
+        else:
+            out[scenario] = load_trials(data, scenario, "eval")
+    return out
+
+
+def trial_label(trial) -> str:
+    return trial.push_label or "medium"
+
+
+def trial_scene(trial, frames: int | None = None, direction_deg: float = 0.0) -> dict:
+    """The artist scene of a trial (module docstring), as a dict for ``load_scene``."""
+    return {
+        "version": 1,
+        "fps": 60,
+        "frames": int(frames or trial.num_frames),
+        "people": [
+            {"name": f"p{n}", "mass_kg": float(mass), "pose": motion}
+            for n, (mass, motion) in enumerate(zip(trial.masses, trial.motions, strict=True))
+        ],
+        "pushes": [
+            {
+                "person": "p0",
+                "start_frame": 0,
+                "duration_frames": int(trial.push.shape[0]),
+                "preset": trial_label(trial),
+                "direction_deg": float(direction_deg),
+                "height_m": PUSH_HEIGHT_M,
+            }
+        ],
+    }
+
+
+#: Scenes loaded with the frame-0 hip distance limit relaxed (names of their first person's
+#: trial are not known here; the count goes into the record).
+RELAXED = {"count": 0}
+
+
+def load_recorded_scene(spec: dict):
+    """``load_scene`` of a protocol scene. Recorded formations can stand closer than the
+    hip-distance limit of artist scenes (FZJ group trials: 0.25 m at frame 0); such a scene
+    is loaded with that one limit lowered to 0.15 m (the overlap test of the data), and
+    counted in ``RELAXED``."""
+    try:
+        return load_scene(spec)
+    except SceneError as exc:
+        if "overlap at frame 0" not in str(exc) or not hasattr(scene_module, "LIMITS"):
+            raise
+    RELAXED["count"] += 1
+    limits = dataclasses.replace(scene_module.LIMITS, min_hip_distance_m=RELAXED_HIP_DISTANCE_M)
+    return load_scene(spec, limits=limits)
+
+
+def predict_scenes(predictor: Predictor, scenes: list[dict]) -> list[np.ndarray]:
+    """Joint positions (N, T, 22, 3) m of every scene, predicted in one batch."""
+    loaded = [load_recorded_scene(s) for s in scenes]
+    if hasattr(predictor, "predict_many"):
+        predictions = predictor.predict_many(loaded)
+    else:
+        predictions = [predictor.predict(s) for s in loaded]
+    return [np.stack([p.positions(name) for name in p.names]) for p in predictions]
+
+
+# ---------------------------------------------------------------- the main table
+
+
+def predict_columns(predictor: Predictor, benchmark, trials: list) -> dict:
+    """{column: [positions (N, T, 22, 3) per trial]} for the four columns."""
+    frozen = FrozenPredictor()
+    columns = {"recording": [np.asarray(t.positions) for t in trials]}
+    clock = time.perf_counter()
+    columns["artist"] = predict_scenes(predictor, [trial_scene(t) for t in trials])
+    log(f"  artist: {len(trials)} scenes in {time.perf_counter() - clock:.1f} s")
+    clock = time.perf_counter()
+    columns["benchmark"] = [prediction_positions(t, benchmark.predict(t)) for t in trials]
+    log(f"  benchmark regime: {len(trials)} trials in {time.perf_counter() - clock:.1f} s")
+    columns["frozen"] = [prediction_positions(t, frozen.predict(t)) for t in trials]
+    return columns
+
+
+def _median(values):
+    return float(np.median(values)) if len(values) else None
+
+
+def _mean(values):
+    return float(np.mean(values)) if len(values) else None
+
+
+def score_column(trials: list, positions: list, scenario: str) -> dict:
+    """Pooled metrics (``MetricAccumulator``) and motion statistics of one column."""
+    acc = MetricAccumulator()
+    per_trial = []
+    for trial, pos in zip(trials, positions, strict=True):
+        acc.add(pos, trial.positions)
+        err = np.linalg.norm(pos[:, 1:] - trial.positions[:, 1:], axis=-1)
+        people = [realism.person_stats(p) for p in pos]
+        record = {
+            "trial": trial.name,
+            "label": trial.push_label,
+            "push_frames": int(trial.push.shape[0]),
+            "mpjpe": float(err.mean()),
+            "people": people,
+        }
+        if scenario == "group":
+            record["group"] = realism.group_stats(pos)
+        per_trial.append(record)
+    pushed = [r["people"][0] for r in per_trial]
+    steps = [s for r in per_trial for p in r["people"] for s in p["steps"]]
+    summary = {
+        **{k: v for k, v in acc.result().items() if k in ("mpjpe", "hip_ade", "hip_fde", "fse")},
+        "travel_end_m": _mean([p["travel_end_m"] for p in pushed]),
+        "travel_0_25_m": _mean([p["travel_0_25_m"] for p in pushed]),
+        "hip_speed_end_m_s": _mean([p["hip_speed_end_m_s"] for p in pushed]),
+        "peak_hip_speed_m_s": _mean([p["peak_hip_speed_m_s"] for p in pushed]),
+        "steps": len(steps),
+        "steps_per_person": len(steps) / sum(len(r["people"]) for r in per_trial),
+        "swing_median_s": _median([s["swing_s"] for s in steps]),
+        "swing_min_s": min((s["swing_s"] for s in steps), default=None),
+        "length_median_m": _median([s["length_m"] for s in steps]),
+        "hops": sum(s["hop"] for s in steps),
+        "crossed_people": sum(p["crossed_frames"] > 0 for r in per_trial for p in r["people"]),
+        "under_floor_people": sum(p["under_floor"] for r in per_trial for p in r["people"]),
+        "trials": len(trials),
+    }
+    if scenario == "group":
+        groups = [r["group"] for r in per_trial]
+        summary.update(
+            front_moves=sum(g["front_moves"] for g in groups),
+            pushed_behind=sum(g["pushed_behind"] for g in groups),
+            pushed_share_ok=sum(g["pushed_share"] >= 0.8 for g in groups),
+            pushed_travel_m=_mean([g["pushed_travel_m"] for g in groups]),
+            front_travel_m=_mean([g["front_travel_m"] for g in groups]),
+            min_torso_m=min(g["min_torso_m"] for g in groups),
+            min_head_m=min(g["min_head_m"] for g in groups),
+        )
+    return {"summary": summary, "trials": per_trial}
+
+
+def measure(predictor: Predictor, benchmark, trials: dict[str, list]) -> dict:
+    """The protocol's table: {scenario: {column: score_column(...)}}."""
+    out = {}
+    for scenario, members in trials.items():
+        log(f"{scenario}: {len(members)} trials")
+        columns = predict_columns(predictor, benchmark, members)
+        out[scenario] = {c: score_column(members, columns[c], scenario) for c in COLUMNS}
+        out[scenario]["_positions"] = columns
+    return out
+
+
+# ---------------------------------------------------------------- extra sections
+
+
+def long_shots(predictor: Predictor, trials: dict[str, list]) -> dict:
+    """6 s shots of the same artist scenes: rest within 4 s of the push, standing at the end."""
+    members = [t for scenario in trials.values() for t in scenario]
+    positions = predict_scenes(predictor, [trial_scene(t, LONG_FRAMES) for t in members])
+    rows = []
+    for trial, pos in zip(members, positions, strict=True):
+        push_end = trial.push.shape[0]
+        group = realism.group_stats(pos)
+        rest = None if group["rest_s"] is None else max(0.0, group["rest_s"] - push_end / 60)
+        stands = [realism.standing_pose(p) for p in pos]
+        rows.append(
+            {
+                "trial": trial.name,
+                "rest_after_push_s": rest,
+                "at_rest_in_time": rest is not None and rest <= REST_WITHIN_S,
+                "standing": stands,
+                "pushed_travel_m": realism.hip_travel(pos[0]),
+            }
+        )
+    people = [s for r in rows for s in r["standing"]]
+    summary = {
+        "scenes": len(rows),
+        "people": len(people),
+        "at_rest_in_time": sum(r["at_rest_in_time"] for r in rows),
+        "rest_max_s": max(
+            (r["rest_after_push_s"] for r in rows if r["rest_after_push_s"] is not None),
+            default=None,
+        ),  # noqa: E501
+        "never_at_rest": sum(r["rest_after_push_s"] is None for r in rows),
+        "heels_ok": sum(s["heels_ok"] for s in people),
+        "ankles_ok": sum(s["ankles_ok"] for s in people),
+        "knees_ok": sum(s["knees_ok"] for s in people),
+        "natural": sum(s["natural"] for s in people),
+        "heel_rise_max_m": max(s["heel_rise_m"] for s in people),
+        "ankle_distance_max_m": max(s["ankle_distance_m"] for s in people),
+        "knee_flexion_max_deg": max(s["knee_flexion_deg"] for s in people),
+    }
+    return {"summary": summary, "scenes": rows}
+
+
+def side_pushes(predictor: Predictor, trials: list) -> dict:
+    """The single trials' scenes as 6 s shots pushed from the left (90°), the front (180°)
+    and the right (−90°): travel direction, step directions, crossed legs, floor, hops."""
+    out = {}
+    scenes = [trial_scene(t, LONG_FRAMES, d) for d in SIDE_DIRECTIONS for t in trials]
+    positions = predict_scenes(predictor, scenes)
+    for k, direction in enumerate(SIDE_DIRECTIONS):
+        block = positions[k * len(trials) : (k + 1) * len(trials)]
+        stats = [realism.person_stats(p[0], push_deg=direction) for p in block]
+        hips = [p[0, :, 0, :2] for p in block]
+        travel_dir = [
+            realism.angle_between(math.degrees(math.atan2(*(h[-1] - h[0])[::-1])), direction)
+            for h in hips
+        ]
+        steps = [s for st in stats for s in st["steps"]]
+        moving = [s["direction_error_deg"] for s in steps if s["length_m"] >= realism.MOVE_M]
+        first = [
+            next(s["direction_error_deg"] for s in st["steps"] if s["length_m"] >= realism.MOVE_M)
+            for st in stats
+            if any(s["length_m"] >= realism.MOVE_M for s in st["steps"])
+        ]
+        out[f"{direction:+.0f}"] = {
+            "travel_m": _mean([s["travel_end_m"] for s in stats]),
+            "travel_direction_error_max_deg": max(travel_dir),
+            "steps": len(steps),
+            "step_direction_error_median_deg": _median(moving),
+            "step_direction_error_max_deg": max(moving, default=None),
+            "first_step_direction_error_max_deg": max(first, default=None),
+            "swing_median_s": _median([s["swing_s"] for s in steps]),
+            "swing_min_s": min((s["swing_s"] for s in steps), default=None),
+            "crossed_people": sum(s["crossed_frames"] > 0 for s in stats),
+            "min_lateral_separation_m": min(s["min_lateral_separation_m"] for s in stats),
+            "under_floor_people": sum(s["under_floor"] for s in stats),
+            "lowest_foot_m": min(s["lowest_foot_m"] for s in stats),
+            "hops": sum(s["hops"] for s in stats),
+            "people": len(stats),
+        }
+    return out
+
+
+def continuity(predictor: Predictor, scene_path: Path = CONTINUITY_SCENE) -> dict:
+    """Max joint change (m) over everybody of a 5-person line when one person moves by 1 mm
+    (each person, along x and y; the moved person's rigid 1 mm shift taken out) and when
+    the push is 1 % stronger or weaker."""
+    base = json.loads(scene_path.read_text())
+    base.pop("description", None)
+    for person in base["people"]:
+        if isinstance(person["pose"], dict) and "bvh" in person["pose"]:
+            person["pose"]["bvh"] = str((scene_path.parent / person["pose"]["bvh"]).resolve())
+    fps = base.get("fps", 60)
+    loaded = load_scene(base)
+    for k, push in enumerate(loaded.pushes):  # presets as forces, so that they can be scaled
+        if push.preset is not None:
+            spec = base["pushes"][k]
+            spec.pop("preset")
+            spec.pop("direction_deg", None)
+            spec["force_N"] = [float(v) for v in preset_force(push, fps)]
+    variants, shifts = [("base", base)], [None]
+    for n, person in enumerate(base["people"]):
+        for axis in (0, 1):
+            scene = copy.deepcopy(base)
+            hip = _hip_xy(loaded, n)
+            moved = [hip[0], hip[1]]
+            moved[axis] += CONTINUITY_MOVE_M
+            scene["people"][n]["position_m"] = moved
+            variants.append((f"{person['name']} +1 mm {'xy'[axis]}", scene))
+            shift = np.zeros(3)
+            shift[axis] = CONTINUITY_MOVE_M
+            shifts.append((n, shift))
+    for scale in (CONTINUITY_PUSH_SCALE, 2 - CONTINUITY_PUSH_SCALE):
+        scene = copy.deepcopy(base)
+        for spec in scene["pushes"]:
+            spec["force_N"] = [v * scale for v in spec["force_N"]]
+        variants.append((f"push ×{scale:.2f}", scene))
+        shifts.append(None)
+    positions = predict_scenes(predictor, [s for _, s in variants])
+    reference = positions[0]
+    changes = {}
+    for (name, _), pos, shift in zip(variants[1:], positions[1:], shifts[1:], strict=True):
+        pos = pos.copy()
+        if shift is not None:
+            pos[shift[0]] -= shift[1]
+        changes[name] = float(np.linalg.norm(pos - reference, axis=-1).max())
+    worst = max(changes, key=changes.get)
+    return {"scene": str(scene_path.relative_to(REPO)), "changes_m": changes,
+            "max_change_m": changes[worst], "worst": worst}  # fmt: skip
+
+
+def _hip_xy(scene, n: int) -> list[float]:
+    from ldp_core.kinematics import motion_positions
+
+    hip = motion_positions(scene.people[n].pose)[0, 0]
+    return [float(hip[0]), float(hip[1])]
+
+
+# ---------------------------------------------------------------- figures
+
+
+def figure_trials(trials: list) -> dict[str, object]:
+    """The first trial of each label in split order."""
+    picks = {}
+    for trial in trials:
+        if trial.push_label in LABELS and trial.push_label not in picks:
+            picks[trial.push_label] = trial
+    return {label: picks[label] for label in LABELS if label in picks}
+
+
+def plot_side_by_side(recorded: np.ndarray, artist: np.ndarray, path: Path, title: str) -> None:
+    """Stick figures at 6 evenly spaced frames, recording (left) vs artist (right), side view
+    along the push (x–z) above, top view (x–y) below → PNG. positions (T, 22, 3) m."""
+    from ldp_core.plots import require_matplotlib
+    from ldp_core.skeleton import PARENTS
+
+    plt = require_matplotlib()
+    frames = len(recorded)
+    picks = np.unique(np.linspace(0, frames - 1, 6).round().astype(int))
+    colors = plt.cm.viridis(np.linspace(0, 0.9, len(picks)))
+    both = np.concatenate([recorded, artist])
+    lo, hi = both.reshape(-1, 3).min(0) - 0.1, both.reshape(-1, 3).max(0) + 0.1
+    span = np.maximum(hi - lo, 0.5)
+    # equal aspect: ~7 inches of panels high, each column as wide as the x range needs
+    width = float(np.clip(7.0 * span[0] / (hi[2] + 0.02 + span[1]), 4.0, 7.0))
+    heights = [width * (hi[2] + 0.02) / span[0], width * span[1] / span[0]]
+    fig, axes = plt.subplots(
+        2,
+        2,
+        figsize=(2 * width + 0.8, min(sum(heights) + 1.4, 14.0)),
+        squeeze=False,
+        gridspec_kw={"height_ratios": heights},
+        layout="constrained",
+    )
+    for col, (name, pos) in enumerate((("recording", recorded), ("artist", artist))):
+        side, top = axes[0, col], axes[1, col]
+        for c, k in zip(colors, picks, strict=True):
+            for j, parent in enumerate(PARENTS):
+                if parent >= 0:
+                    seg = pos[k, [parent, j]]
+                    side.plot(seg[:, 0], seg[:, 2], color=c, lw=1.2)
+                    top.plot(seg[:, 0], seg[:, 1], color=c, lw=1.0)
+        for foot, style in (((16, 17), "-"), ((20, 21), "--")):
+            mid = pos[:, list(foot), :2].mean(axis=1)
+            top.plot(mid[:, 0], mid[:, 1], color="0.5", lw=0.6, ls=style)
+        top.plot(pos[:, 0, 0], pos[:, 0, 1], color="k", lw=0.6, ls=":")
+        side.set_title(f"{name}, side (x–z)", fontsize=10)
+        top.set_title(f"{name}, above (x–y)", fontsize=10)
+        side.set_xlim(lo[0], hi[0])
+        side.set_ylim(-0.02, hi[2])
+        top.set_xlim(lo[0], hi[0])
+        top.set_ylim(lo[1], hi[1])
+        for ax in (side, top):
+            ax.set_aspect("equal")
+            ax.grid(lw=0.3)
+        top.set_xlabel("x (m), along the push")
+    axes[0, 0].set_ylabel("z (m)")
+    axes[1, 0].set_ylabel("y (m)")
+    times = ", ".join(f"{k / 60:.2f}" for k in picks)
+    fig.suptitle(
+        f"{title}\nframes at {times} s (dark → light); hip path dotted, feet grey",
+        fontsize=9,
+    )
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def make_figures(table: dict, trials: list, out_dir: Path) -> list[dict]:
+    """Side-by-side figures of a weak, a medium and a strong single trial → [{file, caption}]."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    index = {t.name: i for i, t in enumerate(trials)}
+    made = []
+    for label, trial in figure_trials(trials).items():
+        i = index[trial.name]
+        recorded = table["_positions"]["recording"][i][0]
+        artist = table["_positions"]["artist"][i][0]
+        path = out_dir / f"{label}.png"
+        title = (
+            f"{trial.name} ({label}, push {trial.push.shape[0]} frames, "
+            f"{trial.masses[0]:.0f} kg): recording vs artist scene"
+        )
+        plot_side_by_side(recorded, artist, path, title)
+        made.append({"file": path.name, "label": label, "trial": trial.name})
+    return made
+
+
+# ---------------------------------------------------------------- the document
+
+
+def _fmt(value, digits: int = 3) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, str):
+        return value
+    return f"{value:.{digits}f}"
+
+
+def _count(value, total) -> str:
+    return "–" if value is None else f"{value} / {total}"
+
+
+def table_rows(table: dict) -> list[dict]:
+    """The protocol's rows: {"row", "values": {column: text}, "target", "pass"} where
+    ``pass`` judges the artist column (None where the issue sets no target)."""
+    single = {c: table["single"][c]["summary"] for c in COLUMNS} if "single" in table else None
+    group = {c: table["group"][c]["summary"] for c in COLUMNS} if "group" in table else None
+    rows = []
+
+    def add(title, values, target="", ok=None):
+        rows.append({"row": title, "values": values, "target": target, "pass": ok})
+
+    def ratio_ok(key, low, high):
+        rec, art = single["recording"][key], single["artist"][key]
+        return bool(low * rec <= art <= high * rec)
+
+    if single:
+        s = single
+        add("single MPJPE / hipADE (m)",
+            {c: f"{s[c]['mpjpe']:.3f} / {s[c]['hip_ade']:.3f}" for c in COLUMNS},
+            "≤ 0.18 MPJPE", s["artist"]["mpjpe"] <= 0.18)  # fmt: skip
+    if group:
+        g = group
+        add("group MPJPE / hipADE (m)",
+            {c: f"{g[c]['mpjpe']:.3f} / {g[c]['hip_ade']:.3f}" for c in COLUMNS},
+            "≤ 0.14 MPJPE", g["artist"]["mpjpe"] <= 0.14)  # fmt: skip
+    if single:
+        s = single
+        add("single hip travel at the recording's end, mean (m)",
+            {c: _fmt(s[c]["travel_end_m"]) for c in COLUMNS},
+            "×0.6–1.4 of the recording", ratio_ok("travel_end_m", 0.6, 1.4))  # fmt: skip
+        add("single hip travel 0.25 s after the onset, mean (m)",
+            {c: _fmt(s[c]["travel_0_25_m"]) for c in COLUMNS},
+            "≤ ×1.6 of the recording", ratio_ok("travel_0_25_m", 0.0, 1.6))  # fmt: skip
+        add(
+            "single hip speed at the recording's end, mean (m/s)",
+            {c: _fmt(s[c]["hip_speed_end_m_s"], 2) for c in COLUMNS},
+        )
+        add(
+            "single peak hip speed, mean (m/s)",
+            {c: _fmt(s[c]["peak_hip_speed_m_s"], 2) for c in COLUMNS},
+        )
+    for name, summ in (("single", single), ("group", group)):
+        if summ is None:
+            continue
+        add(f"{name}: step swing time, median / shortest (s)",
+            {c: f"{_fmt(summ[c]['swing_median_s'], 2)} / {_fmt(summ[c]['swing_min_s'], 2)}"
+             for c in COLUMNS},
+            "median ≥ 0.25, every step ≥ 0.2",
+            summ["artist"]["swing_median_s"] is not None
+            and summ["artist"]["swing_median_s"] >= 0.25
+            and summ["artist"]["swing_min_s"] >= 0.2)  # fmt: skip
+        add(f"{name}: step length, median (m)",
+            {c: _fmt(summ[c]["length_median_m"], 2) for c in COLUMNS},
+            "≥ 0.25" if name == "single" else "",
+            (summ["artist"]["length_median_m"] or 0) >= 0.25
+            if name == "single" else None)  # fmt: skip
+        add(
+            f"{name}: landed steps per person",
+            {c: _fmt(summ[c]["steps_per_person"], 2) for c in COLUMNS},
+        )
+    if single or group:
+        both = [x for x in (single, group) if x]
+        add("steps in place (hops), single + group",
+            {c: " + ".join(str(x[c]["hops"]) for x in both) for c in COLUMNS},
+            "0", sum(x["artist"]["hops"] for x in both) == 0)  # fmt: skip
+        add("people with crossed legs, single + group",
+            {c: " + ".join(str(x[c]["crossed_people"]) for x in both) for c in COLUMNS},
+            "0", sum(x["artist"]["crossed_people"] for x in both) == 0)  # fmt: skip
+        add("people with a foot > 1 cm under the floor, single + group",
+            {c: " + ".join(str(x[c]["under_floor_people"]) for x in both) for c in COLUMNS},
+            "0", sum(x["artist"]["under_floor_people"] for x in both) == 0)  # fmt: skip
+    if group:
+        g, n = group, group["recording"]["trials"]
+        add("group: front person moves > 5 cm",
+            {c: _count(g[c]["front_moves"], n) for c in COLUMNS},
+            "≥ half (7 / 14 on eval)", g["artist"]["front_moves"] * 2 >= n)  # fmt: skip
+        add("group: pushed person ends > 2 cm behind the start",
+            {c: _count(g[c]["pushed_behind"], n) for c in COLUMNS},
+            "0", g["artist"]["pushed_behind"] == 0)  # fmt: skip
+        add("group: pushed person travels ≥ 0.8× anybody else",
+            {c: _count(g[c]["pushed_share_ok"], n) for c in COLUMNS},
+            "all", g["artist"]["pushed_share_ok"] == n)  # fmt: skip
+        add(
+            "group: pushed / front person travel, mean (m)",
+            {c: f"{g[c]['pushed_travel_m']:.2f} / {g[c]['front_travel_m']:.2f}" for c in COLUMNS},
+        )
+        add("group: closest torsos (hip–neck) / heads (m)",
+            {c: f"{g[c]['min_torso_m']:.3f} / {g[c]['min_head_m']:.3f}" for c in COLUMNS},
+            "≥ 0.13 / ≥ 0.16",
+            g["artist"]["min_torso_m"] >= 0.13 and g["artist"]["min_head_m"] >= 0.16)  # fmt: skip
+    return rows
+
+
+def _verdict(ok) -> str:
+    return "" if ok is None else ("pass" if ok else "**fail**")
+
+
+def render(record: dict) -> str:
+    """REALISM.md from the report's record."""
+    lines = [
+        "# Realism of artist scenes against the recordings (generated)",
+        "",
+        f"**Model set:** `{record['model_dir']}` (id `{record['model_id']}`); split "
+        f"**{record['split']}**; commit `{record['commit']}`; {record['date']}; "
+        f"{record['runtime_s']:.0f} s.",
+        "",
+        f"Generated by `{record['command']}`. The protocol, the statistics and the targets "
+        "are those of issue 14; the definitions (steps, hops, rest, standing pose) are in "
+        "`ldp_core/realism.py`. Columns: the recording; the artist scene (pose = frame 0 of "
+        "each recorded BVH, their masses, the label's preset — group trials without a "
+        "label: medium — from behind at 1.3 m from frame 0 for the trial's push duration, "
+        "60 fps, the recording's length); the benchmark regime (the dataset protocol, as "
+        "`ldp evaluate --model` predicts); the frozen first pose. Travel, speeds and the "
+        "group rows are of the pushed person (person 0); steps of everybody. The targets "
+        "judge the artist column (issue 14's targets are for the eval split; here they "
+        "are applied to validation).",
+        "",
+    ]
+    counts = ", ".join(f"{k} {v}" for k, v in record["trials"].items())
+    lines += [f"Trials: {counts}.", ""]
+    head = "| | " + " | ".join(COLUMN_TITLES[c] for c in COLUMNS) + " | target | artist |"
+    lines += [head, "|---" * (len(COLUMNS) + 3) + "|"]
+    for row in record["rows"]:
+        cells = " | ".join(row["values"][c] for c in COLUMNS)
+        lines.append(f"| {row['row']} | {cells} | {row['target']} | {_verdict(row['pass'])} |")
+    lines.append("")
+    for scenario in ("single", "group"):
+        if scenario not in record["per_trial"]:
+            continue
+        lines += [
+            f"### Per {scenario} trial (pushed person)",
+            "",
+            "| trial | label | push frames | travel m: rec / artist / bench | MPJPE m: artist / "
+            "bench | landed steps: rec / artist / bench |",
+            "|---|---|---|---|---|---|",
+        ]
+        for r in record["per_trial"][scenario]:
+            lines.append(
+                f"| {r['trial']} | {r['label'] or '–'} | {r['push_frames']} | "
+                + " / ".join(f"{r['travel'][c]:.2f}" for c in ("recording", "artist", "benchmark"))
+                + f" | {r['mpjpe']['artist']:.3f} / {r['mpjpe']['benchmark']:.3f} | "
+                + " / ".join(str(r["steps"][c]) for c in ("recording", "artist", "benchmark"))
+                + " |"
+            )
+        lines.append("")
+    extras = record.get("extras", {})
+    if "long_shots" in extras:
+        s = extras["long_shots"]["summary"]
+        ok_rest = s["at_rest_in_time"] == s["scenes"]
+        ok_stand = s["natural"] == s["people"]
+        lines += [
+            "## (a) 6 s shots of the same scenes (artist)",
+            "",
+            f"{s['scenes']} scenes, {s['people']} people, {LONG_FRAMES} frames. Rest: "
+            "every hip slower than 0.05 m/s from some frame to the end; the time is counted "
+            "from the push's end. Standing pose at the last frame: heels (ankle joints) "
+            "within 2.5 cm of their frame-0 height, ankles ≤ 0.35 m apart, knees ≤ 20°.",
+            "",
+            "| criterion | measured | target | |",
+            "|---|---|---|---|",
+            f"| everybody at rest within 4 s of the push | {s['at_rest_in_time']} / "
+            f"{s['scenes']} scenes (latest {_fmt(s['rest_max_s'], 2)} s; never at rest: "
+            f"{s['never_at_rest']}) | all | {_verdict(ok_rest)} |",
+            f"| heels at standing height | {s['heels_ok']} / {s['people']} (worst "
+            f"{s['heel_rise_max_m'] * 100:.1f} cm) | all | "
+            f"{_verdict(s['heels_ok'] == s['people'])} |",
+            f"| ankles ≤ 0.35 m apart | {s['ankles_ok']} / {s['people']} (widest "
+            f"{s['ankle_distance_max_m']:.2f} m) | all | "
+            f"{_verdict(s['ankles_ok'] == s['people'])} |",
+            f"| knees ≤ 20° | {s['knees_ok']} / {s['people']} (most bent "
+            f"{s['knee_flexion_max_deg']:.0f}°) | all | "
+            f"{_verdict(s['knees_ok'] == s['people'])} |",
+            f"| natural standing pose (all three) | {s['natural']} / {s['people']} | all | "
+            f"{_verdict(ok_stand)} |",
+            "",
+        ]
+    if "side_pushes" in extras:
+        lines += [
+            "## (b) Pushes from the side and the front (artist, single poses)",
+            "",
+            "The single trials' scenes as 6 s shots, the preset pushed towards the azimuth "
+            "given (90° = towards +y, the person's left; 180° = from the front). Step "
+            "direction error: the azimuth of each step ≥ 5 cm vs the push's.",
+            "",
+            "| push towards | travel m | travel direction error, max ° | steps | step "
+            "direction error median / max ° | first step's, max ° | swing median / shortest s "
+            "| crossed legs | foot under floor (lowest m) | hops |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for d, r in extras["side_pushes"].items():
+            lines.append(
+                f"| {d}° | {_fmt(r['travel_m'], 2)} | {r['travel_direction_error_max_deg']:.0f} | "
+                f"{r['steps']} | {_fmt(r['step_direction_error_median_deg'], 0)} / "
+                f"{_fmt(r['step_direction_error_max_deg'], 0)} | "
+                f"{_fmt(r['first_step_direction_error_max_deg'], 0)} | "
+                f"{_fmt(r['swing_median_s'], 2)} / {_fmt(r['swing_min_s'], 2)} | "
+                f"{r['crossed_people']} / {r['people']} | {r['under_floor_people']} / "
+                f"{r['people']} ({r['lowest_foot_m']:.3f}) | {r['hops']} |"
+            )
+        lines += ["", "Targets: steps along the push, no crossed legs, no foot under the floor, "
+                  "no hops.", ""]  # fmt: skip
+    if "continuity" in extras:
+        c = extras["continuity"]
+        ok = c["max_change_m"] <= CONTINUITY_LIMIT_M
+        lines += [
+            "## (c) Continuity",
+            "",
+            f"`{c['scene']}` with each person moved by 1 mm (along x, along y; the moved "
+            "person's own 1 mm shift taken out) and the push 1 % stronger and weaker: the "
+            f"largest joint change of anybody is **{c['max_change_m'] * 100:.2f} cm** "
+            f"({c['worst']}); target ≤ 1 cm: {_verdict(ok)}.",
+            "",
+            "| change | max joint change cm |",
+            "|---|---|",
+        ]
+        lines += [f"| {k} | {v * 100:.2f} |" for k, v in c["changes_m"].items()] + [""]
+    if record.get("figures"):
+        lines += ["## (d) Recording vs artist scene", ""]
+        for fig in record["figures"]:
+            lines += [
+                f"**{fig['label']}** — `{fig['trial']}`",
+                "",
+                f"![{fig['label']}]({FIGURE_DIR.as_posix()}/{fig['file']})",
+                "",
+            ]
+    return "\n".join(lines) + "\n"
+
+
+def per_trial_rows(table: dict) -> dict:
+    out = {}
+    for scenario, cols in table.items():
+        rows = []
+        for i, r in enumerate(cols["recording"]["trials"]):
+            rows.append(
+                {
+                    "trial": r["trial"],
+                    "label": r["label"],
+                    "push_frames": r["push_frames"],
+                    "travel": {
+                        c: cols[c]["trials"][i]["people"][0]["travel_end_m"] for c in COLUMNS
+                    },
+                    "mpjpe": {c: cols[c]["trials"][i]["mpjpe"] for c in COLUMNS},
+                    "steps": {c: cols[c]["trials"][i]["people"][0]["num_steps"] for c in COLUMNS},
+                }  # fmt: skip
+            )
+        out[scenario] = rows
+    return out
+
+
+def _git(*args: str) -> str:
+    try:
+        return subprocess.run(
+            ["git", *args], capture_output=True, text=True, check=True, cwd=REPO
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+
+
+def commit_state() -> str:
+    """Short commit, with a note when the code or the models differ from it."""
+    commit = _git("rev-parse", "--short", "HEAD") or "unknown"
+    dirty = _git("status", "--porcelain", "--untracked-files=no", "ldp_core", "models")
+    return commit + (" + uncommitted changes in ldp_core/ or models/" if dirty else "")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--split",
+        default="validation",
+        choices=("validation", "eval"),
+        help="validation = the held-out training trials; eval only for the closing table",
+    )
+    parser.add_argument("--model", default=None, help="model folder (default: the shipped models/)")
+    parser.add_argument(
+        "--data",
+        default=None,
+        help="FZJ Push folder (default: LDP_DATA or ../shared/data/fzj_push)",
+    )  # noqa: E501
+    parser.add_argument("--out", default="docs/REALISM.md", help="the Markdown report")
+    parser.add_argument("--json", default="docs/realism.json", help="every number, as JSON")
+    parser.add_argument(
+        "--only", choices=("single", "group"), default=None, help="one scenario only"
+    )  # noqa: E501
+    parser.add_argument("--no-figures", action="store_true", help="skip the stick figures")
+    parser.add_argument("--no-extras", action="store_true", help="skip sections (a)–(c)")
+    return parser.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Measure everything the arguments ask for → the record written as JSON."""
+    started = time.perf_counter()
+    if args.split == "eval":
+        log("eval split: the closing table only — do not tune on these numbers")
+    model_dir = Path(args.model) if args.model else default_model_dir()
+    predictor = Predictor(model_dir)
+    benchmark = load_predictor(model_dir)
+    trials = split_trials(args.data, args.split, args.only)
+    table = measure(predictor, benchmark, trials)
+    extras, timings = {}, {"table": time.perf_counter() - started}
+    if not args.no_extras:
+        clock = time.perf_counter()
+        extras["long_shots"] = long_shots(predictor, trials)
+        timings["long_shots"] = time.perf_counter() - clock
+        log(f"(a) 6 s shots: {timings['long_shots']:.1f} s")
+        if "single" in trials:
+            clock = time.perf_counter()
+            extras["side_pushes"] = side_pushes(predictor, trials["single"])
+            timings["side_pushes"] = time.perf_counter() - clock
+            log(f"(b) side and front pushes: {timings['side_pushes']:.1f} s")
+        if "group" in trials:
+            clock = time.perf_counter()
+            extras["continuity"] = continuity(predictor)
+            timings["continuity"] = time.perf_counter() - clock
+            log(f"(c) continuity: {timings['continuity']:.1f} s")
+    figures = []
+    if not args.no_figures and "single" in trials:
+        clock = time.perf_counter()
+        folder = Path(args.out).parent / FIGURE_DIR
+        figures = make_figures(table["single"], trials["single"], folder)
+        timings["figures"] = time.perf_counter() - clock
+        log(f"(d) figures: {timings['figures']:.1f} s")
+    for cols in table.values():
+        cols.pop("_positions")
+    model_path = model_dir.resolve()
+    try:
+        shown_dir = str(model_path.relative_to(REPO)) + "/"
+    except ValueError:
+        shown_dir = str(model_path)
+    record = {
+        "command": ".venv/bin/python scripts/realism_report.py"
+        + "".join(" " + shlex.quote(a) for a in (args.argv or [])),
+        "model_dir": shown_dir,
+        "model_id": predictor.model_id,
+        "split": args.split,
+        "commit": commit_state(),
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "trials": {k: len(v) for k, v in trials.items()},
+        "rows": table_rows(table),
+        "per_trial": per_trial_rows(table),
+        "summaries": {s: {c: cols[c]["summary"] for c in COLUMNS} for s, cols in table.items()},
+        "trials_detail": {s: {c: cols[c]["trials"] for c in COLUMNS} for s, cols in table.items()},
+        "extras": extras,
+        "scenes_with_relaxed_hip_distance": RELAXED["count"],
+        "figures": figures,
+        "timings_s": timings,
+    }
+    record["runtime_s"] = time.perf_counter() - started
+    return record
+
+
+def main(argv=None) -> None:
+    args = parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    record = run(args)
+    text = render(record)
+    Path(args.out).write_text(text)
+    Path(args.json).write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")
+    log(f"wrote {args.out} and {args.json} in {record['runtime_s']:.0f} s")
+    sys.stdout.write(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -25,6 +25,9 @@ NEIGHBOUR_RADIUS = 0.5
 CONTACT_DISTANCE = 0.25
 CONTACT_STIFFNESS = 8000.0
 CONTACT_DAMPING = 800.0
+#: Depth (m) over which the contact damping grows from 0 to full: the force is continuous
+#: in the people's positions (a hard onset made a 1 mm move change a line's motion by cm).
+CONTACT_RAMP = 0.02
 #: Constant interaction torque magnitudes on θ and φ (N·m, paper).
 K_THETA = 100.0
 K_PHI = 50.0

@@ -237,11 +237,13 @@ def contact(
     reach=K.CONTACT_DISTANCE,
     stiffness=K.CONTACT_STIFFNESS,
     damping=K.CONTACT_DAMPING,
+    ramp=K.CONTACT_RAMP,
 ):
     """Body contact between the point masses (hips) of every pair, in the frame of n.
 
     A spring-damper on the horizontal hip distance d below ``reach`` (m):
-    ``F = (k·(reach − d) + c·max(0, −ḋ))·û`` at the hip, û from j to n, times ``gate``
+    ``F = (k·δ + c·min(1, δ / ramp)·max(0, −ḋ))·û`` at the hip, δ = reach − d > 0, û from j
+    to n, times ``gate``
     (the relative-speed gate: people at rest never push each other) — so that bodies do
     not pass through each other. Returned as generalized force ``Jᵀ F`` (..., N, 4).
     Cart heights are taken equal (people on one floor); rods (..., N, 1) / (..., 1, N).
@@ -256,7 +258,8 @@ def contact(
     u_hat = r / d[..., None]
     closing = xp.sum((qd_n[..., :2] - qd_j[..., :2]) * u_hat, axis=-1)  # ḋ ≈ cart rate
     depth = xp.clip(reach - d, 0.0, None)
-    magnitude = (stiffness * depth + damping * xp.clip(-closing, 0.0, None)) * (depth > 0)
+    engaged = xp.clip(depth / ramp, None, 1.0)
+    magnitude = stiffness * depth + damping * engaged * xp.clip(-closing, 0.0, None)
     f = xp.sum((mask * gate * magnitude)[..., None] * u_hat, axis=-2)  # (..., N, 2)
     z = xp.zeros_like(f[..., 0])
     q = q_n[..., 0, :]

@@ -5,7 +5,8 @@ rollouts; (2) a copy for groups: optional interaction pre-training on the derive
 interaction force (off: it hurt on validation), then the whole copy, interaction MLP
 included, fine-tuned through group rollouts; (3) body restoration (CVAE-lower/upper + samplers);
 (4) ONNX export with sidecars and the ``ldp.json`` manifest (every file with its SHA-256
-and the run id, ``runtime.model_set``). Every choice of
+and the run id, ``runtime.model_set``); (5) the artist self-force and its push presets
+(``train_artist``), added to the set. Every choice of
 checkpoint is made on the validation trials carved from the training split.
 """
 
@@ -23,9 +24,10 @@ import torch
 from ..data import load_trials, resolve_data_dir
 from ..physics.rollout import PhysicsConfig
 from ..runtime.model_files import data_hash
-from .export_ipm import export_model_set
+from .export_ipm import add_artist_stage, export_model_set
 from .ipm_model import IPMNetConfig, IPMNets
 from .splits import carve_validation
+from .train_artist import ArtistTrainConfig, train_artist
 from .train_group import pretrain_interaction
 from .train_ipm import IPMTrainConfig, ipm_rollouts, train_rollouts
 from .train_restoration import RestorationConfig, train_restoration
@@ -55,6 +57,7 @@ class TrainConfig:
             physics=GROUP_PHYSICS,
         )
     )
+    artist: ArtistTrainConfig = field(default_factory=ArtistTrainConfig)
     pretrain_iterations: int = 0  # validated off: see train_group.pretrain_interaction
     restoration: RestorationConfig = field(default_factory=RestorationConfig)
     fraction: float = 1.0  # share of the fit trials used (data-efficiency experiment)
@@ -70,6 +73,7 @@ class TrainConfig:
                                   physics=SINGLE_PHYSICS),
             group=IPMTrainConfig(iterations=2, batch_size=2, horizons=(10,), validate_every=1,
                                  physics=GROUP_PHYSICS),
+            artist=ArtistTrainConfig.smoke(),
             pretrain_iterations=2,
             restoration=replace(RestorationConfig.smoke(), ipm_source="both"),
             threads=1,
@@ -141,6 +145,10 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
         "group": (group_nets, config.group.physics),
     }
     export_model_set(out_dir, ipm_sets, meta)
+    artist_cfg = replace(config.artist, seed=config.seed)
+    artist_nets, stages["artist"] = train_artist(*split["single"], artist_cfg, log=log)
+    settings = {k: v for k, v in asdict(artist_cfg).items() if k != "physics"}
+    add_artist_stage(out_dir, artist_nets, settings, artist_cfg.physics)
     summary = {
         "seconds": time.time() - start,
         "machine": f"{platform.machine()} {platform.processor() or ''} "

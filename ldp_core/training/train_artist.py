@@ -255,10 +255,11 @@ def _fmt(v: dict) -> str:
 
 
 def add_to_model_set(data_dir, model_dir, cfg: ArtistTrainConfig = ArtistTrainConfig(),
-                     log=print, limit_trials: int | None = None) -> dict:  # fmt: skip
-    """Train the artist stage on the single-person fit trials of the set's data and add it
-    to the model set in ``model_dir`` (``export_ipm.add_artist_stage``). Returns the
-    history (JSON-able)."""
+                     log=print, limit_trials: int | None = None,
+                     fraction: float = 1.0) -> dict:  # fmt: skip
+    """Train the artist stage on the single-person fit trials of the set's data (the share
+    ``fraction`` of them, as the data-efficiency set) and add it to the model set in
+    ``model_dir`` (``export_ipm.add_artist_stage``). Returns the history (JSON-able)."""
     from dataclasses import asdict
 
     from ..data import load_trials, resolve_data_dir
@@ -266,7 +267,7 @@ def add_to_model_set(data_dir, model_dir, cfg: ArtistTrainConfig = ArtistTrainCo
     from .splits import carve_validation
 
     data_dir = resolve_data_dir(data_dir)
-    fit, val = carve_validation(load_trials(data_dir, "single", "train"))
+    fit, val = carve_validation(load_trials(data_dir, "single", "train"), fraction)
     if limit_trials is not None:
         fit, val = fit[:limit_trials], val[:limit_trials]
     log(f"[artist] {len(fit)} fit / {len(val)} validation single-person trials")
@@ -294,10 +295,12 @@ def main(argv=None) -> int:
                         help="optimisation steps (default %(default)s)")  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--fraction", type=float, default=1.0,
+                        help="share of the fit trials (0.25 for models/fraction_25)")  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     cfg = ArtistTrainConfig(iterations=args.iterations, seed=args.seed)
-    add_to_model_set(args.data, args.model_dir, cfg)
+    add_to_model_set(args.data, args.model_dir, cfg, fraction=args.fraction)
     return 0
 
 

@@ -362,7 +362,9 @@ def segment_distances(a0, a1, b0, b1) -> np.ndarray:
     den = a * c - b * b
     eps = 1e-12
     # closest point parameters, clamped (Ericson, Real-Time Collision Detection, 5.1.9)
-    s = np.where(den > eps, np.clip((b * e - c * d) / np.maximum(den, eps), 0.0, 1.0), 0.0)
+    s_line = np.clip((b * e - c * d) / np.maximum(den, eps), 0.0, 1.0)
+    s_point = np.where(a > eps, np.clip(-d / np.maximum(a, eps), 0.0, 1.0), 0.0)
+    s = np.where((den > eps) & (c > eps), s_line, np.where(c > eps, 0.0, s_point))
     t = np.where(c > eps, (b * s + e) / np.maximum(c, eps), 0.0)
     t_clamped = np.clip(t, 0.0, 1.0)
     s = np.where(

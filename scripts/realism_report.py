@@ -36,7 +36,6 @@ import numpy as np
 from ldp_core import realism
 from ldp_core import scene as scene_module
 from ldp_core.data import load_trials
-from ldp_core.errors import SceneError
 from ldp_core.evaluate import FrozenPredictor, prediction_positions
 from ldp_core.metrics import MetricAccumulator
 from ldp_core.predict import Predictor, default_model_dir, preset_force
@@ -112,29 +111,31 @@ def trial_scene(trial, frames: int | None = None, direction_deg: float = 0.0) ->
     }
 
 
-#: Scenes loaded with the frame-0 hip distance limit relaxed (names of their first person's
-#: trial are not known here; the count goes into the record).
-RELAXED = {"count": 0}
+def close_formation(trial) -> bool:
+    """True when the trial's people stand closer at frame 0 than artist scenes allow
+    (``scene.LIMITS.min_hip_distance_m``; FZJ group trials: down to 0.25 m)."""
+    limits = getattr(scene_module, "LIMITS", None)
+    if limits is None or trial.num_people < 2:
+        return False
+    hips = trial.positions[:, 0, 0, :2]
+    dist = np.linalg.norm(hips[:, None] - hips[None], axis=-1)
+    return bool(dist[np.triu_indices(len(hips), 1)].min() < limits.min_hip_distance_m)
 
 
-def load_recorded_scene(spec: dict):
-    """``load_scene`` of a protocol scene. Recorded formations can stand closer than the
-    hip-distance limit of artist scenes (FZJ group trials: 0.25 m at frame 0); such a scene
-    is loaded with that one limit lowered to 0.15 m (the overlap test of the data), and
-    counted in ``RELAXED``."""
-    try:
+def load_protocol_scene(spec: dict, close: bool = False):
+    """``load_scene`` of a protocol scene; a recorded ``close`` formation is loaded with the
+    frame-0 hip distance limit lowered to 0.15 m (the data's overlap test), nothing else."""
+    if not close:
         return load_scene(spec)
-    except SceneError as exc:
-        if "overlap at frame 0" not in str(exc) or not hasattr(scene_module, "LIMITS"):
-            raise
-    RELAXED["count"] += 1
     limits = dataclasses.replace(scene_module.LIMITS, min_hip_distance_m=RELAXED_HIP_DISTANCE_M)
     return load_scene(spec, limits=limits)
 
 
-def predict_scenes(predictor: Predictor, scenes: list[dict]) -> list[np.ndarray]:
-    """Joint positions (N, T, 22, 3) m of every scene, predicted in one batch."""
-    loaded = [load_recorded_scene(s) for s in scenes]
+def predict_scenes(predictor: Predictor, scenes: list[dict], close=None) -> list[np.ndarray]:
+    """Joint positions (N, T, 22, 3) m of every scene, predicted in one batch; ``close``:
+    per scene, a recorded formation closer than the artist limit (``close_formation``)."""
+    close = close or [False] * len(scenes)
+    loaded = [load_protocol_scene(s, c) for s, c in zip(scenes, close, strict=True)]
     if hasattr(predictor, "predict_many"):
         predictions = predictor.predict_many(loaded)
     else:
@@ -150,7 +151,8 @@ def predict_columns(predictor: Predictor, benchmark, trials: list) -> dict:
     frozen = FrozenPredictor()
     columns = {"recording": [np.asarray(t.positions) for t in trials]}
     clock = time.perf_counter()
-    columns["artist"] = predict_scenes(predictor, [trial_scene(t) for t in trials])
+    close = [close_formation(t) for t in trials]
+    columns["artist"] = predict_scenes(predictor, [trial_scene(t) for t in trials], close)
     log(f"  artist: {len(trials)} scenes in {time.perf_counter() - clock:.1f} s")
     clock = time.perf_counter()
     columns["benchmark"] = [prediction_positions(t, benchmark.predict(t)) for t in trials]
@@ -234,7 +236,8 @@ def measure(predictor: Predictor, benchmark, trials: dict[str, list]) -> dict:
 def long_shots(predictor: Predictor, trials: dict[str, list]) -> dict:
     """6 s shots of the same artist scenes: rest within 4 s of the push, standing at the end."""
     members = [t for scenario in trials.values() for t in scenario]
-    positions = predict_scenes(predictor, [trial_scene(t, LONG_FRAMES) for t in members])
+    scenes = [trial_scene(t, LONG_FRAMES) for t in members]
+    positions = predict_scenes(predictor, scenes, [close_formation(t) for t in members])
     rows = []
     for trial, pos in zip(members, positions, strict=True):
         push_end = trial.push.shape[0]
@@ -588,6 +591,15 @@ def render(record: dict) -> str:
     ]
     counts = ", ".join(f"{k} {v}" for k, v in record["trials"].items())
     lines += [f"Trials: {counts}.", ""]
+    if record.get("close_formations"):
+        lines += [
+            "Recorded formations closer than the artist limit of "
+            f"{record['artist_min_hip_distance_m']:g} m between hips at frame 0, "
+            f"loaded with that limit at {RELAXED_HIP_DISTANCE_M} m: "
+            + ", ".join(f"`{n}`" for n in record["close_formations"])
+            + ".",
+            "",
+        ]
     head = "| | " + " | ".join(COLUMN_TITLES[c] for c in COLUMNS) + " | target | artist |"
     lines += [head, "|---" * (len(COLUMNS) + 3) + "|"]
     for row in record["rows"]:
@@ -760,6 +772,21 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def table_record(table: dict, trials: dict[str, list]) -> dict:
+    """The JSON-ready part of ``measure``'s table: rows, per-trial rows, summaries, details."""
+    return {
+        "trials": {k: len(v) for k, v in trials.items()},
+        "close_formations": [t.name for v in trials.values() for t in v if close_formation(t)],
+        "artist_min_hip_distance_m": getattr(
+            getattr(scene_module, "LIMITS", None), "min_hip_distance_m", None
+        ),
+        "rows": table_rows(table),
+        "per_trial": per_trial_rows(table),
+        "summaries": {s: {c: cols[c]["summary"] for c in COLUMNS} for s, cols in table.items()},
+        "trials_detail": {s: {c: cols[c]["trials"] for c in COLUMNS} for s, cols in table.items()},
+    }
+
+
 def run(args: argparse.Namespace) -> dict:
     """Measure everything the arguments ask for → the record written as JSON."""
     started = time.perf_counter()
@@ -793,8 +820,6 @@ def run(args: argparse.Namespace) -> dict:
         figures = make_figures(table["single"], trials["single"], folder)
         timings["figures"] = time.perf_counter() - clock
         log(f"(d) figures: {timings['figures']:.1f} s")
-    for cols in table.values():
-        cols.pop("_positions")
     model_path = model_dir.resolve()
     try:
         shown_dir = str(model_path.relative_to(REPO)) + "/"
@@ -808,13 +833,8 @@ def run(args: argparse.Namespace) -> dict:
         "split": args.split,
         "commit": commit_state(),
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "trials": {k: len(v) for k, v in trials.items()},
-        "rows": table_rows(table),
-        "per_trial": per_trial_rows(table),
-        "summaries": {s: {c: cols[c]["summary"] for c in COLUMNS} for s, cols in table.items()},
-        "trials_detail": {s: {c: cols[c]["trials"] for c in COLUMNS} for s, cols in table.items()},
+        **table_record(table, trials),
         "extras": extras,
-        "scenes_with_relaxed_hip_distance": RELAXED["count"],
         "figures": figures,
         "timings_s": timings,
     }

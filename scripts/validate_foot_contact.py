@@ -8,7 +8,9 @@
 For both scenarios, predicts the validation trials carved from the training split once,
 then prints MPJPE (cm), FSE (cm) and the ground truth's FSE (cm) without the cleanup and
 with ``ldp_core.runtime.foot_contact.clean_foot_contacts`` for every combination of the
-re-planting settings given (default: the shipped ``FootContactConfig``). ``--json`` stores
+re-planting settings given (default: the shipped ``FootContactConfig``), and with
+``--steps`` the body stage's capture-point steps (``BodyConfig(protocol_feet="steps")``,
+``body_stage.place_feet`` on the restored body, planned on the trial's pendulum). ``--json`` stores
 the rows; ``--doc`` replaces the block between the ``foot-contact-search`` markers of that
 Markdown file with the table.
 """
@@ -26,9 +28,11 @@ from pathlib import Path
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import ReplayPredictor, evaluate
 from ldp_core.fileio import write_atomic
+from ldp_core.runtime.body_stage import place_feet
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.runtime.restoration import Restorer
+from ldp_core.runtime.steps import StepConfig
 from ldp_core.training.splits import carve_validation
 
 BEGIN, END = "<!-- foot-contact-search:begin -->", "<!-- foot-contact-search:end -->"
@@ -69,6 +73,19 @@ def _block(rows: list[dict], command: str) -> str:
     return "\n".join(lines)
 
 
+def _stepped(predictor, trials, cached) -> dict:
+    """The cached restorations with the body stage's capture-point steps, planned on each
+    trial's own pendulum (the dataset protocol: no settling)."""
+    out = {}
+    for trial in trials:
+        q, rod, height = predictor.rollout_trial(trial)
+        out[trial.name] = [
+            place_feet(m, m, q[k], rod[k], height[k], None, StepConfig(), stand=False)
+            for k, m in enumerate(cached[trial.name])
+        ]
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=None)
@@ -85,6 +102,8 @@ def main(argv=None) -> int:
         choices=[0, 1],
         help="0/1: lift the foot while it blends in and out of a contact",
     )
+    parser.add_argument("--steps", action="store_true",
+                        help="also score the body stage's capture-point steps")  # fmt: skip
     parser.add_argument("--json", help="write the rows to this JSON file")
     parser.add_argument("--doc", help="Markdown file whose foot-contact-search block to replace")
     args = parser.parse_args(argv)
@@ -93,7 +112,7 @@ def main(argv=None) -> int:
     if args.restoration:
         predictor.restorer = Restorer.load(args.restoration)
     base = FootContactConfig()
-    configs: list[FootContactConfig | None] = [None]
+    configs: list[FootContactConfig | str | None] = [None]
     for distance in args.replant_distance or [base.replant_distance]:
         frames = args.step_frames or [base.step_frames]
         frames = [base.step_frames] if distance == float("inf") else frames
@@ -103,13 +122,22 @@ def main(argv=None) -> int:
                     for v in args.enter_speed or [base.enter_speed]]  # fmt: skip
     trials = {s: carve_validation(load_trials(data, s, "train"))[1] for s in ("single", "group")}
     cached = {s: {t.name: predictor.predict(t) for t in ts} for s, ts in trials.items()}
+    if args.steps:
+        configs.append("steps")
     rows = []
     print(f"{'cleanup':52s} {'single MPJPE':>12s} {'FSE':>7s} {'group MPJPE':>12s} {'FSE':>7s}")
     for cfg in configs:
-        row = {"label": _label(cfg), "config": None if cfg is None else asdict(cfg)}
+        if cfg == "steps":
+            row = {"label": "capture-point steps (body stage)", "config": asdict(StepConfig())}
+        else:
+            row = {"label": _label(cfg), "config": None if cfg is None else asdict(cfg)}
         for scenario, ts in trials.items():
-            clean = None if cfg is None else functools.partial(clean_foot_contacts, cfg=cfg)
-            m = evaluate(ts, ReplayPredictor(cached[scenario], clean))["metrics"]
+            if cfg == "steps":
+                replay = ReplayPredictor(_stepped(predictor, ts, cached[scenario]))
+            else:
+                clean = None if cfg is None else functools.partial(clean_foot_contacts, cfg=cfg)
+                replay = ReplayPredictor(cached[scenario], clean)
+            m = evaluate(ts, replay)["metrics"]
             row[scenario] = {k: m[k] for k in ("mpjpe", "fse", "fse_ground_truth", "mble")}
             row[scenario]["frames"] = m["person_frames"]
         frames = {sc: row[sc]["frames"] for sc in trials}
@@ -121,7 +149,7 @@ def main(argv=None) -> int:
         print(f"{row['label']:52s} {row['single']['mpjpe'] * 100:12.3f} "
               f"{row['single']['fse']:7.4f} {row['group']['mpjpe'] * 100:12.3f} "
               f"{row['group']['fse']:7.4f}", flush=True)  # fmt: skip
-    cleaned = [r for r in rows if r["config"] is not None and r["fse_ok"]]
+    cleaned = [r for r in rows if r["config"] is not None and r["fse_ok"]]  # steps included
     best = min(cleaned, key=lambda r: r["pooled_mpjpe"]) if cleaned else None
     for r in rows:
         r["chosen"] = r is best

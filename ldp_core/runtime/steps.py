@@ -8,8 +8,10 @@ midpoints) of radius ``support_radius``. Rules, in continuous time (sub-frame li
 times, so that a slightly different push shifts a step a little instead of a whole frame):
 
 * **Trigger**: once the person has reacted (``reaction_s`` of full-speed motion, ∫ activity
-  dt), a step starts when ξ leaves the base of support; after a landing the next one may
-  start ``double_support_s`` later, again only while ξ is outside.
+  dt; someone whose whole motion adds up to less than ``2·reaction_s`` steps
+  proportionally less, smoothly, down to nothing at ``reaction_s``), a step starts when ξ
+  leaves the base of support; after a landing the next one may start ``double_support_s``
+  later, again only while ξ is outside.
 * **Stepping foot**: the first step of a series is taken by the foot on the side ξ moves to
   when it moves sideways (more than ``side_angle_deg`` off the facing axis), else by the
   trailing foot (the one behind along ξ's direction: the unloaded one); later steps
@@ -177,7 +179,10 @@ def plan_feet(
     speed = np.linalg.norm(vel, axis=-1)
     moved = np.cumsum(activity) / FPS
     react = _first_crossing(moved - cfg.reaction_s, 0.0)
-    if react is None:
+    # Someone who barely moves never reaches the full reaction: their steps shrink smoothly
+    # with how much they moved (no gate between stepping and not stepping).
+    ready = float(smoothstep(moved[-1] / cfg.reaction_s - 1.0))
+    if react is None or ready <= 0.0:
         return FootPlan(ankles, toes, steps)
     feet = ankle0[:, :2].copy()
     t_free = react
@@ -193,7 +198,7 @@ def plan_feet(
             near = _at(xy, min(t0 + cfg.max_swing_s * FPS, frames - 1.0))
             err = np.linalg.norm(near + home - feet, axis=-1)
             foot = int(np.argmax(err))
-            strength = float(smoothstep((err[foot] - cfg.home_m) / cfg.home_ramp_m))
+            strength = ready * float(smoothstep((err[foot] - cfg.home_m) / cfg.home_ramp_m))
             if strength * err[foot] < cfg.min_step_m:  # both feet home: wait for a push
                 if t_cross is None:
                     break
@@ -202,7 +207,7 @@ def plan_feet(
         elif t_cross is not None:
             kind, t0 = "balance", t_cross
             window = excess[int(t0) : int(t0) + int(cfg.max_swing_s * FPS) + 2]
-            strength = float(smoothstep(window.max() / cfg.ramp_m))
+            strength = ready * float(smoothstep(window.max() / cfg.ramp_m))
             direction = _at(xi, t0) - 0.5 * (centers[0] + centers[1])
             foot = _choose_foot(direction, centers, forward, left, last, cfg)
         else:

@@ -32,6 +32,8 @@ counter-clockwise from +x seen from above. The definitions follow
   (both feet lifted more than ``AIRBORNE_M``, 4 cm, at the same frame: a jump).
 * **Steps under way at the end**: off-runs still in the air at the last frame that have
   already lifted > 3 cm or moved > 5 cm (the recordings stop mid-stride); not steps.
+  *Airborne frames*: both feet lifted more than ``AIRBORNE_M`` at once, whether they land
+  or not (a body hovering with both feet up never lands, so it has no hop).
 * **Crossed legs**: at some frame the feet's lateral order is swapped: the left foot's
   midpoint lies right of the right foot's, measured along the pelvis's left axis of that
   frame (right hip 14 → left hip 18, horizontal).
@@ -312,7 +314,9 @@ def person_stats(positions, fps: float = 60, onset_frame: int = 0, push_deg: flo
     travel_along_push_m (end, signed), hip_speed_end_m_s, peak_hip_speed_m_s,
     rest_s (time from the onset to rest; None if moving at the end), steps (list of Step
     dicts with ``direction_error_deg`` vs the push), num_steps, steps_under_way, hops,
-    crossed_frames, min_lateral_separation_m, lowest_foot_m, under_floor.
+    airborne_frames (both feet lifted > ``AIRBORNE_M`` at once, landed or not),
+    feet_up_at_end (feet lifted > ``LIFT_M`` at the last frame), crossed_frames,
+    min_lateral_separation_m, lowest_foot_m, under_floor.
     """
     pos = check_person(positions)
     fps = _check_fps(fps)
@@ -325,6 +329,7 @@ def person_stats(positions, fps: float = 60, onset_frame: int = 0, push_deg: flo
         record["direction_error_deg"] = angle_between(st.direction_deg, push_deg)
         steps.append(record)
     sep = lateral_separation(pos)
+    lifts = np.stack([foot_lift(pos, foot) for foot in FEET])  # (2, T)
     rest = rest_frame(speed)
     lowest = lowest_foot_height(pos)
     return {
@@ -340,6 +345,8 @@ def person_stats(positions, fps: float = 60, onset_frame: int = 0, push_deg: flo
         "num_steps": len(steps),
         "steps_under_way": under_way,
         "hops": sum(s["hop"] for s in steps),
+        "airborne_frames": int(np.sum(lifts.min(axis=0) > AIRBORNE_M)),
+        "feet_up_at_end": int(np.sum(lifts[:, -1] > LIFT_M)),
         "crossed_frames": int(np.sum(sep < 0.0)),
         "min_lateral_separation_m": float(sep.min()),
         "lowest_foot_m": lowest,

@@ -55,7 +55,7 @@ LABELS = ("weak", "medium", "strong")
 PUSH_HEIGHT_M = 1.3
 LONG_FRAMES = 360  # 6 s shots
 REST_WITHIN_S = 4.0
-SIDE_DIRECTIONS = (90.0, 180.0, -90.0)
+SIDE_DIRECTIONS = (0.0, 90.0, 180.0, -90.0)
 CONTINUITY_SCENE = REPO / "examples" / "line5.json"
 CONTINUITY_MOVE_M = 0.001
 CONTINUITY_PUSH_SCALE = 1.01
@@ -195,6 +195,9 @@ def score_column(trials: list, positions: list, scenario: str) -> dict:
         "travel_0_25_m": _mean([p["travel_0_25_m"] for p in pushed]),
         "hip_speed_end_m_s": _mean([p["hip_speed_end_m_s"] for p in pushed]),
         "peak_hip_speed_m_s": _mean([p["peak_hip_speed_m_s"] for p in pushed]),
+        "first_step_s": _median(
+            [min(x["lift_off"] for x in p["steps"]) / 60 for p in pushed if p["steps"]]
+        ),
         "steps": len(steps),
         "steps_per_person": len(steps) / sum(len(r["people"]) for r in per_trial),
         "swing_median_s": _median([s["swing_s"] for s in steps]),
@@ -203,6 +206,7 @@ def score_column(trials: list, positions: list, scenario: str) -> dict:
         "hops": sum(s["hop"] for s in steps),
         "crossed_people": sum(p["crossed_frames"] > 0 for r in per_trial for p in r["people"]),
         "under_floor_people": sum(p["under_floor"] for r in per_trial for p in r["people"]),
+        "airborne_people": sum(p["airborne_frames"] > 0 for r in per_trial for p in r["people"]),
         "trials": len(trials),
     }
     if scenario == "group":
@@ -274,14 +278,31 @@ def long_shots(predictor: Predictor, trials: dict[str, list]) -> dict:
     return {"summary": summary, "scenes": rows}
 
 
+def built_in_scene(direction_deg: float) -> dict:
+    """The built-in body, 75 kg, pushed ``strong`` for 0.2 s from frame 10 (6 s shot)."""
+    return {
+        "version": 1,
+        "fps": 60,
+        "frames": LONG_FRAMES,
+        "people": [{"name": "p0", "mass_kg": 75.0, "pose": "default"}],
+        "pushes": [{"person": "p0", "start_frame": 10, "duration_frames": 12,
+                    "preset": "strong", "direction_deg": float(direction_deg),
+                    "height_m": PUSH_HEIGHT_M}],
+    }  # fmt: skip
+
+
 def side_pushes(predictor: Predictor, trials: list) -> dict:
-    """The single trials' scenes as 6 s shots pushed from the left (90°), the front (180°)
-    and the right (−90°): travel direction, step directions, crossed legs, floor, hops."""
+    """The single trials' scenes and the built-in body (``built_in_scene``) as 6 s shots
+    pushed from behind (0°), towards the left (90°), from the front (180°) and towards the
+    right (−90°): travel direction, step directions, crossed legs, floor, hops."""
     out = {}
-    scenes = [trial_scene(t, LONG_FRAMES, d) for d in SIDE_DIRECTIONS for t in trials]
+    scenes = []
+    for d in SIDE_DIRECTIONS:
+        scenes += [trial_scene(t, LONG_FRAMES, d) for t in trials] + [built_in_scene(d)]
     positions = predict_scenes(predictor, scenes)
+    size = len(trials) + 1
     for k, direction in enumerate(SIDE_DIRECTIONS):
-        block = positions[k * len(trials) : (k + 1) * len(trials)]
+        block = positions[k * size : (k + 1) * size]
         stats = [realism.person_stats(p[0], push_deg=direction) for p in block]
         hips = [p[0, :, 0, :2] for p in block]
         travel_dir = [
@@ -309,6 +330,8 @@ def side_pushes(predictor: Predictor, trials: list) -> dict:
             "under_floor_people": sum(s["under_floor"] for s in stats),
             "lowest_foot_m": min(s["lowest_foot_m"] for s in stats),
             "hops": sum(s["hops"] for s in stats),
+            "airborne_people": sum(s["airborne_frames"] > 0 for s in stats),
+            "foot_up_at_end_people": sum(s["feet_up_at_end"] > 0 for s in stats),
             "people": len(stats),
         }
     return out
@@ -480,6 +503,7 @@ def table_rows(table: dict) -> list[dict]:
     rows = []
 
     def add(title, values, target="", ok=None):
+        ok = None if ok is None else bool(ok)
         rows.append({"row": title, "values": values, "target": target, "pass": ok})
 
     def ratio_ok(key, low, high):
@@ -522,6 +546,9 @@ def table_rows(table: dict) -> list[dict]:
             summ["artist"]["swing_median_s"] is not None
             and summ["artist"]["swing_median_s"] >= 0.25
             and summ["artist"]["swing_min_s"] >= 0.2)  # fmt: skip
+        if name == "single":
+            add("single: first step's lift-off after the onset, median (s)",
+                {c: _fmt(summ[c]["first_step_s"], 2) for c in COLUMNS})  # fmt: skip
         add(f"{name}: step length, median (m)",
             {c: _fmt(summ[c]["length_median_m"], 2) for c in COLUMNS},
             "≥ 0.25" if name == "single" else "",
@@ -533,9 +560,14 @@ def table_rows(table: dict) -> list[dict]:
         )
     if single or group:
         both = [x for x in (single, group) if x]
+        add("foot skating FSE (cm), single + group",
+            {c: " + ".join(f"{x[c]['fse']:.3f}" for x in both) for c in COLUMNS})  # fmt: skip
         add("steps in place (hops), single + group",
             {c: " + ".join(str(x[c]["hops"]) for x in both) for c in COLUMNS},
             "0", sum(x["artist"]["hops"] for x in both) == 0)  # fmt: skip
+        add("people with both feet > 4 cm up at once, single + group",
+            {c: " + ".join(str(x[c]["airborne_people"]) for x in both) for c in COLUMNS},
+            "0", sum(x["artist"]["airborne_people"] for x in both) == 0)  # fmt: skip
         add("people with crossed legs, single + group",
             {c: " + ".join(str(x[c]["crossed_people"]) for x in both) for c in COLUMNS},
             "0", sum(x["artist"]["crossed_people"] for x in both) == 0)  # fmt: skip
@@ -658,16 +690,19 @@ def render(record: dict) -> str:
         ]
     if "side_pushes" in extras:
         lines += [
-            "## (b) Pushes from the side and the front (artist, single poses)",
+            "## (b) Pushes from behind, the side and the front (artist, single poses)",
             "",
             "The single trials' scenes as 6 s shots, the preset pushed towards the azimuth "
-            "given (90° = towards +y, the person's left; 180° = from the front). Step "
-            "direction error: the azimuth of each step ≥ 5 cm vs the push's.",
+            "given (0° = from behind, 90° = towards +y, the person's left; 180° = from the "
+            "front), plus the built-in body (75 kg, strong, 0.2 s from frame 10). Step "
+            "direction error: the azimuth of each step ≥ 5 cm vs the push's. Both feet up: "
+            "both feet more than 4 cm above their standing height at the same frame.",
             "",
             "| push towards | travel m | travel direction error, max ° | steps | step "
             "direction error median / max ° | first step's, max ° | swing median / shortest s "
-            "| crossed legs | foot under floor (lowest m) | hops |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "| crossed legs | foot under floor (lowest m) | hops | both feet up at once | "
+            "a foot up at the end |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for d, r in extras["side_pushes"].items():
             lines.append(
@@ -677,7 +712,9 @@ def render(record: dict) -> str:
                 f"{_fmt(r['first_step_direction_error_max_deg'], 0)} | "
                 f"{_fmt(r['swing_median_s'], 2)} / {_fmt(r['swing_min_s'], 2)} | "
                 f"{r['crossed_people']} / {r['people']} | {r['under_floor_people']} / "
-                f"{r['people']} ({r['lowest_foot_m']:.3f}) | {r['hops']} |"
+                f"{r['people']} ({r['lowest_foot_m']:.3f}) | {r['hops']} | "
+                f"{r['airborne_people']} / {r['people']} | {r['foot_up_at_end_people']} / "
+                f"{r['people']} |"
             )
         lines += ["", "Targets: steps along the push, no crossed legs, no foot under the floor, "
                   "no hops.", ""]  # fmt: skip
@@ -842,13 +879,24 @@ def run(args: argparse.Namespace) -> dict:
     return record
 
 
+def _rounded(value, digits: int = 5):
+    """A record with its floats rounded (the JSON stays readable; 10 µm resolution)."""
+    if isinstance(value, float):
+        return round(value, digits)
+    if isinstance(value, dict):
+        return {k: _rounded(v, digits) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(v, digits) for v in value]
+    return value
+
+
 def main(argv=None) -> None:
     args = parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     record = run(args)
     text = render(record)
     Path(args.out).write_text(text)
-    Path(args.json).write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")
+    Path(args.json).write_text(json.dumps(_rounded(record), indent=1, allow_nan=False) + "\n")
     log(f"wrote {args.out} and {args.json} in {record['runtime_s']:.0f} s")
     sys.stdout.write(text)
 

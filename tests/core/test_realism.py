@@ -77,6 +77,7 @@ def test_a_lift_in_place_is_a_hop_and_a_jump_is_two():
     jump = step_foot(jump, "left", 30, 50, (0.2, 0.0), height=0.08)
     stats = realism.person_stats(jump, FPS)
     assert stats["num_steps"] == 2 and stats["hops"] == 2
+    assert 0 < stats["airborne_frames"] < 20 and stats["feet_up_at_end"] == 0
     # the same two steps one after the other are two ordinary steps
     walk = step_foot(standing(), "right", 20, 40, (0.2, 0.0), height=0.08)
     walk = step_foot(walk, "left", 45, 65, (0.2, 0.0), height=0.08)
@@ -100,6 +101,18 @@ def test_no_step_from_a_heel_raise_a_slow_drift_or_a_swing_still_in_the_air():
     late = step_foot(standing(), "right", 100, 130, (0.4, 0.0))  # lands after the end
     stats = realism.person_stats(late, FPS)
     assert stats["num_steps"] == 0 and stats["steps_under_way"] == 1
+
+
+def test_a_body_left_hovering_is_airborne_with_its_feet_up():
+    pos = standing()
+    for foot in ("right", "left"):
+        joints = list(realism.FEET[foot])
+        pos[30:, joints, 2] += np.minimum(np.arange(90) / 10, 1.0)[:, None] * 0.06
+    stats = realism.person_stats(pos, FPS)
+    assert stats["num_steps"] == 0 and stats["hops"] == 0  # never lands, so no step
+    assert stats["airborne_frames"] > 80 and stats["feet_up_at_end"] == 2
+    assert stats["steps_under_way"] == 2
+    assert not realism.standing_pose(pos)["heels_ok"]
 
 
 def test_steps_do_not_depend_on_the_frame_rate():

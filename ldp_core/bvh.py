@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,10 @@ ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation"
 JOINT_CHANNELS = ("Zrotation", "Yrotation", "Xrotation")
 #: Values per frame line: root position + 22 × (z, y, x) angles.
 VALUES_PER_FRAME = 3 + 3 * NUM_JOINTS
+#: Longest frame time a BVH may declare (s): one frame per second.
+MAX_FRAME_TIME = 1.0
+#: Largest BVH file read (bytes): an hour at 60 fps of the FZJ skeleton is ~150 MB.
+MAX_BVH_BYTES = 512 * 2**20
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,9 +189,10 @@ def _parse_motion(cur: _Lines) -> tuple[np.ndarray, float]:
         frame_time = float(tok[2])
     except ValueError:
         raise DataError(f"{cur.name} line {number}: bad MOTION header '{' '.join(tok)}'") from None
-    if frames < 1 or not frame_time > 0:
+    if frames < 1 or not 0 < frame_time <= MAX_FRAME_TIME:
         raise DataError(
-            f"{cur.name}: needs >= 1 frame and frame time > 0, got {frames}, {frame_time}"
+            f"{cur.name}: needs >= 1 frame and a frame time in (0, {MAX_FRAME_TIME:g}] s, "
+            f"got {frames} frames of {frame_time} s"
         )
     # Files store 6 decimals (0.016667); snap to the exact 1/fps they stand for.
     fps = round(1.0 / frame_time)
@@ -215,9 +221,19 @@ def read_bvh(path: str | os.PathLike) -> Motion:
     """Read one FZJ BVH file (mm, degrees) into a ``Motion`` (m, rotation matrices)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="ascii")
+        info = os.stat(path)
     except FileNotFoundError:
         raise DataError(f"BVH file not found: {path}") from None
+    except (OSError, ValueError) as exc:  # e.g. a name too long, a NUL in the path
+        raise DataError(f"cannot read BVH file {path}: {exc}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise DataError(f"BVH file {path} is a folder, expected a .bvh file")
+    if not stat.S_ISREG(info.st_mode):
+        raise DataError(f"BVH file {path} is not a regular file (a device or a pipe?)")
+    if info.st_size > MAX_BVH_BYTES:
+        raise DataError(f"BVH file {path} has {info.st_size} bytes; at most {MAX_BVH_BYTES}")
+    try:
+        text = path.read_text(encoding="ascii")
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"cannot read BVH file {path}: {exc}") from None
     cur = _Lines(text, path.name)

@@ -4,15 +4,19 @@
 --model DIR) [--out results.json] [--save-predictions DIR] [--by-label]`` evaluates a
 predictor on FZJ Push (metrics in m, FSE in cm; see ``ldp_core.metrics``). Results go to
 stdout as a table, progress to stderr. Errors a user can cause (``LDPError``) are printed
-without traceback and exit with status 2; Ctrl-C prints one line and exits with 130.
+without traceback and exit with status 2; Ctrl-C prints one line and exits with 130, and
+SIGTERM is handled the same way (every command cleans up as on Ctrl-C) and exits with 143.
 ``ldp --version`` prints the package version.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from . import __version__
@@ -120,19 +124,44 @@ def _evaluate_command(args: argparse.Namespace) -> int:
     return 0
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: unwinds like Ctrl-C, so every ``finally`` and cleanup runs."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While the body runs (main thread only), SIGTERM raises ``Terminated``."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``ldp`` command; returns the exit status (2 for a user error)."""
     args = _parser().parse_args(argv)
     try:
-        if args.command == "evaluate":
-            return _evaluate_command(args)
-        if args.command in ("predict", "scene-from-trial"):
-            return args.run(args)
-        if args.command == "farm":
-            return args.farm_run(args)
+        with _sigterm_as_interrupt():
+            if args.command == "evaluate":
+                return _evaluate_command(args)
+            if args.command in ("predict", "scene-from-trial"):
+                return args.run(args)
+            if args.command == "farm":
+                return args.farm_run(args)
     except LDPError as exc:
         print(f"ldp: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("ldp: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("ldp: interrupted", file=sys.stderr)
         return 130

@@ -30,6 +30,7 @@ Units: m, s, kg, N, rad; +z up.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -77,16 +78,19 @@ def default_model_dir() -> Path:
 
 
 def load_presets() -> dict:
-    """The calibrated push presets (``scripts/calibrate_presets.py``): label → impulse N·s."""
-    try:
-        return json.loads(PRESETS_FILE.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SceneError(f"push presets {PRESETS_FILE} cannot be read: {exc}") from None
+    """The calibrated push presets (``scripts/calibrate_presets.py``): label → impulse N·s.
+    Read once and kept until the file changes (``scene.read_presets``); returns a copy."""
+    from .scene import read_presets
+
+    return copy.deepcopy(read_presets(PRESETS_FILE))
 
 
 def preset_force(push: Push, fps: int, presets: dict | None = None) -> np.ndarray:
     """World force (3,) N of a preset push: its impulse spread over the push's duration."""
-    presets = presets or load_presets()
+    if not presets:
+        from .scene import read_presets
+
+        presets = read_presets(PRESETS_FILE)  # cached, not copied: only read here
     impulse = float(presets["impulse_Ns"][push.preset])
     magnitude = impulse / (push.duration_frames / fps)
     angle = math.radians(push.direction_deg)

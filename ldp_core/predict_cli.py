@@ -3,9 +3,10 @@
 ``ldp predict SCENE.json --out DIR [--model DIR] [--plot] [--no-foot-contact]
 [--overwrite] [--threads N] [--engine ray [--address A] [--tiles K] [--ray-cpus N]]``
 predicts a scene (in this process, or in spatial tiles on Ray: ``distributed.engine``) and
-writes DIR atomically (``predict_io``);
-progress goes to stderr. ``ldp scene-from-trial --data D --trial NAME --out scene.json`` writes a
-dataset trial as a scene with ``generalized`` pushes.
+writes DIR atomically (``predict_io``: DIR is checked and locked before any work, replaced
+only if it is an earlier ldp output, and its motion checked before anything is written);
+progress goes to stderr. ``ldp scene-from-trial --data D --trial NAME --out scene.json
+[--overwrite]`` writes a dataset trial as a scene with ``generalized`` pushes.
 """
 
 from __future__ import annotations
@@ -27,7 +28,11 @@ def add_parsers(commands) -> None:
     pr.add_argument("--model", help="Model folder with ldp.json (default: the shipped models/).")
     pr.add_argument("--plot", action="store_true", help="Also write forces.png and preview.png.")
     pr.add_argument("--no-foot-contact", action="store_true", help="Skip the foot cleanup.")
-    pr.add_argument("--overwrite", action="store_true", help="Replace a non-empty --out folder.")
+    pr.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="Replace --out if it is an earlier output of ldp predict (and holds nothing else).",
+    )
     pr.add_argument(
         "--threads",
         type=int,
@@ -48,6 +53,7 @@ def add_parsers(commands) -> None:
     sf.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
     sf.add_argument("--trial", required=True, help="Trial name, e.g. single/X05/Tue_04_p_01_w_X-05")
     sf.add_argument("--out", required=True, help="Scene file to write (.json).")
+    sf.add_argument("--overwrite", action="store_true", help="Replace an existing --out file.")
     sf.set_defaults(run=_scene_from_trial)
 
 
@@ -71,8 +77,8 @@ class _Progress:
 
 def _predict(args: argparse.Namespace) -> int:
     from .predict import Predictor
-    from .predict_io import _check_target, write_outputs
-    from .scene import load_scene
+    from .predict_io import reserve_output, write_outputs
+    from .scene import check_push_limits, load_scene
 
     out = Path(args.out)
     ray_only = [f"--{k.replace('_', '-')}" for k in ("address", "tiles", "ray_cpus")
@@ -81,27 +87,39 @@ def _predict(args: argparse.Namespace) -> int:
         raise LDPError(f"{', '.join(ray_only)}: only with --engine ray")
     if args.engine == "ray" and args.threads != 1:
         raise LDPError("--threads is for --engine local (the ray engine runs one actor per tile)")
-    _check_target(out, args.overwrite)
-    scene = load_scene(args.scene)
-    if args.engine == "ray":
-        from .distributed.engine import predict_ray
+    if args.plot:
+        from .plots import require_matplotlib
 
-        prediction = predict_ray(scene, args.model, args.tiles, args.address, args.ray_cpus,
-                                 not args.no_foot_contact, _Progress())  # fmt: skip
-    else:
-        predictor = Predictor(
-            args.model, foot_contact=not args.no_foot_contact, threads=args.threads
-        )
-        prediction = predictor.predict(scene, progress=_Progress())
-    write_outputs(prediction, out, overwrite=args.overwrite, plot=args.plot)
+        require_matplotlib()
+    with reserve_output(out, args.overwrite) as held:
+        scene = load_scene(args.scene)
+        if args.engine == "ray":
+            from .distributed.engine import predict_ray
+
+            prediction = predict_ray(scene, args.model, args.tiles, args.address, args.ray_cpus,
+                                     not args.no_foot_contact, _Progress())  # fmt: skip
+        else:
+            predictor = Predictor(
+                args.model, foot_contact=not args.no_foot_contact, threads=args.threads
+            )
+            presets = getattr(predictor, "presets", None)  # the model set's own presets
+            if callable(presets):
+                check_push_limits(scene, presets())
+            prediction = predictor.predict(scene, progress=_Progress())
+        write_outputs(prediction, out, overwrite=args.overwrite, plot=args.plot, reservation=held)
     for name, row in prediction.summary()["people"].items():
         rest = row["time_to_rest_s"]
+        if row["pushes"] == 0 and rest == 0.0:
+            state = "never moved"
+        else:
+            state = "never" if rest is None else f"{rest:.2f} s after the last push"
         print(
             f"{name}: travel {row['travel_m']:.3f} m, peak speed {row['peak_speed_m_s']:.2f} "
-            f"m/s, at rest {'never' if rest is None else f'{rest:.2f} s after the last push'}"
-        )  # noqa: E501
+            f"m/s, at rest {state}"
+        )
+    count = len(prediction.names)
     print(
-        f"wrote {out}/ ({len(prediction.names)} BVH files, forces.npz, summary.json"
+        f"wrote {out}/ ({count} BVH file{'s' if count != 1 else ''}, forces.npz, summary.json"
         f"{', forces.png, preview.png' if args.plot else ''})",
         file=sys.stderr,
     )
@@ -113,6 +131,11 @@ def _scene_from_trial(args: argparse.Namespace) -> int:
     from .fileio import write_atomic
     from .predict_io import scene_from_trial
 
+    out = Path(args.out)
+    if out.is_dir():
+        raise DataError(f"--out {out} is a folder; give a scene file name, e.g. {out}/scene.json")
+    if (out.exists() or out.is_symlink()) and not args.overwrite:
+        raise DataError(f"--out {out} exists (use --overwrite to replace it)")
     data_dir = resolve_data_dir(args.data)
     scenario = args.trial.split("/", 1)[0]
     if scenario not in ("single", "group"):
@@ -121,6 +144,8 @@ def _scene_from_trial(args: argparse.Namespace) -> int:
     if args.trial not in trials:
         raise DataError(f"--trial {args.trial!r}: no such trial in {data_dir}/{scenario}")
     scene = scene_from_trial(trials[args.trial], data_dir, args.out)
-    write_atomic(Path(args.out), json.dumps(scene, indent=1) + "\n", what="scene")
+    if out.exists() and not args.overwrite:  # appeared meanwhile
+        raise DataError(f"--out {out} exists (use --overwrite to replace it)")
+    write_atomic(out, json.dumps(scene, indent=1) + "\n", what="scene")
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

@@ -17,6 +17,8 @@ import functools
 import json
 import math
 import os
+import stat
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,11 +32,74 @@ SCENE_VERSION = 1
 SUPPORTED_FPS = (24, 25, 30, 50, 60)
 PRESETS = ("weak", "medium", "strong")
 MAX_FRAMES = 60 * 60  # one minute at 60 fps
-MIN_HIP_DISTANCE = 0.15  # m: two people closer than this at frame 0 overlap
 DEFAULT_PUSH_HEIGHT = 1.3  # m above the floor: upper back, as in the FZJ experiments
 ASSETS = Path(__file__).resolve().parent / "assets"
 DEFAULT_BODY = ASSETS / "default_body.bvh"
+PRESETS_FILE = ASSETS / "presets.json"
 SCHEMA = ASSETS / "scene_v1.schema.json"
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What a scene may ask of the physics (``docs/SCENES.md``, "Limits").
+
+    The physics limits are *derived*, not chosen: ``scripts/derive_limits.py`` predicts
+    sweeps of each quantity with the shipped model and reports the last value at which the
+    motion stays bounded (finite, no joint more than 1 cm under the floor, hip speed at most
+    10 m/s); rerun it after retraining and paste its output into ``LIMITS`` below. The
+    others bound what a file can hold (positions, poses, sizes).
+    """
+
+    #: Physics (derived): body mass kg; the speed the pushes on one person would give their
+    #: body alone, Σ impulse / mass (m/s); the sum of the forces acting on one person at
+    #: once (N); hips at frame 0 (m); floor friction μ (N·s/m).
+    min_mass_kg: float = 20.0
+    max_mass_kg: float = 300.0
+    max_delta_v_m_s: float = 3.0
+    max_force_n: float = 5000.0
+    min_hip_distance_m: float = 0.3
+    min_friction: float = 1.0
+    max_friction: float = 500.0
+    #: Dataset-protocol scenes (``generalized`` rows: recorded trials, other physics): hips
+    #: at frame 0 (m; the recordings stand down to 0.25 m apart), and the torques of a row
+    #: (N·m: the strongest force at the highest push point). Rows count towards neither
+    #: ``max_delta_v_m_s`` nor the spacing above, only towards the force of a row.
+    min_hip_distance_dataset_m: float = 0.15
+    max_torque_nm: float = 5000.0 * 2.2
+    #: Bounds of the file (chosen): |x|, |y| of a hip (m; float64 keeps 1e-12 m there);
+    #: the lowest joint of a pose within this of the floor z = 0 (m); people, pushes;
+    #: scene file and BVH sizes (bytes); JSON nesting.
+    max_position_m: float = 1.0e4
+    max_floor_offset_m: float = 0.3
+    max_people: int = 100_000
+    max_pushes: int = 1_000_000
+    max_scene_bytes: int = 256 * 2**20
+    max_json_depth: int = 64
+
+    @classmethod
+    def unbounded(cls) -> Limits:
+        """No physics limits (``scripts/derive_limits.py`` sweeps beyond them)."""
+        inf = math.inf
+        return cls(min_mass_kg=1e-3, max_mass_kg=inf, max_delta_v_m_s=inf, max_force_n=inf,
+                   min_hip_distance_m=0.15, min_friction=1e-6, max_friction=inf,
+                   max_torque_nm=inf)  # fmt: skip
+
+
+#: The limits ``load_scene`` enforces (rederive with ``scripts/derive_limits.py``).
+LIMITS = Limits()
+#: Two people closer than this at frame 0 overlap (m); an alias of ``LIMITS``.
+MIN_HIP_DISTANCE = LIMITS.min_hip_distance_m
+
+#: Names become file names (``<name>.bvh``) on every OS: at most 63 characters and 200 bytes
+#: of UTF-8, none of these characters, no control character, no leading dot or space, no
+#: trailing dot or space (Windows drops them), and not a reserved Windows device name
+#: (``CON``, ``NUL``, ``COM1`` …, with any extension); unique even ignoring case.
+NAME_MAX_CHARS = 63
+NAME_MAX_BYTES = 200
+NAME_FORBIDDEN = set('/\\:*?"<>|')
+_RESERVED = {"CON", "PRN", "AUX", "NUL"} | {
+    f"{dev}{k}" for dev in ("COM", "LPT") for k in (*"0123456789", "\u00b9", "\u00b2", "\u00b3")
+}
 
 _TOP_KEYS = {"version", "fps", "frames", "seed", "friction", "people", "pushes", "description"}
 _PERSON_KEYS = {"name", "mass_kg", "pose", "position_m", "heading_deg"}
@@ -113,7 +178,10 @@ def _fail(field: str, message: str, value=None) -> SceneError:
 def _number(value, field: str, low=None, high=None, low_open=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise _fail(field, "expected a number", value)
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
     if not math.isfinite(x):
         raise _fail(field, "must be finite", value)
     if low is not None and (x <= low if low_open else x < low):
@@ -134,6 +202,39 @@ def _integer(value, field: str, low=None, high=None) -> int:
     if high is not None and value > high:
         raise _fail(field, f"must be <= {high}", value)
     return int(value)
+
+
+def _check_name(name, field: str) -> str:
+    """A person's name, if it is a safe file name on every OS (``NAME_*`` above)."""
+    rule = (
+        f"a name is 1-{NAME_MAX_CHARS} characters and at most {NAME_MAX_BYTES} bytes of "
+        'UTF-8, without control characters or any of / \\ : * ? " < > |, not starting with '
+        "'.' or a space, not ending with '.' or a space, and not a Windows device name "
+        "(CON, PRN, AUX, NUL, COM1-9, LPT1-9)"
+    )
+    if not isinstance(name, str) or not name or len(name) > NAME_MAX_CHARS:
+        raise _fail(field, rule, name)
+    try:
+        size = len(name.encode("utf-8"))
+    except UnicodeEncodeError:  # a lone surrogate
+        raise _fail(field, f"is not valid Unicode; {rule}", name) from None
+    bad = next((c for c in name if c in NAME_FORBIDDEN or unicodedata.category(c) == "Cc"), None)
+    stem = name.split(".", 1)[0].strip().upper()
+    if (
+        size > NAME_MAX_BYTES
+        or bad is not None
+        or name[0] in ". "
+        or name[-1] in ". "
+        or stem in _RESERVED
+        or not name.strip()
+    ):
+        raise _fail(field, rule, name)
+    return name
+
+
+def _file_key(name: str) -> str:
+    """The name as a case-insensitive file system sees it (NFC, case folded)."""
+    return unicodedata.normalize("NFC", name).casefold()
 
 
 def _vector(value, field: str, size: int) -> np.ndarray:
@@ -204,14 +305,15 @@ def _load_pose(spec, field: str, base_dir: Path | None) -> Motion:
         if not isinstance(spec["bvh"], str) or not spec["bvh"]:
             raise _fail(f"{field}.bvh", "expected a file path", spec["bvh"])
         path = Path(spec["bvh"])
+        if "\0" in spec["bvh"]:
+            raise _fail(f"{field}.bvh", "a file path cannot contain a NUL character")
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
-        if not path.is_file():
-            raise _fail(f"{field}.bvh", f"file not found: {path}")
         try:
             motion = read_bvh(path)
         except LDPError as exc:
-            raise _fail(f"{field}.bvh", f"{path}: {exc}") from None
+            text = str(exc)
+            raise _fail(f"{field}.bvh", text if str(path) in text else f"{path}: {text}") from None
         frame = _integer(spec.get("frame", 0), f"{field}.frame", 0, motion.num_frames - 1)
         return Motion(
             motion.offsets,
@@ -225,25 +327,40 @@ def _load_pose(spec, field: str, base_dir: Path | None) -> Motion:
     )
 
 
-def _load_person(obj, i: int, base_dir: Path | None) -> Person:
+def _load_person(obj, i: int, base_dir: Path | None, limits: Limits) -> Person:
     field = f"people[{i}]"
     _check_keys(obj, _PERSON_KEYS, field)
     for key in ("name", "mass_kg", "pose"):
         if key not in obj:
             raise _fail(field, f"missing {key!r}")
-    name = obj["name"]
-    if not isinstance(name, str) or not name.strip() or len(name) > 63 or "/" in name:
-        raise _fail(f"{field}.name", "expected a non-empty name without '/' (≤ 63 chars)", name)
-    mass = _number(obj["mass_kg"], f"{field}.mass_kg", 0.0, 500.0, low_open=True)
+    name = _check_name(obj["name"], f"{field}.name")
+    mass = _number(obj["mass_kg"], f"{field}.mass_kg", limits.min_mass_kg, limits.max_mass_kg)
     pose = _load_pose(obj["pose"], f"{field}.pose", base_dir)
-    heading = _number(obj.get("heading_deg", 0.0), f"{field}.heading_deg")
+    heading = _number(obj.get("heading_deg", 0.0), f"{field}.heading_deg", -3600.0, 3600.0)
     position = obj.get("position_m")
+    bound = limits.max_position_m
     if position is not None:
         position = _vector(position, f"{field}.position_m", 2)
+        for k, x in enumerate(position):
+            if abs(x) > bound:
+                raise _fail(f"{field}.position_m[{k}]", f"must be within ±{bound:g} m", x)
     placed = place_pose(pose, heading, position)
     pos = motion_positions(placed)[0]
     if not np.all(np.isfinite(pos)):
         raise _fail(f"{field}.pose", "is not finite")
+    if np.abs(pos[0, :2]).max() > bound:
+        raise _fail(
+            f"{field}.pose",
+            f"its hip is at ({pos[0, 0]:.6g}, {pos[0, 1]:.6g}) m; give position_m within "
+            f"±{bound:g} m",
+        )
+    lowest = float(pos[:, 2].min())
+    if abs(lowest) > limits.max_floor_offset_m:
+        raise _fail(
+            f"{field}.pose",
+            f"its lowest joint is {lowest:+.3f} m from the floor z = 0; a standing pose has "
+            f"it within ±{limits.max_floor_offset_m:g} m (is the BVH in millimetres, z up?)",
+        )
     if pos[0, 2] - 0.5 * (pos[16, 2] + pos[20, 2]) < 0.3:
         raise _fail(
             f"{field}.pose", "is not a standing pose: the hip is less than 0.3 m above the ankles"
@@ -251,10 +368,10 @@ def _load_person(obj, i: int, base_dir: Path | None) -> Person:
     return Person(name=name, mass_kg=mass, pose=placed)
 
 
-def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
+def _load_push(obj, i: int, names: dict, frames: int, limits: Limits) -> Push:
     field = f"pushes[{i}]"
     _check_keys(obj, _PUSH_KEYS, field)
-    if obj.get("person") not in names:
+    if not isinstance(obj.get("person"), str) or obj.get("person") not in names:
         raise _fail(
             f"{field}.person", f"unknown person; the scene has {list(names)}", obj.get("person")
         )
@@ -270,6 +387,13 @@ def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
         if isinstance(rows, (str, bytes)) or not hasattr(rows, "__len__") or len(rows) == 0:
             raise _fail(f"{field}.generalized", "expected a list of [F_x, F_y, τ_θ, τ_φ] rows")
         arr = np.stack([_vector(r, f"{field}.generalized[{k}]", 4) for k, r in enumerate(rows)])
+        force = np.hypot(arr[:, 0], arr[:, 1])
+        torque = np.abs(arr[:, 2:]).max(axis=1)
+        for value, limit, what in ((force, limits.max_force_n, "force |[F_x, F_y]|"),
+                                   (torque, limits.max_torque_nm, "torque")):  # fmt: skip
+            if value.max() > limit:
+                k = int(np.argmax(value))
+                raise _fail(f"{field}.generalized[{k}]", f"{what} above {limit:g}", rows[k])
         for key in ("duration_frames", "height_m", "direction_deg"):
             if key in obj:
                 raise _fail(f"{field}.{key}", "not used with generalized rows (60 Hz steps)")
@@ -285,8 +409,10 @@ def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
         if "direction_deg" in obj:
             raise _fail(f"{field}.direction_deg", "only with a preset (force_N has a direction)")
         force = _vector(obj["force_N"], f"{field}.force_N", 3)
-        if np.linalg.norm(force) > 5000.0:
-            raise _fail(f"{field}.force_N", "is stronger than 5000 N", obj["force_N"])
+        if not np.linalg.norm(force) <= limits.max_force_n:
+            raise _fail(
+                f"{field}.force_N", f"is stronger than {limits.max_force_n:g} N", obj["force_N"]
+            )
         return Push(
             obj["person"],
             start,
@@ -297,7 +423,7 @@ def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
     preset = obj["preset"]
     if preset not in PRESETS:
         raise _fail(f"{field}.preset", f"expected one of {list(PRESETS)}", preset)
-    direction = _number(obj.get("direction_deg", 0.0), f"{field}.direction_deg")
+    direction = _number(obj.get("direction_deg", 0.0), f"{field}.direction_deg", -3600.0, 3600.0)
     return Push(
         obj["person"],
         start,
@@ -308,7 +434,94 @@ def _load_push(obj, i: int, names: tuple[str, ...], frames: int) -> Push:
     )
 
 
-def _check_overlap(people: tuple[Person, ...]) -> None:
+def read_presets(path: Path = PRESETS_FILE) -> dict:
+    """The calibrated push presets (``scripts/calibrate_presets.py``), read once and kept
+    until the file changes. Do not modify the returned dict. ``SceneError`` if unreadable."""
+    try:
+        st = os.stat(path)
+        return _presets_cached(str(path), st.st_mtime_ns, st.st_size)
+    except OSError as exc:
+        raise SceneError(f"push presets {path} cannot be read: {exc}") from None
+
+
+@functools.lru_cache(maxsize=4)
+def _presets_cached(path: str, mtime_ns: int, size: int) -> dict:
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"push presets {path} cannot be read: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("impulse_Ns"), dict):
+        raise SceneError(f"push presets {path}: expected an object with 'impulse_Ns'")
+    return data
+
+
+def check_push_limits(scene: Scene, presets: dict | None = None, limits: Limits | None = None):
+    """Refuse a scene whose pushes ask more than ``limits`` (default ``LIMITS``) allow, with
+    the presets of the model that will predict it: ``{"impulse_Ns": {label: N·s}}`` (the
+    calibrated ``presets.json``, the default) or ``{"force_N": {label: N}}`` (force levels
+    held for the push's duration). ``load_scene`` checks with the default; a predictor
+    whose presets differ checks again before it runs. Raises ``SceneError``."""
+    limits = LIMITS if limits is None else limits
+    _check_push_totals(scene.people, scene.pushes, scene.fps, limits, presets)
+
+
+def _check_push_totals(
+    people: tuple[Person, ...],
+    pushes: tuple[Push, ...],
+    fps: int,
+    limits: Limits,
+    presets: dict | None = None,
+) -> None:
+    """Per person: the force and preset pushes' summed impulse / mass ≤ ``max_delta_v_m_s``
+    and the sum of their forces acting at once ≤ ``max_force_n`` (time in units of
+    1 / (60 · fps) s). ``generalized`` rows are bounded row by row in ``_load_push``."""
+    if not any(p.generalized is None for p in pushes):
+        return
+    if any(p.preset for p in pushes) and not presets:
+        presets = read_presets()
+    index = {p.name: n for n, p in enumerate(people)}
+    impulse = np.zeros(len(people))
+    first: dict[int, int] = {}
+    events: list[tuple[int, int, float]] = []  # (person, time, +force at start / − at end)
+    for k, push in enumerate(pushes):
+        if push.generalized is not None:
+            continue
+        n = index[push.person]
+        first.setdefault(n, k)
+        seconds = push.duration_frames / fps
+        if push.preset is not None and "force_N" in presets:
+            magnitude = float(presets["force_N"][push.preset])
+        elif push.preset is not None:
+            magnitude = float(presets["impulse_Ns"][push.preset]) / seconds
+        else:
+            magnitude = float(np.linalg.norm(push.force_N))
+        impulse[n] += magnitude * seconds
+        start, end = push.start_frame * 60, (push.start_frame + push.duration_frames) * 60
+        events += [(n, start, magnitude), (n, end, -magnitude)]
+    mass = np.array([p.mass_kg for p in people])
+    dv = impulse / mass
+    worst = int(np.argmax(dv))
+    if dv[worst] > limits.max_delta_v_m_s:
+        raise _fail(
+            f"pushes[{first[worst]}]",
+            f"the pushes on {people[worst].name!r} add up to {impulse[worst]:.1f} N·s, "
+            f"{dv[worst]:.2f} m/s for their {mass[worst]:g} kg; the physics is bounded up to "
+            f'{limits.max_delta_v_m_s:g} m/s (impulse / mass, docs/SCENES.md "Limits")',
+        )
+    events.sort(key=lambda e: (e[0], e[1], e[2]))  # ends before starts at the same time
+    person, total = -1, 0.0
+    for n, _, delta in events:
+        total = delta if n != person else total + delta
+        person = n
+        if total > limits.max_force_n * (1 + 1e-9):
+            raise _fail(
+                f"pushes[{first[n]}]",
+                f"the pushes on {people[n].name!r} add up to {total:.0f} N at once; at most "
+                f'{limits.max_force_n:g} N (docs/SCENES.md "Limits")',
+            )
+
+
+def _check_overlap(people: tuple[Person, ...], radius: float) -> None:
     """Refuse two people whose hips are closer than ``MIN_HIP_DISTANCE`` at frame 0 (the
     cell-grid neighbour search, so a crowd of 10,000 is checked in milliseconds)."""
     if len(people) < 2:
@@ -316,7 +529,7 @@ def _check_overlap(people: tuple[Person, ...]) -> None:
     from .physics.neighbours import find_neighbours
 
     hips = np.stack([motion_positions(p.pose)[0, 0, :2] for p in people])
-    pairs = find_neighbours(hips, radius=MIN_HIP_DISTANCE).pairs
+    pairs = find_neighbours(hips, radius=radius).pairs
     if len(pairs):
         dist = np.linalg.norm(hips[pairs[:, 0]] - hips[pairs[:, 1]], axis=-1)
         a, b = (int(i) for i in pairs[int(np.argmin(dist))])
@@ -325,36 +538,102 @@ def _check_overlap(people: tuple[Person, ...]) -> None:
             f"people[{a}].position_m",
             f"{people[a].name!r} and {people[b].name!r} "
             f"overlap at frame 0: hips {float(dist.min()):.3f} m apart (need >= "
-            f"{MIN_HIP_DISTANCE} m)",
+            f"{radius:g} m)",
         )
 
 
-def read_scene_json(path: Path):
-    """The parsed JSON of a scene file; ``SceneError`` if it is missing or not JSON."""
-    if not path.is_file():
-        raise SceneError(f"scene: file not found: {path}")
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _no_duplicates(pairs: list) -> dict:
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        seen: set = set()
+        key = next(k for k, _ in pairs if k in seen or seen.add(k))
+        where = (
+            f" (in the object of name {obj['name']!r})" if isinstance(obj.get("name"), str) else ""
+        )
+        raise _DuplicateKey(f"key {key!r} appears twice in one object{where}")
+    return obj
+
+
+def _parse_int(text: str) -> int:
+    if len(text.lstrip("-")) > 30:
+        raise _DuplicateKey(f"integer of {len(text)} digits; numbers have at most 30")
+    return int(text)
+
+
+def _json_depth(value, limit: int) -> int:
+    """Nesting depth of parsed JSON, without recursion; stops past ``limit``."""
+    stack, depth = [(value, 1)], 0
+    while stack:
+        item, level = stack.pop()
+        if isinstance(item, (dict, list)):
+            depth = max(depth, level)
+            if depth > limit:
+                return depth
+            stack += [(v, level + 1) for v in (item.values() if isinstance(item, dict) else item)]
+    return depth
+
+
+def read_scene_json(path: Path, limits: Limits | None = None):
+    """The parsed JSON of a scene file; ``SceneError`` if it is missing, not a regular file,
+    too large, nested too deeply or not JSON (duplicate keys and integers of more than 30
+    digits are refused too)."""
+    limits = LIMITS if limits is None else limits
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise SceneError(f"scene: file not found: {path}") from None
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"scene: cannot read {path}: {exc}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise SceneError(f"scene: {path} is a folder, expected a scene file (.json)")
+    if not stat.S_ISREG(info.st_mode):
+        raise SceneError(f"scene: {path} is not a regular file (a device or a pipe?)")
+    if info.st_size > limits.max_scene_bytes:
+        raise SceneError(
+            f"scene: {path} has {info.st_size} bytes; at most {limits.max_scene_bytes} "
+            f"({limits.max_scene_bytes // 2**20} MiB)"
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_parse_int)
+    except _DuplicateKey as exc:
+        raise SceneError(f"scene: {path}: {exc}") from None
+    except RecursionError:
+        data = None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise SceneError(f"scene: {path} is not valid JSON: {exc}") from None
+    if data is None or _json_depth(data, limits.max_json_depth) > limits.max_json_depth:
+        raise SceneError(f"scene: {path} is nested more than {limits.max_json_depth} levels deep")
+    return data
 
 
-def load_scene(scene: str | os.PathLike | dict, base_dir: str | os.PathLike | None = None):
+def load_scene(
+    scene: str | os.PathLike | dict,
+    base_dir: str | os.PathLike | None = None,
+    limits: Limits | None = None,
+):
     """Read and validate a scene (a JSON file path or a dict) → ``Scene``.
 
     Relative BVH paths resolve against the scene file's folder (or ``base_dir`` for a dict).
-    Raises ``SceneError`` naming the field and value of the first problem.
+    ``limits``: what the scene may ask (default ``LIMITS``). Raises ``SceneError`` naming the
+    field and value of the first problem.
     """
+    limits = LIMITS if limits is None else limits
     if isinstance(scene, dict):
         data = scene
         base = Path(base_dir) if base_dir is not None else None
     else:
         path = Path(scene)
-        data = read_scene_json(path)
+        data = read_scene_json(path, limits)
         base = Path(base_dir) if base_dir is not None else path.resolve().parent
     _check_keys(data, _TOP_KEYS, "scene")
-    if data.get("version") != SCENE_VERSION:
-        raise _fail("version", f"expected {SCENE_VERSION}", data.get("version"))
+    version = data.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or version != SCENE_VERSION:
+        raise _fail("version", f"expected {SCENE_VERSION}", version)
     fps = data.get("fps", 60)
     if isinstance(fps, bool) or fps not in SUPPORTED_FPS:
         raise _fail("fps", f"expected one of {list(SUPPORTED_FPS)}", fps)
@@ -362,28 +641,39 @@ def load_scene(scene: str | os.PathLike | dict, base_dir: str | os.PathLike | No
     seed = _integer(data.get("seed", 0), "seed", 0, 2**31 - 1)
     friction = data.get("friction")
     if friction is not None:
-        friction = _number(friction, "friction", 0.0, 5000.0, low_open=True)
+        friction = _number(friction, "friction", limits.min_friction, limits.max_friction)
     people_data = data.get("people")
     if not isinstance(people_data, list) or not people_data:
         raise _fail("people", "expected a non-empty list of people", people_data)
-    people = tuple(_load_person(p, i, base) for i, p in enumerate(people_data))
-    names = tuple(p.name for p in people)
-    dup = next((n for i, n in enumerate(names) if n in names[:i]), None)
-    if dup is not None:
-        raise _fail(
-            f"people[{names.index(dup, names.index(dup) + 1)}].name",
-            "two people have this name",
-            dup,
-        )
+    if len(people_data) > limits.max_people:
+        raise _fail("people", f"{len(people_data)} people; at most {limits.max_people}")
+    people, names = [], {}
+    for i, obj in enumerate(people_data):
+        person = _load_person(obj, i, base, limits)
+        key = _file_key(person.name)
+        if key in names:
+            other = people[names[key]].name
+            same = "this name" if other == person.name else f"the same file name as {other!r}"
+            raise _fail(f"people[{i}].name", f"two people have {same}", person.name)
+        names[key] = i
+        people.append(person)
+    people = tuple(people)
+    by_name = {p.name: i for i, p in enumerate(people)}
     pushes_data = data.get("pushes", [])
     if not isinstance(pushes_data, list):
         raise _fail("pushes", "expected a list", pushes_data)
-    pushes = tuple(_load_push(p, i, names, frames) for i, p in enumerate(pushes_data))
-    _check_overlap(people)
+    if len(pushes_data) > limits.max_pushes:
+        raise _fail("pushes", f"{len(pushes_data)} pushes; at most {limits.max_pushes}")
+    pushes = tuple(_load_push(p, i, by_name, frames, limits) for i, p in enumerate(pushes_data))
+    _check_push_totals(people, pushes, int(fps), limits)
+    protocol = any(p.generalized is not None for p in pushes)
+    _check_overlap(
+        people, limits.min_hip_distance_dataset_m if protocol else limits.min_hip_distance_m
+    )
     return Scene(int(fps), frames, seed, friction, people, pushes)
 
 
-def check_scene_file(path: str | os.PathLike) -> None:
+def check_scene_file(path: str | os.PathLike, limits: Limits | None = None) -> None:
     """Validate a scene file as far as possible without Blender (render-farm submission).
 
     People may name an existing armature (``"armature": "<object>"``, for
@@ -391,7 +681,7 @@ def check_scene_file(path: str | os.PathLike) -> None:
     are checked with a stand-in pose placed out of everybody's way. Raises ``SceneError``.
     """
     path = Path(path)
-    data = read_scene_json(path)
+    data = read_scene_json(path, limits)
     people = data.get("people") if isinstance(data, dict) else None
     if isinstance(people, list):
         stand_ins = []
@@ -405,7 +695,8 @@ def check_scene_file(path: str | os.PathLike) -> None:
                     raise _fail(f"people[{i}]", "give either armature or pose, not both")
                 person = {k: v for k, v in person.items() if k != "armature"}
                 person["pose"] = "default"
-                person.setdefault("position_m", [1000.0 + 10.0 * i, 1000.0])
+                # a 1 m grid from (-9000, -9000) m: inside the bounds, away from the shot
+                person.setdefault("position_m", [-9000.0 + i % 1000, -9000.0 + i // 1000])
             stand_ins.append(person)
         data = dict(data, people=stand_ins)
-    load_scene(data, base_dir=path.resolve().parent)
+    load_scene(data, base_dir=path.resolve().parent, limits=limits)

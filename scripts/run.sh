@@ -15,7 +15,10 @@ scene=examples/demo_line5.json
 echo "[run] predicting $scene into out/demo/"
 .venv/bin/ldp predict "$scene" --out out/demo --plot --overwrite
 echo "[run] baking $scene into out/demo.blend and rendering"
-BLENDER_USER_RESOURCES="$(mktemp -d)" .venv/bin/python scripts/render_demo.py --scene "$scene" --out out
+# Blender's user folder for this run only (no user add-ons or preferences), removed at exit.
+user_dir="$(mktemp -d)"
+trap 'rm -rf "$user_dir"' EXIT
+BLENDER_USER_RESOURCES="$user_dir" .venv/bin/python scripts/render_demo.py --scene "$scene" --out out
 echo "[run] done:"
 echo "  out/demo/          BVH per person, forces.npz, summary.json, preview.png, forces.png"
 echo "  out/demo.blend     the baked shot: open it in Blender 4.2 or newer and press play"

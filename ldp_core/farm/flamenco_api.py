@@ -10,10 +10,19 @@ its ``status``) and ``GET /api/v3/jobs/{id}/tasks`` (``{"tasks": [TaskSummary]}`
 means the database is busy and carries ``Retry-After``.
 
 Every failure becomes a ``FarmError`` that names the Manager URL and what went wrong.
+
+Authentication: Flamenco Manager 3.x has none for clients. Its OpenAPI document declares one
+security scheme, ``worker_auth`` (HTTP Basic with a worker's id and registration secret), and
+only on the worker endpoints; job types, job submission and job status are open to anyone
+who can reach the Manager. For a Manager behind a reverse proxy that asks for HTTP Basic
+authentication, ``http://user:password@host:port`` works: the credentials are sent as an
+``Authorization`` header, only to that host (redirects are refused), and never printed —
+every message shows the URL without them. A URL with a query or a fragment is refused.
 """
 
 from __future__ import annotations
 
+import base64
 import json
 import socket
 import time
@@ -51,12 +60,32 @@ class ManagerClient:
         busy_retries: int = 3,
         sleep: Callable[[float], None] = time.sleep,
     ):
-        parsed = urllib.parse.urlsplit(url)
-        if parsed.scheme not in ("http", "https") or not parsed.netloc:
+        try:
+            parsed = urllib.parse.urlsplit(url)
+            parsed.port  # noqa: B018 - raises ValueError on a bad port
+        except ValueError:
+            parsed = None
+        if parsed is None or parsed.scheme not in ("http", "https") or not parsed.hostname:
             raise FarmError(
-                f"--manager must be an http(s) URL such as http://manager:8080, got {url!r}"
+                "--manager must be an http(s) URL such as http://manager:8080, got "
+                f"{redact_url(url)!r}"
             )
-        self.url = url.rstrip("/")
+        if parsed.query or parsed.fragment:
+            raise FarmError(
+                f"--manager {redact_url(url)}: a Flamenco Manager URL has no query or "
+                "fragment (Flamenco takes no tokens; see docs/FARM.md, authentication)"
+            )
+        host = parsed.hostname if ":" not in parsed.hostname else f"[{parsed.hostname}]"
+        netloc = host if parsed.port is None else f"{host}:{parsed.port}"
+        #: The Manager's URL without credentials: what every message shows.
+        self.url = urllib.parse.urlunsplit((parsed.scheme, netloc, parsed.path, "", "")).rstrip("/")
+        self._auth = None
+        if parsed.username is not None or parsed.password is not None:
+            user = urllib.parse.unquote(parsed.username or "")
+            password = urllib.parse.unquote(parsed.password or "")
+            token = base64.b64encode(f"{user}:{password}".encode()).decode("ascii")
+            self._auth = f"Basic {token}"
+        self._opener = urllib.request.build_opener(_NoRedirect)
         self.timeout_s = timeout_s
         self.busy_retries = busy_retries
         self._sleep = sleep
@@ -119,16 +148,23 @@ class ManagerClient:
     def _request(self, method: str, path: str, body: dict | None = None):
         data = None if body is None else json.dumps(body).encode("utf-8")
         headers = {"Accept": "application/json"}
+        if self._auth is not None:
+            headers["Authorization"] = self._auth
         if data is not None:
             headers["Content-Type"] = "application/json"
         attempts = 1 + (self.busy_retries if method == "GET" else 0)
         for attempt in range(attempts):
             request = urllib.request.Request(self.url + path, data, headers, method=method)
             try:
-                with urllib.request.urlopen(request, timeout=self.timeout_s) as response:
+                with self._opener.open(request, timeout=self.timeout_s) as response:
                     raw = response.read()
             except urllib.error.HTTPError as exc:
                 status, message = exc.code, _error_message(exc)
+                if 300 <= status < 400:
+                    message = (
+                        f"a redirect to {redact_url(exc.headers.get('Location', '?'))}; "
+                        "give --manager the Manager's own URL"
+                    )
                 if status == 503 and attempt + 1 < attempts:
                     self._sleep(_retry_after(exc))
                     continue
@@ -148,6 +184,27 @@ class ManagerClient:
                     f"{raw[:80]!r}; is this a Flamenco Manager?"
                 ) from None
         raise AssertionError("unreachable: the last attempt returns or raises")
+
+
+class _NoRedirect(urllib.request.HTTPRedirectHandler):
+    """Refuse redirects: they could carry the credentials to another host."""
+
+    def redirect_request(self, req, fp, code, msg, headers, newurl):
+        return None
+
+
+def redact_url(url: str) -> str:
+    """``url`` with any ``user:password@`` replaced by ``***@`` and any query or fragment
+    replaced by ``?***`` (for messages)."""
+    try:
+        parsed = urllib.parse.urlsplit(str(url))
+    except ValueError:
+        return "<an unparsable URL>"
+    netloc = parsed.netloc
+    if "@" in netloc:
+        netloc = "***@" + netloc.rsplit("@", 1)[1]
+    tail = "?***" if parsed.query or parsed.fragment else ""
+    return urllib.parse.urlunsplit((parsed.scheme, netloc, parsed.path, "", "")) + tail
 
 
 def _error_message(exc: urllib.error.HTTPError) -> str:

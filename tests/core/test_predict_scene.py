@@ -92,8 +92,8 @@ def test_outputs_are_atomic_and_never_replace_without_overwrite(predictor, tmp_p
     pred = predictor.predict(load_scene(two_people(frames=30)))
     out = tmp_path / "shot"
     write_outputs(pred, out)
-    assert sorted(p.name for p in out.iterdir()) == ["a.bvh", "b.bvh", "forces.npz",
-                                                      "summary.json"]  # fmt: skip
+    assert sorted(p.name for p in out.iterdir()) == [".ldp-output.json", "a.bvh", "b.bvh",
+                                                      "forces.npz", "summary.json"]  # fmt: skip
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     with pytest.raises(Exception, match="not empty"):
         write_outputs(pred, out)

@@ -18,11 +18,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-HERE = Path(__file__).resolve().parent
-REPO_ROOT = HERE.parents[1]
-JOB_SCRIPT = REPO_ROOT / "farm" / "flamenco" / "ldp_bake.js"
-SANDBOX = HERE / "flamenco_sandbox.js"
+from farm_paths import JOB_SCRIPT, SANDBOX
 
 BAKE_STAND_IN = """\
 import argparse, json, os, sys

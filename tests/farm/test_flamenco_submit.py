@@ -10,8 +10,8 @@ from http.server import HTTPServer, SimpleHTTPRequestHandler
 from threading import Thread
 
 import pytest
-from conftest import JOB_SCRIPT, SANDBOX
 from fake_manager import FakeManager
+from farm_paths import JOB_SCRIPT, SANDBOX
 
 from ldp_core.cli import main
 

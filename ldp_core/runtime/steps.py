@@ -9,27 +9,29 @@ times, so that a slightly different push shifts a step a little instead of a who
 
 * **Trigger**: once the person has reacted (``reaction_s`` of full-speed motion, ∫ activity
   dt; someone whose whole motion adds up to less than ``2·reaction_s`` steps
-  proportionally less, smoothly, down to nothing at ``reaction_s``), a step starts when ξ
-  leaves the base of support; after a landing the next one may start ``double_support_s``
-  later, again only while ξ is outside.
-* **Stepping foot**: the first step of a series is taken by the foot on the side ξ moves to
-  when it moves sideways (more than ``side_angle_deg`` off the facing axis), else by the
-  trailing foot (the one behind along ξ's direction: the unloaded one); later steps
-  alternate.
-* **Landing**: the foot's centre lands at ξ at the landing time, ``beyond_m`` further along
-  ξ's direction, shifted sideways by the foot's own half stance width, never across the
-  other foot's lateral line (w.r.t. the facing, ``min_gap_m``), and within reach of the hip
-  at landing (allowing the hip to drop by ``max_drop_m``).
+  proportionally less, smoothly, down to nothing at ``reaction_s``), a step starts at the
+  first time (at least ``double_support_s`` after the last landing) when ξ leaves the base
+  of support, or when the hip is calm enough for how far a foot is from its *home* spot
+  (its offset from the hip in the first pose: under the hip at the person's own stance
+  width): slower than ``calm_speed + comfort_rate · (distance − home_m)``. One trigger
+  function (the larger of the two), so no ordering of two rules can flip.
+* **Stepping foot**: the first step is taken by the foot on the side ξ moves to when it
+  moves sideways (more than ``side_angle_deg`` off the facing axis), else by the trailing
+  foot (the one behind along ξ's direction: the unloaded one; the right one when the feet
+  are within 2 cm side by side); later steps alternate.
+* **Landing**: a blend, by ``b = smoothstep(excess / ramp_m)`` (excess: how far ξ leaves
+  the support during the swing), of the *catch* spot — the foot's centre at ξ at the
+  landing time, ``beyond_m`` further along ξ's direction, shifted sideways by the foot's
+  own half stance width — and the home spot at the landing time; never across the other
+  foot's lateral line (w.r.t. the facing, ``min_gap_m``), within reach of the hip at
+  landing (allowing the hip to drop by ``max_drop_m``).
 * **Swing**: ``swing_s + swing_per_m · length`` clamped to ``[swing_s, max_swing_s]``;
-  the foot moves on a minimum-jerk profile and is lifted on a ``sin(π·phase)`` bell of up to
-  ``lift_m``; the other foot stays planted (no skating).
-* **Strength**: a step whose ξ only just leaves the support is scaled down smoothly
-  (length and lift ∝ ``smoothstep(excess / ramp_m)``), so there is no threshold whose flip
-  changes the outcome; steps shorter than ``min_step_m`` are not taken.
-* **Settling**: once the hip is calm (slower than ``calm_speed``) or a foot is more than
-  ``comfort_m`` from its home spot while ξ is inside the support, each foot farther than
-  ``home_m`` from its home spot (its offset from the hip in the first pose: under the hip,
-  the person's own stance width) takes a last step there, scaled smoothly the same way.
+  the foot moves on a minimum-jerk profile and is lifted on a ``sin(π·phase)`` bell of up
+  to ``lift_m``; the other foot stays planted (no skating).
+* **Strength**: the step goes the fraction ``max(b, smoothstep((home distance − home_m) /
+  home_ramp_m))`` of the way, and its lift scales with its length, so a step grows from
+  nothing (no threshold whose flip changes the outcome); steps shorter than
+  ``min_step_m`` are not taken (the next one is the other foot's).
 
 Units: m, s; world +z up; feet indices 0 = right leg (joints 14–17), 1 = left (18–21).
 """
@@ -65,7 +67,7 @@ class StepConfig:
     ramp_m: float = 0.04  # m: ξ excess over which a step grows from nothing to full
     min_step_m: float = 0.005  # m: shorter steps are not taken
     calm_speed: float = 0.10  # m/s: hip speed below which the feet settle home
-    comfort_m: float = 0.30  # m: a foot this far from its home spot steps there anyway
+    comfort_rate: float = 1.0  # m/s per m: a foot far from home settles at higher speeds
     home_m: float = 0.04  # m: a foot nearer its home spot than this stays
     home_ramp_m: float = 0.08  # m: settling steps grow from nothing to full over this
     max_steps: int = 40  # per person and shot
@@ -163,7 +165,6 @@ def plan_feet(
     center_off = 0.5 * foot_vec[:, :2]
     side = first[18, :2] - first[14, :2]  # right hip → left hip
     left = side / max(float(np.linalg.norm(side)), 1e-9)
-    forward = np.array([left[1], -left[0]])
     home = ankle0[:, :2] - first[HIP, :2]  # each ankle's offset from the hip
     hip_j = first[[14, 18]] - first[HIP]  # leg hip joints' offsets from the hip
     width = float(abs((ankle0[1, :2] - ankle0[0, :2]) @ left))
@@ -187,48 +188,39 @@ def plan_feet(
     feet = ankle0[:, :2].copy()
     t_free = react
     last: int | None = None
-    for _ in range(cfg.max_steps):
+    window = int(cfg.max_swing_s * FPS) + 2
+    for _ in range(4 * cfg.max_steps):
+        if len(steps) >= cfg.max_steps:
+            break
         centers = feet + center_off
         excess = _segment_distance(xi, centers[0], centers[1]) - cfg.support_radius
-        t_cross = _first_crossing(excess, t_free)
-        far = np.linalg.norm(xy[:, None] + home - feet, axis=-1).max(axis=-1) - cfg.comfort_m
-        t_calm = _first_crossing(np.maximum(cfg.calm_speed - speed, far), t_free)
-        if t_calm is not None and (t_cross is None or t_calm < t_cross):
-            kind, t0 = "settle", t_calm
-            near = _at(xy, min(t0 + cfg.max_swing_s * FPS, frames - 1.0))
-            err = np.linalg.norm(near + home - feet, axis=-1)
-            foot = int(np.argmax(err))
-            strength = ready * float(smoothstep((err[foot] - cfg.home_m) / cfg.home_ramp_m))
-            if strength * err[foot] < cfg.min_step_m:  # both feet home: wait for a push
-                if t_cross is None:
-                    break
-                t_free = t_cross
-                continue
-        elif t_cross is not None:
-            kind, t0 = "balance", t_cross
-            window = excess[int(t0) : int(t0) + int(cfg.max_swing_s * FPS) + 2]
-            strength = ready * float(smoothstep(window.max() / cfg.ramp_m))
-            direction = _at(xi, t0) - 0.5 * (centers[0] + centers[1])
-            foot = _choose_foot(direction, centers, forward, left, last, cfg)
-        else:
+        away = np.linalg.norm(xy[:, None] + home - feet, axis=-1).max(axis=-1) - cfg.home_m
+        # Calm enough to settle: the farther a foot is from home, the sooner (continuous).
+        settle = np.minimum(cfg.calm_speed + cfg.comfort_rate * away - speed, away)
+        t0 = _first_crossing(np.maximum(excess, settle), t_free)
+        if t0 is None or t0 >= frames - 1:
             break
-        if t0 >= frames - 1:
-            break
+        k = int(t0)
+        balance = float(smoothstep(excess[k : k + window].max() / cfg.ramp_m))
+        center = 0.5 * (centers[0] + centers[1])
+        foot = _choose_foot(_at(xi, t0) - center, centers, left, last, cfg)
         other = 1 - foot
         start = feet[foot].copy()
-        target, swing = start, cfg.swing_s
+        target, swing, strength = start, cfg.swing_s, 0.0
         for _ in range(3):  # swing time <-> length
             t1 = t0 + swing * FPS
-            if kind == "balance":
-                x_land = _at(xi, t1)
-                u = x_land - 0.5 * (centers[0] + centers[1])
-                u = u / max(float(np.linalg.norm(u)), 1e-9)
-                goal = x_land + cfg.beyond_m * u + (home[foot] @ left) * left - center_off[foot]
-            else:
-                goal = _at(xy, t1) + home[foot]
+            x_land = _at(xi, t1)
+            u = x_land - center
+            u = u / max(float(np.linalg.norm(u)), 1e-9)
+            catch = x_land + cfg.beyond_m * u + (home[foot] @ left) * left - center_off[foot]
+            rest = _at(xy, t1) + home[foot]
+            goal = balance * catch + (1.0 - balance) * rest
             goal = _no_crossing(goal, feet[other], left, foot, min_gap)
             hip_land = _at(hip, t1) + hip_j[foot]
             goal = _reachable(goal, hip_land, ankle0[foot, 2], legs[foot], cfg)
+            off_home = float(np.linalg.norm(rest - start)) - cfg.home_m
+            homing = float(smoothstep(off_home / cfg.home_ramp_m))
+            strength = ready * max(balance, homing)
             target = start + strength * (goal - start)
             length = float(np.linalg.norm(target - start))
             swing = float(np.clip(cfg.swing_s + cfg.swing_per_m * length, cfg.swing_s,
@@ -240,6 +232,7 @@ def plan_feet(
             t_free = t0 + cfg.double_support_s * FPS
             continue
         lift = strength * min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))
+        kind = "balance" if balance >= 0.5 else "settle"
         steps.append(Step(foot, t0 / FPS, t1 / FPS, start, target, lift, kind))
         _swing(ankles, toes, foot, t0, t1, start, target, lift, ankle0[foot], foot_vec[foot])
         feet[foot] = target
@@ -247,7 +240,10 @@ def plan_feet(
     return FootPlan(ankles, toes, steps)
 
 
-def _choose_foot(direction, centers, forward, left, last, cfg) -> int:
+def _choose_foot(direction, centers, left, last, cfg) -> int:
+    """The foot that steps: the other one than the last step's; for the first, the one on
+    the side ξ moves to (a side-step), else the trailing one, the right one when the feet
+    are side by side along ξ's direction (within 2 cm: a fixed choice, no near-tie)."""
     if last is not None:
         return 1 - last
     norm = float(np.linalg.norm(direction))

@@ -10,6 +10,8 @@ never looks at ``action.fcurves`` or slots itself.
 
 from __future__ import annotations
 
+import math
+
 import bpy
 
 #: Slotted/layered actions exist (Blender 4.4 and later).
@@ -78,21 +80,41 @@ def new_action(obj, name: str):
     return action
 
 
-def stash(obj, action, slot_id: str, track_name: str) -> None:
-    """Keep ``action`` on a muted NLA track named ``track_name`` (as Blender's stash does)."""
-    track = obj.animation_data_create().nla_tracks.new()
+def add_strip(obj, track_name: str, action, slot_id: str, span, fade=None) -> None:
+    """Put ``action`` on a new NLA track ``track_name`` (on top), as a REPLACE strip that
+    plays the action's own frames ``span`` = (first, last) one to one and holds outside.
+
+    ``fade`` = (f0, f1): the strip's influence is keyed 0 at f0 and 1 at f1 (and later; for
+    f1 = f0, 0 at f0 − 1 and 1 at f0); None: influence 1 everywhere.
+    """
+    adt = obj.animation_data_create()
+    track = adt.nla_tracks.new()
     track.name = track_name
-    start = int(action.frame_range[0])
-    strip = track.strips.new(action.name, start, action)
+    first, last = float(span[0]), float(span[1])
+    strip = track.strips.new(action.name, int(math.floor(first)), action)
     if LAYERED and slot_id and hasattr(strip, "action_slot"):
         slot = next((s for s in action.slots if s.identifier == slot_id), None)
         if slot is not None:
             strip.action_slot = slot
-    track.mute = True
+    strip.use_sync_length = False
+    strip.action_frame_start, strip.action_frame_end = first, max(last, first + 1.0)
+    strip.frame_start_ui = first
+    strip.blend_type = "REPLACE"
+    strip.extrapolation = "HOLD"
+    if fade is not None:
+        strip.use_animated_influence = True
+        curve = strip.fcurves.find("influence")
+        curve.keyframe_points.clear()
+        f0, f1 = float(fade[0]), float(fade[1])
+        curve.keyframe_points.insert(f0 if f1 > f0 else f0 - 1.0, 0.0, options={"FAST"})
+        curve.keyframe_points.insert(f1, 1.0, options={"FAST"})
+        for point in curve.keyframe_points:
+            point.interpolation = "LINEAR"
+        curve.update()
 
 
-def unstash(obj, track_name: str) -> None:
-    """Remove the NLA track ``track_name`` made by ``stash`` (no-op when absent)."""
+def remove_track(obj, track_name: str) -> None:
+    """Remove the NLA track ``track_name`` (no-op when absent)."""
     adt = obj.animation_data
     if adt is None:
         return

@@ -1,39 +1,44 @@
 """The one adapter between Blender armatures and ``ldp_core`` arrays.
 
-Reads an armature with the 22-joint FZJ hierarchy (bones ``joint_0 … joint_21``) into a
-one-frame ``ldp_core.bvh.Motion`` in world coordinates, and writes predicted Motions back
-as keyframes (root location + bone quaternions, in bulk) into a new Action per character,
-keeping what was there before so that ``clear_bake`` restores it. No other add-on module
-touches ``pose.bones`` or F-curves; Action API differences are in ``action_api``.
+Any humanoid rig with a bone map (``bone_maps``: the add-on's own ``joint_0 … joint_21``,
+Mixamo, UE5, SMPL, or a map stored on the object) is read into a one-frame world
+``ldp_core.bvh.Motion`` at the bake's first frame (``read_rig``: its evaluated pose there,
+so its own animation), and a predicted Motion is written back as keyframes of the mapped
+bones (``write_bake``). No other add-on module touches ``pose.bones`` or F-curves; Action
+API differences are in ``action_api``; the rotation math is in ``retarget`` (numpy only).
 
-Frames: world metres, +z up. Per bone b, with ``A_b`` its rest matrix in armature space
-(``bone.matrix_local``, rotation part ``Ar_b``), ``h_b`` its rest head, ``W`` the object's
-world matrix (rotation ``R_W``, uniform scale ``s``, translation ``t``) and a joint's world
-rotation ``G_j`` and position ``p_j`` from ``ldp_core.kinematics``:
+Frames: world metres, +z up. Per bone, ``rest_b`` is its rest matrix in armature space
+(``bone.matrix_local``), ``W`` the object's world matrix (rotation ``R_W``, uniform scale
+``s``, translation ``t``; parents and FBX's 0.01 included). A mapped bone of world rotation
+``Q`` (``retarget.target_rotations``) gets the basis rotation ``(Rot(M_parent) · rest_pᵀ ·
+rest_b)ᵀ · R_Wᵀ Q``, with ``M_parent`` the parent's pose matrix computed here by forward
+kinematics: bones between two mapped bones (UE5's spine_02) keep their basis of the first
+frame, bones above the mapped hip keep their evaluated matrix of the first frame. The hip
+also gets the basis location that puts its head on the predicted hip.
 
-* the pose matrix in armature space is ``P_b = [R_W^T G_j Ar_b, W^-1 p_j]``;
-* the bone's basis rotation is ``Ar_b^T R_j Ar_b`` (``R_j`` the joint's local rotation;
-  for the root, in armature axes), and the root's basis location ``Ar_0^T (W^-1 p_0 − h_0)``.
-
-Blender then reproduces ``p_j`` exactly for rigs whose rest offsets are the Motion's, which
-holds for rigs made by ``rig.py`` and by Blender's BVH importer.
+The bake is non-destructive: the user's action goes, unchanged, onto an NLA track
+``LDP animation`` (holding outside its range), the reaction is a new action on the track
+``LDP reaction`` above it, from the bake's first frame on, blending in over
+``blend_in`` frames (its influence is keyed); ``clear_bake`` puts everything back.
 """
 
 from __future__ import annotations
 
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import bpy
 import numpy as np
 
 from ldp_core.bvh import Motion
 from ldp_core.errors import SceneError, SkeletonMismatchError
-from ldp_core.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
+from ldp_core.kinematics import motion_positions
+from ldp_core.skeleton import NUM_JOINTS, PARENTS
 
-from . import action_api
-from .quaternions import make_continuous, matrix_to_quaternion
+from . import action_api, bone_maps, retarget
 
-STASH_TRACK = "LDP previous action"
+USER_TRACK = "LDP animation"
+REACTION_TRACK = "LDP reaction"
 #: Net generalized IPM force components (``Prediction.net_force``: in the character's own
 #: frame, x forward), keyed as custom properties on the armature object.
 FORCE_PROPS = (
@@ -43,36 +48,95 @@ FORCE_PROPS = (
     ("ldp_torque_phi", "Net torque on the sideways lean angle phi, N·m"),
 )
 _FORCE_GROUP = "LDP net force"
-_PARENTS = np.array([max(p, 0) for p in PARENTS])
 _BONE_FIELDS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale")
 _LINEAR = 1  # index of 'LINEAR' in Keyframe.interpolation's enum
+_EULER = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 
 
-def check_hierarchy(obj) -> None:
-    """Raise ``SkeletonMismatchError`` unless ``obj`` is an armature with the FZJ bones."""
+@dataclass
+class Rig:
+    """What writing the bake needs from a character, read at the bake's first frame.
+
+    bones: the mapped bone of each joint (22); chain: unmapped bones between two mapped
+    ones, parents first, with their basis rotation ``(3, 3)``; align: ``(22, 3, 3)``
+    (``retarget.alignment``); world: ``R_W (3, 3)``, ``s``, ``t (3,)``; hip_base: ``(4, 4)``
+    armature-space matrix the hip's basis is applied to.
+    """
+
+    obj: object
+    map_name: str
+    bones: tuple[str, ...]
+    chain: dict
+    align: np.ndarray
+    world: tuple
+    hip_base: np.ndarray
+
+
+def _stored_map(obj) -> dict[str, str]:
+    return {entry.name: entry.bone for entry in obj.ldp.bone_map if entry.bone}
+
+
+def bone_map(obj) -> tuple[str, tuple[str, ...]]:
+    """(map name, 22 bone names) of ``obj``: its stored map if it has one, else the preset
+    detected from its bone names. Raises ``BoneMapError`` listing the missing joints."""
     if obj is None or obj.type != "ARMATURE":
         found = "nothing" if obj is None else f"a {obj.type.lower()} object"
         raise SkeletonMismatchError(f"expected an armature, found {found}")
-    bones = obj.data.bones
-    names = sorted(b.name for b in bones)
-    if len(bones) != NUM_JOINTS or set(names) != set(JOINT_NAMES):
-        raise SkeletonMismatchError(
-            f"armature '{obj.name}' is not the 22-joint FZJ skeleton: expected bones joint_0 … "
-            f"joint_21, found {len(bones)} bones ({', '.join(names[:6])}"
-            f"{', …' if len(names) > 6 else ''})"
+    names = [b.name for b in obj.data.bones]
+    stored = _stored_map(obj)
+    if stored:
+        custom = bone_maps.BoneMap(
+            obj.ldp.bone_map_name or "custom",
+            tuple(stored.get(k, "") for k in bone_maps.JOINT_KEYS),
         )
-    for j, name in enumerate(JOINT_NAMES):
-        bone = bones[name]
-        parent = bone.parent.name if bone.parent else None
-        expected = JOINT_NAMES[PARENTS[j]] if PARENTS[j] >= 0 else None
-        if parent != expected:
-            raise SkeletonMismatchError(
-                f"armature '{obj.name}': bone {name} should have parent {expected}, found {parent}"
+        bones, missing = bone_maps.resolve(custom, names)
+        if missing:
+            raise bone_maps.BoneMapError(
+                f"armature '{obj.name}': its bone map lacks {len(missing)} of 22 joints "
+                f"({', '.join(missing)}): pick a bone for each in the LDP panel (Bone Map)"
             )
-        if not bone.use_inherit_rotation or not bone.use_local_location:
+        return custom.name, bones
+    try:
+        return bone_maps.detect(names)
+    except bone_maps.BoneMapError as exc:
+        raise bone_maps.BoneMapError(f"armature '{obj.name}': {exc}") from None
+
+
+def store_map(obj, name: str, bones) -> None:
+    """Store a map (22 bone names, ``""`` = none) on ``obj`` (``obj.ldp.bone_map``)."""
+    entries = obj.ldp.bone_map
+    entries.clear()
+    for key, bone in zip(bone_maps.JOINT_KEYS, bones, strict=True):
+        item = entries.add()
+        item.name, item.bone = key, bone
+    obj.ldp.bone_map_name = name
+
+
+def _chain(obj, bones: tuple[str, ...]) -> list[str]:
+    """Unmapped bones between mapped ones, parents first; checks the hierarchy."""
+    data = obj.data.bones
+    chain: list[str] = []
+    for j in range(1, NUM_JOINTS):
+        parent_bone = bones[PARENTS[j]]
+        between = []
+        bone = data[bones[j]].parent
+        while bone is not None and bone.name != parent_bone:
+            between.append(bone.name)
+            bone = bone.parent
+        if bone is None:
+            key, parent_key = bone_maps.JOINT_KEYS[j], bone_maps.JOINT_KEYS[PARENTS[j]]
             raise SkeletonMismatchError(
-                f"armature '{obj.name}': bone {name} must inherit rotation and use local location"
+                f"armature '{obj.name}': bone '{bones[j]}' ({key}) is not below "
+                f"'{parent_bone}' ({parent_key}); fix the bone map"
             )
+        chain.extend(b for b in reversed(between) if b not in chain)
+    for name in (*bones, *chain):
+        if not data[name].use_inherit_rotation:
+            raise SkeletonMismatchError(
+                f"armature '{obj.name}': bone '{name}' must inherit rotation (Bone properties → "
+                "Relations → Inherit Rotation)"
+            )
+    return chain
 
 
 def _world(obj) -> tuple[np.ndarray, float, np.ndarray]:
@@ -88,47 +152,92 @@ def _world(obj) -> tuple[np.ndarray, float, np.ndarray]:
     return lin / scales, float(scales[0]), mat[:3, 3]
 
 
-def _rest(obj) -> tuple[np.ndarray, np.ndarray]:
-    """Rest heads ``(22, 3)`` and rest rotations ``(22, 3, 3)`` in armature space."""
-    bones = [obj.data.bones[name] for name in JOINT_NAMES]
-    mats = np.array([np.array(b.matrix_local) for b in bones])
-    rot = mats[:, :3, :3] / np.linalg.norm(mats[:, :3, :3], axis=1, keepdims=True)
-    return mats[:, :3, 3].copy(), rot
+def _rot(mats: np.ndarray) -> np.ndarray:
+    """Rotation parts of matrices ``(..., 4, 4)`` or ``(..., 3, 3)`` (columns normalised)."""
+    lin = mats[..., :3, :3]
+    return lin / np.linalg.norm(lin, axis=-2, keepdims=True)
 
 
-def _offsets(obj) -> np.ndarray:
-    """Bone offsets ``(22, 3)`` in world metres (root: zero), from the rest pose."""
-    heads, _ = _rest(obj)
-    offsets = _world(obj)[1] * (heads - heads[_PARENTS])
-    offsets[0] = 0.0
-    return offsets
+def _reference_offsets(obj, map_name: str, bones) -> np.ndarray:
+    """FZJ offsets whose zero-rotation pose is the FZJ rest: the rig's own rest offsets for
+    rigs with the FZJ bones (turned to face +x, z up: ``retarget.own_reference``; the add-on's
+    own rigs are then not retargeted at all), else the built-in body's."""
+    if map_name == bone_maps.OWN_PRESET:
+        heads = np.array([obj.data.bones[b].head_local for b in bones])
+        return retarget.own_reference(heads - heads[[max(p, 0) for p in PARENTS]])
+    from ldp_core.scene import default_pose
+
+    return default_pose().offsets
+
+
+def read_rig(obj, frame_time: float) -> tuple[Motion, Rig]:
+    """The evaluated pose of ``obj`` now as a one-frame world ``Motion`` (on the rig's own
+    proportions), and what ``write_bake`` needs to follow a prediction."""
+    map_name, bones = bone_map(obj)
+    chain = _chain(obj, bones)
+    r_w, scale, shift = _world(obj)
+    rest = np.array([np.array(obj.data.bones[b].matrix_local) for b in bones])
+    pose = np.array([np.array(obj.pose.bones[b].matrix) for b in bones])
+    rest_heads = scale * rest[:, :3, 3] @ r_w.T + shift
+    pose_heads = scale * pose[:, :3, 3] @ r_w.T + shift
+    try:
+        align = retarget.alignment(
+            rest_heads, r_w @ _rot(rest), _reference_offsets(obj, map_name, bones)
+        )
+    except ValueError as exc:
+        raise SkeletonMismatchError(f"armature '{obj.name}': {exc}") from None
+    motion = retarget.source_motion(pose_heads, r_w @ _rot(pose), align, frame_time)
+    held = {b: _rot(np.array(obj.pose.bones[b].matrix_basis)) for b in chain}
+    hip = obj.data.bones[bones[0]]
+    if hip.parent is None:
+        base = rest[0]
+    else:
+        parent_pose = np.array(obj.pose.bones[hip.parent.name].matrix)
+        base = parent_pose @ np.linalg.inv(np.array(hip.parent.matrix_local)) @ rest[0]
+    return motion, Rig(obj, map_name, bones, held, align, (r_w, scale, shift), base)
 
 
 def read_pose(obj, frame_time: float) -> Motion:
-    """The evaluated pose of ``obj`` now as a one-frame world ``Motion``.
+    """The evaluated pose of ``obj`` now as a one-frame world ``Motion``."""
+    return read_rig(obj, frame_time)[0]
 
-    Raises ``SkeletonMismatchError`` for another hierarchy and ``SceneError`` when bones
-    are translated or scaled in the pose (LDP keeps the rig's bone lengths).
-    """
-    check_hierarchy(obj)
-    r_w, scale, shift = _world(obj)
-    _, rest_rot = _rest(obj)
-    pose = np.array([np.array(obj.pose.bones[n].matrix) for n in JOINT_NAMES])
-    pose_rot = pose[:, :3, :3] / np.linalg.norm(pose[:, :3, :3], axis=1, keepdims=True)
-    glob = r_w @ pose_rot @ np.swapaxes(rest_rot, 1, 2)
-    pos = scale * pose[:, :3, 3] @ r_w.T + shift
-    local = np.swapaxes(glob[_PARENTS], 1, 2) @ glob
-    local[0] = glob[0]
-    offsets = _offsets(obj)
-    bones = pos[1:] - pos[_PARENTS[1:]]
-    expected = (glob[_PARENTS[1:]] @ offsets[1:, :, None])[..., 0]
-    bad = np.flatnonzero(np.linalg.norm(bones - expected, axis=1) > 1e-5)
-    if bad.size:
-        raise SceneError(
-            f"character '{obj.name}': bone {JOINT_NAMES[bad[0] + 1]} is moved or scaled away "
-            f"from its rest offset in the pose; LDP needs the rig's own bone lengths"
-        )
-    return Motion(offsets, pos[None, 0], local[None], frame_time)
+
+def basis_keys(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Pose-bone values that make the rig follow the world ``motion``: the hip's basis
+    location ``(T, 3)`` and the basis rotation ``(T, 3, 3)`` of every mapped and chain bone."""
+    obj, bones = rig.obj, rig.bones
+    r_w, scale, shift = rig.world
+    arm = r_w.T @ retarget.target_rotations(motion, rig.align)  # (T, 22, 3, 3)
+    by_bone = {b: j for j, b in enumerate(bones)}
+    data = obj.data.bones
+    rest_rot = {b: _rot(np.array(data[b].matrix_local)) for b in (*bones, *rig.chain)}
+    pose_rot: dict[str, np.ndarray] = {}
+    basis: dict[str, np.ndarray] = {}
+    base_rot = _rot(rig.hip_base)
+    basis[bones[0]] = base_rot.T @ arm[:, 0]
+    pose_rot[bones[0]] = arm[:, 0]
+    order = sorted((*bones[1:], *rig.chain), key=lambda b: _depth(data[b]))
+    for name in order:
+        parent = data[name].parent.name
+        base = pose_rot[parent] @ (rest_rot[parent].T @ rest_rot[name])
+        if name in by_bone:
+            basis[name] = np.swapaxes(base, -1, -2) @ arm[:, by_bone[name]]
+            pose_rot[name] = arm[:, by_bone[name]]
+        else:
+            basis[name] = np.broadcast_to(rig.chain[name], base.shape).copy()
+            pose_rot[name] = base @ rig.chain[name]
+    hips = motion_positions(motion)[:, 0]
+    head_arm = (hips - shift) @ r_w / scale
+    lin = rig.hip_base[:3, :3]
+    location = (head_arm - rig.hip_base[:3, 3]) @ np.linalg.inv(lin).T
+    return location, basis
+
+
+def _depth(bone) -> int:
+    depth = 0
+    while bone.parent is not None:
+        bone, depth = bone.parent, depth + 1
+    return depth
 
 
 @contextmanager
@@ -139,47 +248,28 @@ def pre_bake_state(objs):
     try:
         for obj in objs:
             if obj.ldp.baked:
-                saved = (obj.animation_data.action, action_api.slot_identifier(obj))
-                swapped.append((obj, saved, _bone_values(obj)))
-                action_api.assign(obj, obj.ldp.previous_action, obj.ldp.previous_slot)
+                track = obj.animation_data.nla_tracks.get(REACTION_TRACK)
+                swapped.append((obj, track, _bone_values(obj)))
+                if track is not None:
+                    track.mute = True
                 _restore_saved_bones(obj)
         yield
     finally:
-        for obj, (action, slot), values in reversed(swapped):
+        for obj, track, values in reversed(swapped):
+            if track is not None:
+                track.mute = False
             _set_bone_values(obj, values)
-            action_api.assign(obj, action, slot)
-
-
-def basis_keys(obj, motion: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Pose-bone values that make ``obj`` follow the world ``motion``.
-
-    Returns the root's basis location ``(T, 3)`` and every bone's basis quaternion
-    ``(T, 22, 4)`` (w, x, y, z), continuous in time.
-    """
-    offsets = _offsets(obj)
-    if not np.allclose(motion.offsets[1:], offsets[1:], atol=1e-6):
-        worst = np.abs(motion.offsets - offsets).max()
-        raise SkeletonMismatchError(
-            f"character '{obj.name}': predicted bone offsets differ from the rig's by {worst:.2e} m"
-        )
-    r_w, scale, shift = _world(obj)
-    heads, rest_rot = _rest(obj)
-    local = np.array(motion.rotations)
-    local[:, 0] = r_w.T @ local[:, 0]
-    basis = np.swapaxes(rest_rot, 1, 2)[None] @ local @ rest_rot[None]
-    root_arm = (motion.root_positions + motion.offsets[0] - shift) @ r_w / scale
-    root_loc = (root_arm - heads[0]) @ rest_rot[0]
-    return root_loc, make_continuous(matrix_to_quaternion(basis))
 
 
 def apply_pose(obj, motion: Motion) -> None:
     """Set the static pose of ``obj`` (no keys) to frame 0 of the world ``motion``."""
-    root_loc, quats = basis_keys(obj, motion)
-    for j, name in enumerate(JOINT_NAMES):
+    rest_motion, rig = read_rig(obj, motion.frame_time)
+    location, basis = basis_keys(rig, motion)
+    for name, rot in basis.items():
         bone = obj.pose.bones[name]
         bone.rotation_mode = "QUATERNION"
-        bone.rotation_quaternion = quats[0, j]
-        bone.location = root_loc[0] if j == 0 else (0.0, 0.0, 0.0)
+        bone.rotation_quaternion = retarget.quaternions(rot[:1])[0]
+    obj.pose.bones[rig.bones[0]].location = location[0]
 
 
 def _bone_values(obj) -> dict:
@@ -191,16 +281,20 @@ def _bone_values(obj) -> dict:
 
 def _set_bone_values(obj, values: dict) -> None:
     for bone in obj.pose.bones:
+        if bone.name not in values:
+            continue
         mode, *fields = values[bone.name]
         bone.rotation_mode = mode
         for field, value in zip(_BONE_FIELDS, fields, strict=True):
             setattr(bone, field, value)
 
 
-def _save_bones(obj) -> None:
+def _save_bones(obj, names) -> None:
     saved = obj.ldp.saved_bones
     saved.clear()
-    for name, (mode, *fields) in _bone_values(obj).items():
+    values = _bone_values(obj)
+    for name in names:
+        mode, *fields = values[name]
         item = saved.add()
         item.name = name
         item.rotation_mode = mode
@@ -225,54 +319,75 @@ def _key(curves, data_path: str, index: int, group: str, frames, values) -> None
     fcurve.update()
 
 
-def write_bake(obj, motion: Motion, net_force: np.ndarray, frame_start: int) -> None:
-    """Bake ``motion`` (world, one frame per Blender frame from ``frame_start``) and the
-    net force ``(T, 4)`` [F_x N, F_y N, τ_θ N·m, τ_φ N·m] into a new action on ``obj``.
+def _rotation_channels(bone, rot: np.ndarray) -> tuple[str, np.ndarray]:
+    """(property, values ``(T, n)``) of rotations ``(T, 3, 3)`` in the bone's rotation mode
+    (axis-angle bones are switched to quaternions; ``clear_bake`` restores the mode)."""
+    if bone.rotation_mode in _EULER:
+        return "rotation_euler", retarget.matrix_to_euler(rot, bone.rotation_mode)
+    bone.rotation_mode = "QUATERNION"
+    return "rotation_quaternion", retarget.quaternions(rot)
 
-    A previous LDP bake is cleared first; the action it had before is stashed on a muted
-    NLA track and kept in ``obj.ldp`` so that ``clear_bake`` restores it.
+
+def write_bake(
+    rig: Rig, motion: Motion, net_force: np.ndarray, frame_start: int, blend_in: int = 0
+) -> None:
+    """Bake ``motion`` (world, one frame per Blender frame from ``frame_start``) and the
+    net force ``(T, 4)`` [F_x N, F_y N, τ_θ N·m, τ_φ N·m] into a reaction action on an NLA
+    track of ``rig.obj``, blending in over ``blend_in`` frames from the user's animation.
+
+    A previous LDP bake is cleared first; what was there is kept in ``obj.ldp`` so that
+    ``clear_bake`` restores it.
     """
-    root_loc, quats = basis_keys(obj, motion)
+    obj = rig.obj
+    location, basis = basis_keys(rig, motion)
     if obj.ldp.baked:
         clear_bake(obj)
     settings = obj.ldp
     settings.had_animation_data = obj.animation_data is not None
-    previous = obj.animation_data.action if obj.animation_data else None
-    settings.previous_action = previous
+    user = obj.animation_data.action if obj.animation_data else None
+    settings.previous_action = user
     settings.previous_slot = action_api.slot_identifier(obj)
-    _save_bones(obj)
-    if previous is not None:
-        action_api.stash(obj, previous, settings.previous_slot, STASH_TRACK)
-    action = action_api.new_action(obj, f"{obj.name}.LDP")
-    curves = action_api.CurveSet(obj, action)
+    _save_bones(obj, basis)
     frames = frame_start + np.arange(motion.num_frames, dtype=np.float64)
-    for j, name in enumerate(JOINT_NAMES):
+    action = action_api.new_action(obj, f"{obj.name}.LDP")
+    slot = action_api.slot_identifier(obj)
+    curves = action_api.CurveSet(obj, action)
+    for name, rot in basis.items():
         bone = obj.pose.bones[name]
-        bone.rotation_mode = "QUATERNION"
-        bone.location = (0.0, 0.0, 0.0)
-        bone.scale = (1.0, 1.0, 1.0)
-        path = bone.path_from_id("rotation_quaternion")
-        for i in range(4):
-            _key(curves, path, i, name, frames, quats[:, j, i])
-        if j == 0:
-            for i in range(3):
-                _key(curves, bone.path_from_id("location"), i, name, frames, root_loc[:, i])
+        prop, values = _rotation_channels(bone, rot)
+        path = bone.path_from_id(prop)
+        for i in range(values.shape[1]):
+            _key(curves, path, i, name, frames, values[:, i])
+    hip = obj.pose.bones[rig.bones[0]]
+    for i in range(3):
+        _key(curves, hip.path_from_id("location"), i, hip.name, frames, location[:, i])
     for k, (prop, description) in enumerate(FORCE_PROPS):
         obj[prop] = float(net_force[0, k])
         obj.id_properties_ui(prop).update(description=description)
         _key(curves, f'["{prop}"]', 0, _FORCE_GROUP, frames, net_force[:, k])
+    action_api.assign(obj, None)
+    scene = bpy.context.scene
+    if user is not None:
+        span = (min(scene.frame_start, frame_start), max(scene.frame_end, frames[-1]))
+        action_api.add_strip(obj, USER_TRACK, user, settings.previous_slot, span)
+    span, fade = (frames[0], frames[-1]), None
+    if user is not None:  # the reaction strip starts early, at influence 0 until the push
+        span = (min(scene.frame_start, frame_start), frames[-1])
+        fade = (frame_start, frame_start + max(int(blend_in), 0))
+    action_api.add_strip(obj, REACTION_TRACK, action, slot, span, fade)
     settings.baked_action = action
     settings.baked = True
 
 
 def clear_bake(obj) -> None:
-    """Undo ``write_bake`` on ``obj``: the previous action, bone values and modes come back,
-    the baked action, its NLA stash and the force properties are removed."""
+    """Undo ``write_bake`` on ``obj``: the user's action (unchanged), bone values and modes
+    come back; the reaction action, the NLA tracks and the force properties are removed."""
     settings = obj.ldp
     if not settings.baked:
         return
     baked = settings.baked_action
-    action_api.unstash(obj, STASH_TRACK)
+    action_api.remove_track(obj, REACTION_TRACK)
+    action_api.remove_track(obj, USER_TRACK)
     action_api.assign(obj, settings.previous_action, settings.previous_slot)
     _restore_saved_bones(obj)
     for prop, _ in FORCE_PROPS:
@@ -291,5 +406,13 @@ def clear_bake(obj) -> None:
 
 
 def hip_position(obj) -> np.ndarray:
-    """World position ``(3,)`` m of the root joint (joint_0) in the evaluated pose now."""
-    return np.array(obj.matrix_world @ obj.pose.bones[JOINT_NAMES[0]].head)
+    """World position ``(3,)`` m of the mapped hip bone in the evaluated pose now."""
+    stored = _stored_map(obj)
+    name = stored.get("hips") or bone_map(obj)[1][0]
+    return np.array(obj.matrix_world @ obj.pose.bones[name].head)
+
+
+def head_height(motion: Motion) -> float:
+    """Height m of the head joint above the lowest foot joint in the first frame."""
+    pos = motion_positions(motion)[0]
+    return float(pos[5, 2] - pos[[16, 17, 20, 21], 2].min())

@@ -1,9 +1,11 @@
 """The bake: Blender data → scene → ``Predictor`` → keyframes. One code path for the Bake
 button (synchronous or as a background job with Esc) and ``scripts/bake_blend.py``.
 
-The scene is built from the LDP characters' poses at ``frame_start``, their masses, the
-pushes, the friction override and the frame rate ``fps / fps_base``; scene frame k is
-Blender frame ``frame_start + k`` and the scene has ``frame_end − frame_start + 1`` frames.
+The bake starts at the first push's frame F (``frame_start`` without pushes): the scene is
+built from the LDP characters' evaluated poses at F (their own animation there), their
+masses (from their height when 0), the pushes, the friction override and the frame rate
+``fps / fps_base``; scene frame k is Blender frame ``F + k`` and the scene has
+``frame_end − F + 1`` frames. Before F every character plays its own animation.
 Everything that can fail (reading, validation, prediction, cancelling) happens before the
 first change to the file, so a failed bake leaves the file unchanged.
 """
@@ -16,7 +18,7 @@ from dataclasses import dataclass
 from ldp_core.errors import LDPError, SceneError
 from ldp_core.scene import load_scene
 
-from . import adapter, pushes
+from . import adapter, pushes, retarget
 
 
 @dataclass
@@ -26,6 +28,9 @@ class Prepared:
     characters: list
     scene: object  # ldp_core.scene.Scene
     frame_start: int
+    rigs: dict  # character name -> adapter.Rig
+    blend_in: int
+    blender_scene: object  # the bpy Scene, re-evaluated after writing
 
 
 def characters(scene) -> list:
@@ -48,41 +53,52 @@ def prepare(scene) -> Prepared:
     if not chars:
         raise SceneError("no LDP characters in the scene: add a character or import a BVH")
     fps = scene_fps(scene)
-    start, end = scene.frame_start, scene.frame_end
+    first, end = scene.frame_start, scene.frame_end
+    settings = scene.ldp
+    names = {o.name for o in chars}
+    entries = [
+        pushes.scene_entry(p, i, first, end, names, fps) for i, p in enumerate(settings.pushes)
+    ]
+    start = first + min((e["start_frame"] for e in entries), default=0)
+    for entry in entries:
+        entry["start_frame"] -= start - first
     current = scene.frame_current
     try:
         with adapter.pre_bake_state(chars):
             scene.frame_set(start)
-            poses = {o.name: adapter.read_pose(o, 1.0 / fps) for o in chars}
+            read = {o.name: adapter.read_rig(o, 1.0 / fps) for o in chars}
     finally:
         scene.frame_set(current)
-    settings = scene.ldp
-    names = set(poses)
+    people = []
+    for o in chars:
+        pose = read[o.name][0]
+        mass = o.ldp.mass_kg or retarget.mass_from_height(adapter.head_height(pose))
+        people.append({"name": o.name, "mass_kg": mass, "pose": pose})
     data = {
         "version": 1,
         "fps": fps,
         "frames": end - start + 1,
         "seed": settings.seed,
         "friction": settings.friction if settings.use_friction else None,
-        "people": [
-            {"name": o.name, "mass_kg": o.ldp.mass_kg, "pose": poses[o.name]} for o in chars
-        ],
-        "pushes": [
-            pushes.scene_entry(p, i, start, end, names) for i, p in enumerate(settings.pushes)
-        ],
+        "people": people,
+        "pushes": entries,
     }
-    return Prepared(chars, load_scene(data), start)
+    rigs = {name: rig for name, (_, rig) in read.items()}
+    return Prepared(chars, load_scene(data), start, rigs, settings.blend_in_frames, scene)
 
 
 def apply(prepared: Prepared, prediction) -> str:
     """Write ``prediction`` onto the characters; returns a one-line summary."""
     for obj in prepared.characters:
         adapter.write_bake(
-            obj,
+            prepared.rigs[obj.name],
             prediction.motions[obj.name],
             prediction.net_force(obj.name),
             prepared.frame_start,
+            prepared.blend_in,
         )
+    scene = prepared.blender_scene
+    scene.frame_set(scene.frame_current)  # show the baked pose now
     count, frames = len(prepared.characters), prepared.scene.frames
     return f"LDP: baked {count} character{'s' * (count != 1)} over {frames} frames"
 

@@ -9,9 +9,9 @@ import math
 import bpy
 import mathutils
 from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
-from bpy_extras.io_utils import ImportHelper
+from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from . import bake, pushes, rig, runtime
+from . import adapter, bake, bone_maps, pushes, rig, runtime
 from .properties import PRESETS, PUSH_KINDS
 from .runtime import LDPError
 
@@ -136,6 +136,7 @@ class LDP_OT_add_push(bpy.types.Operator):
             push = pushes.add_push(scene.ldp, context.active_object, start_frame=start, **values)
         except LDPError as exc:
             return _failed(self, exc)
+        push.fps = scene.render.fps / scene.render.fps_base
         self.report({"INFO"}, f"LDP: added {push.name} on '{push.target.name}' at frame {start}")
         return {"FINISHED"}
 
@@ -230,6 +231,132 @@ class LDP_OT_clear_bake(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class LDP_OT_retime_pushes(bpy.types.Operator):
+    """Convert pushes set at another frame rate to the scene's (same times in seconds)"""
+
+    bl_idname = "ldp.retime_pushes"
+    bl_label = "Retime Pushes"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        render = context.scene.render
+        fps = render.fps / render.fps_base
+        count = sum(pushes.retime(p, fps) for p in context.scene.ldp.pushes)
+        self.report({"INFO"}, f"LDP: retimed {count} push(es) to {fps:g} fps")
+        return {"FINISHED"}
+
+
+def _active_armature(context):
+    obj = context.active_object
+    if obj is None or obj.type != "ARMATURE":
+        raise bone_maps.BoneMapError("select an armature first")
+    return obj
+
+
+class LDP_OT_detect_bone_map(bpy.types.Operator):
+    """Fill the active armature's bone map from a preset (detected from the bone names, or
+    the one chosen); joints the preset does not find stay empty for you to pick"""
+
+    bl_idname = "ldp.detect_bone_map"
+    bl_label = "Detect Bone Map"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: StringProperty(
+        name="Preset",
+        default="",
+        description="Preset name (ldp, mixamo, rigify, smpl, ue5); "
+        "empty = detect from the bone names.",
+    )
+
+    def execute(self, context):
+        try:
+            obj = _active_armature(context)
+            names = [b.name for b in obj.data.bones]
+            table = bone_maps.presets()
+            if self.preset:
+                if self.preset not in table:
+                    raise bone_maps.BoneMapError(
+                        f"unknown preset {self.preset!r}; presets: {', '.join(table)}"
+                    )
+                key = self.preset
+                bones, missing = bone_maps.resolve(table[key], names)
+            else:
+                try:
+                    key, bones = bone_maps.detect(names)
+                    missing = []
+                except bone_maps.BoneMapError:
+                    scored = [(len(bone_maps.resolve(m, names)[1]), k) for k, m in table.items()]
+                    key = min(scored)[1]
+                    bones, missing = bone_maps.resolve(table[key], names)
+        except LDPError as exc:
+            return _failed(self, exc)
+        adapter.store_map(obj, table[key].name, bones)
+        note = f"; missing: {', '.join(missing)}" if missing else ""
+        self.report({"INFO"}, f"LDP: bone map '{table[key].name}' on '{obj.name}'{note}")
+        return {"FINISHED"}
+
+
+class LDP_OT_clear_bone_map(bpy.types.Operator):
+    """Forget the active armature's stored bone map (it is detected from the names again)"""
+
+    bl_idname = "ldp.clear_bone_map"
+    bl_label = "Clear Bone Map"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        try:
+            obj = _active_armature(context)
+        except LDPError as exc:
+            return _failed(self, exc)
+        obj.ldp.bone_map.clear()
+        obj.ldp.bone_map_name = ""
+        return {"FINISHED"}
+
+
+class LDP_OT_export_bone_map(bpy.types.Operator, ExportHelper):
+    """Save the active armature's bone map (stored or detected) as a JSON file"""
+
+    bl_idname = "ldp.export_bone_map"
+    bl_label = "Export Bone Map"
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def execute(self, context):
+        try:
+            obj = _active_armature(context)
+            name, bones = adapter.bone_map(obj)
+        except LDPError as exc:
+            return _failed(self, exc)
+        with open(self.filepath, "w", encoding="utf-8") as handle:
+            handle.write(bone_maps.BoneMap(name, bones).to_json())
+        self.report({"INFO"}, f"LDP: wrote bone map '{name}' to {self.filepath}")
+        return {"FINISHED"}
+
+
+class LDP_OT_import_bone_map(bpy.types.Operator, ImportHelper):
+    """Load a bone map JSON file onto the active armature"""
+
+    bl_idname = "ldp.import_bone_map"
+    bl_label = "Import Bone Map"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def execute(self, context):
+        try:
+            obj = _active_armature(context)
+            loaded = bone_maps.load(self.filepath)
+            bones, missing = bone_maps.resolve(loaded, [b.name for b in obj.data.bones])
+        except LDPError as exc:
+            return _failed(self, exc)
+        adapter.store_map(obj, loaded.name, bones)
+        note = f"; not found on this rig: {', '.join(missing)}" if missing else ""
+        self.report({"INFO"}, f"LDP: bone map '{loaded.name}' on '{obj.name}'{note}")
+        return {"FINISHED"}
+
+
 classes = (
     LDP_OT_add_character,
     LDP_OT_import_bvh,
@@ -237,5 +364,10 @@ classes = (
     LDP_OT_remove_push,
     LDP_OT_bake,
     LDP_OT_clear_bake,
+    LDP_OT_retime_pushes,
+    LDP_OT_detect_bone_map,
+    LDP_OT_clear_bone_map,
+    LDP_OT_export_bone_map,
+    LDP_OT_import_bone_map,
 )
 register, unregister = bpy.utils.register_classes_factory(classes)

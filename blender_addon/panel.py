@@ -17,6 +17,37 @@ class LDP_UL_pushes(bpy.types.UIList):
         row.label(text=f"@{item.start_frame}")
 
 
+class LDP_UL_bone_map(bpy.types.UIList):
+    """A rig's bone map: LDP joint → the rig's bone (searchable)."""
+
+    def draw_item(self, _context, layout, data, item, _icon, _active_data, _active_prop):
+        row = layout.row(align=True)
+        row.label(text=item.name)
+        armature = data.id_data.data if data.id_data.type == "ARMATURE" else None
+        if armature is not None:
+            row.prop_search(item, "bone", armature, "bones", text="")
+        else:
+            row.prop(item, "bone", text="")
+
+
+def draw_bone_map(box, obj) -> None:
+    """The active armature's bone map: name, the joint → bone list, and its operators."""
+    settings = obj.ldp
+    row = box.row()
+    if len(settings.bone_map):
+        row.label(text=f"Bone Map: {settings.bone_map_name or 'custom'}")
+        box.template_list("LDP_UL_bone_map", "", settings, "bone_map", settings,
+                          "active_bone_index", rows=4)  # fmt: skip
+    else:
+        row.label(text="Bone Map: detected from the bone names")
+    row = box.row(align=True)
+    row.operator("ldp.detect_bone_map", icon="VIEWZOOM")
+    row.operator("ldp.clear_bone_map", icon="X", text="")
+    row = box.row(align=True)
+    row.operator("ldp.import_bone_map", icon="IMPORT", text="Import Map")
+    row.operator("ldp.export_bone_map", icon="EXPORT", text="Export Map")
+
+
 def draw_push(col, push) -> None:
     """The settings of one push."""
     col.prop(push, "target")
@@ -62,6 +93,9 @@ class LDP_PT_main(bpy.types.Panel):
         active = context.active_object
         if active is not None and active.type == "ARMATURE":
             box.prop(active.ldp, "is_character")
+            if active.ldp.is_character:
+                box.label(text="Mass 0 = from the character's height")
+                draw_bone_map(box, active)
 
         box = layout.box()
         box.label(text="Pushes")
@@ -72,7 +106,9 @@ class LDP_PT_main(bpy.types.Panel):
         col.operator("ldp.remove_push", icon="REMOVE", text="")
         if 0 <= settings.active_push_index < len(settings.pushes):
             draw_push(box.column(), settings.pushes[settings.active_push_index])
-        box.prop(settings, "show_arrows")
+        row = box.row(align=True)
+        row.prop(settings, "show_arrows")
+        row.operator("ldp.retime_pushes", icon="TIME")
 
         box = layout.box()
         box.label(text="Shot")
@@ -85,6 +121,7 @@ class LDP_PT_main(bpy.types.Panel):
         sub.enabled = settings.use_friction
         sub.prop(settings, "friction", text="")
         box.prop(settings, "seed")
+        box.prop(settings, "blend_in_frames")
 
         row = layout.row(align=True)
         row.enabled = problem is None
@@ -92,5 +129,5 @@ class LDP_PT_main(bpy.types.Panel):
         layout.operator("ldp.clear_bake", icon="TRASH")
 
 
-classes = (LDP_UL_pushes, LDP_PT_main)
+classes = (LDP_UL_pushes, LDP_UL_bone_map, LDP_PT_main)
 register, unregister = bpy.utils.register_classes_factory(classes)

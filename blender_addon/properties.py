@@ -2,8 +2,8 @@
 
 * ``Scene.ldp`` (``LDP_PG_scene``): the pushes, floor friction, sampler seed, arrow display.
 * ``Object.ldp`` (``LDP_PG_object``): per character: whether the armature takes part, its
-  body mass (kg), and what a bake replaced (previous action, NLA stash, bone values), so
-  that Clear Bake restores the file as it was.
+  body mass (kg; 0 = from its height), its bone map (LDP joint → bone), and what a bake
+  replaced (the user's action, bone values), so that Clear Bake restores the file as it was.
 
 Units: frames are Blender frames, forces N, torques N·m, heights and lengths m, angles
 degrees (world azimuth, counter-clockwise from +x seen from above, +z up).
@@ -109,6 +109,21 @@ class LDP_PG_push(bpy.types.PropertyGroup):
         type=LDP_PG_force_row,
         description="Generalized force rows per 60 Hz step (scene files only).",
     )
+    fps: FloatProperty(
+        name="Frame Rate",
+        default=0.0,
+        min=0.0,
+        description="The scene's frame rate when the push was set (0 = unknown); a bake at "
+        "another rate is refused until the push is retimed.",
+    )
+
+
+class LDP_PG_bone_entry(bpy.types.PropertyGroup):
+    """One entry of a bone map: the LDP joint (its name) and the rig's bone that plays it."""
+
+    bone: StringProperty(
+        name="Bone", description="The rig's bone whose head sits at this LDP joint."
+    )
 
 
 class LDP_PG_saved_bone(bpy.types.PropertyGroup):
@@ -138,12 +153,22 @@ class LDP_PG_object(bpy.types.PropertyGroup):
     )
     mass_kg: FloatProperty(
         name="Mass",
-        default=75.0,
+        default=0.0,
         min=0.0,
-        soft_min=30.0,
         soft_max=150.0,
         unit="MASS",
-        description="Body mass of the character in kilograms.",
+        description="Body mass of the character in kilograms; 0 = from its height "
+        "(22 kg/m² × stature², stature = 1.08 × the head joint's height).",
+    )
+    bone_map: CollectionProperty(
+        type=LDP_PG_bone_entry,
+        description="LDP joint → bone of this rig; empty = detected from the bone names.",
+    )
+    bone_map_name: StringProperty(
+        name="Bone Map", description="Name of the bone map (a preset's or 'custom')."
+    )
+    active_bone_index: IntProperty(
+        default=0, min=0, description="The bone map entry selected in the list."
     )
     baked: BoolProperty(
         default=False, description="Whether the current action was written by an LDP bake."
@@ -189,6 +214,14 @@ class LDP_PG_scene(bpy.types.PropertyGroup):
         min=0,
         description="Seed of the model's samplers; the same seed gives the same bake.",
     )
+    blend_in_frames: IntProperty(
+        name="Blend In",
+        default=4,
+        min=0,
+        soft_max=30,
+        description="Frames over which the reaction blends in from a character's own "
+        "animation at the bake's first frame.",
+    )
     show_arrows: BoolProperty(
         name="Show Arrows",
         default=True,
@@ -199,6 +232,7 @@ class LDP_PG_scene(bpy.types.PropertyGroup):
 classes = (
     LDP_PG_force_row,
     LDP_PG_push,
+    LDP_PG_bone_entry,
     LDP_PG_saved_bone,
     LDP_PG_object,
     LDP_PG_scene,

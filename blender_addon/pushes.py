@@ -34,10 +34,35 @@ def add_push(settings, target, **values):
     return push
 
 
-def scene_entry(push, index: int, frame_start: int, frame_end: int, names: set[str]) -> dict:
-    """The scene-file entry of ``push`` (scene frames), checked against the frame range
-    ``[frame_start, frame_end]`` and the character ``names``; raises ``SceneError``."""
+def retime(push, fps: float) -> bool:
+    """Convert a push set at another frame rate to ``fps`` (start and duration keep their
+    times in seconds, rounded to whole frames); returns whether it changed."""
+    if push.fps <= 0 or abs(push.fps - fps) <= 1e-3:
+        push.fps = fps
+        return False
+    ratio = fps / push.fps
+    push.start_frame = round(push.start_frame * ratio)
+    if push.kind != "GENERALIZED":
+        push.duration_frames = max(1, round(push.duration_frames * ratio))
+    push.fps = fps
+    return True
+
+
+def scene_entry(
+    push, index: int, frame_start: int, frame_end: int, names: set[str], fps: float, origin=None
+) -> dict:
+    """The scene-file entry of ``push`` (scene frames counted from Blender frame ``origin``,
+    default ``frame_start``), checked against the frame range ``[frame_start, frame_end]``,
+    the character ``names`` and the frame rate ``fps`` the push was set at; raises
+    ``SceneError``."""
     label = f"push '{push.name}' (#{index + 1})"
+    if push.fps > 0 and abs(push.fps - fps) > 1e-3:
+        raise SceneError(
+            f"{label}: it was set at {push.fps:g} fps but the scene now runs at {fps:g} fps, so "
+            f"its start and duration (frames) would mean other times; press Retime Pushes "
+            f"(LDP panel) to convert them, or set the push again"
+        )
+    origin = frame_start if origin is None else origin
     if push.target is None or push.target.name not in names:
         found = "none" if push.target is None else f"'{push.target.name}', not an LDP character"
         raise SceneError(f"{label}: its character must be an LDP character, found {found}")
@@ -47,7 +72,7 @@ def scene_entry(push, index: int, frame_start: int, frame_end: int, names: set[s
             f"{label}: frames {push.start_frame}–{last} lie outside the frame range "
             f"{frame_start}–{frame_end}"
         )
-    entry = {"person": push.target.name, "start_frame": push.start_frame - frame_start}
+    entry = {"person": push.target.name, "start_frame": push.start_frame - origin}
     if push.kind == "GENERALIZED":
         if not len(push.rows):
             raise SceneError(f"{label}: a generalized push needs at least one force row")

@@ -6,13 +6,18 @@
 
 The scene file is the one ``ldp predict`` takes (``docs/SCENES.md``); a person may also
 name an armature of ``--blend`` instead of a pose: ``{"name": "A", "mass_kg": 80,
-"armature": "Rig"}`` (its pose at ``--frame-start`` is used; no position or heading then).
-Every other person becomes a new character (armature named after the person, bones
-``joint_0 … joint_21``, mannequin mesh). Scene frame k is Blender frame ``F + k`` (F = 1 by
-default); the scene's frame rate and range, pushes, friction and seed replace those of the
-.blend, and only the scene's people take part. The result is written to ``--out``
-atomically (never over ``--blend``). Progress lines go to stdout; a failure prints one line
-``bake_blend: error: …`` on stderr, writes nothing and exits with status 2.
+"armature": "Rig", "bone_map": "mixamo"}`` — any humanoid rig: its bone map is the one
+stored on it, else ``bone_map`` (a preset name or a JSON file, relative to the scene file),
+else detected from its bone names; ``mass_kg`` may be left out (then from its height). Its
+animated pose at the first push's frame is where the reaction starts (no position or
+heading then). Every other person becomes a new character (armature named after the
+person, bones ``joint_0 … joint_21``, mannequin mesh). Scene frame k is Blender frame
+``F + k`` (F = 1 by default); the scene's frame rate and range, pushes, friction and seed
+replace those of the .blend, and only the scene's people take part. The .blend is opened
+with its auto-run scripts off (``use_scripts=False``), so a file from elsewhere runs no
+code. The result is written to ``--out`` atomically (never over ``--blend``). Progress
+lines go to stdout; a failure prints one line ``bake_blend: error: …`` on stderr, writes
+nothing and exits with status 2.
 
 The add-on is the installed extension ``ldp_push`` when Blender has it, else the copy in
 this repository's ``blender_addon/`` (which needs ``ldp_core`` importable, as in ``.venv``).
@@ -32,7 +37,7 @@ import bpy
 
 ROOT = Path(__file__).resolve().parents[1]
 ADDON_NAME = "ldp_push"
-_PERSON_ARMATURE_KEYS = {"name", "mass_kg", "armature"}
+_PERSON_ARMATURE_KEYS = {"name", "mass_kg", "armature", "bone_map"}
 
 
 class BakeBlendError(Exception):
@@ -47,6 +52,11 @@ def _arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument(
         "--frame-start", type=int, default=1, help="Blender frame of scene frame 0 (default 1)."
     )
+    parser.add_argument(
+        "--blend-in", type=int, default=None,
+        help="Frames over which reactions blend in from the rigs' own animation "
+        "(default: the .blend's LDP setting, 4 in a new file).",
+    )  # fmt: skip
     return parser.parse_args(argv)
 
 
@@ -88,8 +98,33 @@ def _read_json(path: Path) -> dict:
     return data
 
 
-def _resolve_armatures(addon, data: dict, frame_start: int) -> dict[str, object]:
-    """Replace ``"armature"`` people by their pose (a Motion) at ``frame_start``; returns
+def _apply_bone_map(addon, obj, spec, field: str, base_dir: Path) -> None:
+    """Store the bone map ``spec`` (a preset name or a JSON file) on ``obj``."""
+    from ldp_core.errors import SceneError
+
+    bone_maps = addon.bone_maps
+    if not isinstance(spec, str) or not spec:
+        raise SceneError(f"scene: {field}: expected a preset name or a JSON file path")
+    table = bone_maps.presets()
+    if spec in table:
+        chosen = table[spec]
+    elif spec.endswith(".json"):
+        path = Path(spec) if Path(spec).is_absolute() else base_dir / spec
+        chosen = bone_maps.load(path)
+    else:
+        raise SceneError(f"scene: {field}: unknown preset {spec!r}; presets: "
+                         f"{', '.join(table)}, or a .json file")  # fmt: skip
+    bones, missing = bone_maps.resolve(chosen, [b.name for b in obj.data.bones])
+    if missing:
+        raise SceneError(f"scene: {field}: armature {obj.name!r} lacks the bones of "
+                         f"{len(missing)} joints of map {chosen.name!r}: "
+                         f"{', '.join(missing)}")  # fmt: skip
+    addon.adapter.store_map(obj, chosen.name, bones)
+
+
+def _resolve_armatures(addon, data: dict, frame_start: int, base_dir: Path) -> dict:
+    """Replace ``"armature"`` people by a stand-in pose (a Motion, read at ``frame_start``;
+    the bake reads the pose again at its first frame) for validating the scene; returns
     person name → armature object."""
     from ldp_core.errors import SceneError
 
@@ -101,12 +136,15 @@ def _resolve_armatures(addon, data: dict, frame_start: int) -> dict[str, object]
             continue
         extra = sorted(set(person) - _PERSON_ARMATURE_KEYS)
         if extra:
-            raise SceneError(f"scene: people[{i}]: with 'armature' only name and mass_kg are "
-                             f"allowed, found {extra[0]!r}")  # fmt: skip
+            raise SceneError(f"scene: people[{i}]: with 'armature' only name, mass_kg and "
+                             f"bone_map are allowed, found {extra[0]!r}")  # fmt: skip
         obj = bpy.data.objects.get(str(person["armature"]))
-        if obj is None:
-            raise SceneError(f"scene: people[{i}].armature: no object {person['armature']!r} "
+        if obj is None or obj.type != "ARMATURE":
+            what = "no object" if obj is None else "not an armature:"
+            raise SceneError(f"scene: people[{i}].armature: {what} {person['armature']!r} "
                              f"in the .blend")  # fmt: skip
+        if "bone_map" in person:
+            _apply_bone_map(addon, obj, person["bone_map"], f"people[{i}].bone_map", base_dir)
         rigs[person.get("name")] = obj
     if rigs:
         current = scene.frame_current
@@ -119,17 +157,25 @@ def _resolve_armatures(addon, data: dict, frame_start: int) -> dict[str, object]
         for person in data["people"]:
             if isinstance(person, dict) and "armature" in person:
                 person.pop("armature")
-                person["pose"] = poses[person.get("name")]
+                person.pop("bone_map", None)
+                pose = poses[person.get("name")]
+                person["pose"] = pose
+                if "mass_kg" not in person:  # from the height (the bake does the same)
+                    height = addon.adapter.head_height(pose)
+                    person["mass_kg"] = addon.retarget.mass_from_height(height)
+                    person["_auto_mass"] = True
     return rigs
 
 
 def _set_pushes(settings, ldp_scene, objects: dict, frame_start: int) -> None:
+    fps = float(ldp_scene.fps)
     settings.pushes.clear()
     for push in ldp_scene.pushes:
         item = settings.pushes.add()
         item.name = f"Push {len(settings.pushes)}"
         item.target = objects[push.person]
         item.start_frame = frame_start + push.start_frame
+        item.fps = fps
         if push.generalized is not None:
             item.kind = "GENERALIZED"
             for row in push.generalized:
@@ -143,12 +189,13 @@ def _set_pushes(settings, ldp_scene, objects: dict, frame_start: int) -> None:
             item.kind, item.force_N = "VECTOR", [float(v) for v in push.force_N]
 
 
-def prepare_blend(addon, data: dict, base_dir: Path, frame_start: int):
+def prepare_blend(addon, data: dict, base_dir: Path, frame_start: int, blend_in=None):
     """Turn the scene file into Blender state (characters, pushes, rate, range)."""
     from ldp_core.errors import SceneError
     from ldp_core.scene import load_scene
 
-    rigs = _resolve_armatures(addon, data, frame_start)
+    rigs = _resolve_armatures(addon, data, frame_start, base_dir)
+    auto_mass = {p["name"] for p in data["people"] if p.pop("_auto_mass", False)}
     ldp_scene = load_scene(data, base_dir=base_dir)
     context, scene = bpy.context, bpy.context.scene
     for person in ldp_scene.people:
@@ -164,7 +211,8 @@ def prepare_blend(addon, data: dict, base_dir: Path, frame_start: int):
     for person in ldp_scene.people:
         if person.name in rigs:
             obj = rigs[person.name]
-            obj.ldp.is_character, obj.ldp.mass_kg = True, person.mass_kg
+            obj.ldp.is_character = True
+            obj.ldp.mass_kg = 0.0 if person.name in auto_mass else person.mass_kg
         else:
             obj = addon.rig.build_character(context, person.name, person.pose, person.mass_kg)
             print(f"[bake_blend] created character '{obj.name}'", flush=True)
@@ -177,6 +225,8 @@ def prepare_blend(addon, data: dict, base_dir: Path, frame_start: int):
     if ldp_scene.friction is not None:
         settings.friction = ldp_scene.friction
     _set_pushes(settings, ldp_scene, objects, frame_start)
+    if blend_in is not None:
+        settings.blend_in_frames = max(0, int(blend_in))
 
 
 def _progress():
@@ -215,13 +265,14 @@ def run(args: argparse.Namespace) -> Path:
             raise BakeBlendError(f"--blend file not found: {blend}")
         if out.resolve() == blend.resolve():
             raise BakeBlendError(f"--out {out} is the input file; write the result elsewhere")
-        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        # A .blend from elsewhere must not run code: no auto-run scripts, no UI.
+        bpy.ops.wm.open_mainfile(filepath=str(blend), load_ui=False, use_scripts=False)
     else:
         bpy.ops.wm.read_homefile(use_empty=True)
     data = _read_json(scene_path)
     addon = load_addon()
     print(f"[bake_blend] add-on: {addon.__name__}; scene: {scene_path}", flush=True)
-    prepare_blend(addon, data, scene_path.resolve().parent, args.frame_start)
+    prepare_blend(addon, data, scene_path.resolve().parent, args.frame_start, args.blend_in)
     context = bpy.context
     summary = addon.bake.bake(context.scene, addon.runtime.predictor(context), _progress())
     print(f"[bake_blend] {summary}", flush=True)

@@ -50,7 +50,7 @@ def _value(v):
     if hasattr(v, "__len__") and not isinstance(v, str):
         return [_value(x) for x in v]
     if isinstance(v, float):
-        return round(v, 6)
+        return round(v, 6) + 0.0  # + 0.0: -0.0 becomes 0.0 (the same value, another repr)
     return v if isinstance(v, (int, str, bool, type(None))) else getattr(v, "name", repr(v))
 
 

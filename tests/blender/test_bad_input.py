@@ -50,14 +50,23 @@ def _other_rig(name: str):
 def test_other_hierarchy(fresh):
     _add("A")
     _other_rig("Robot")
-    _fails(bpy.ops.ldp.bake, r"'Robot' is not the 22-joint FZJ skeleton.*found 3 bones")
+    _fails(
+        bpy.ops.ldp.bake,
+        r"armature 'Robot': no bone map fits this rig \(closest preset "
+        r"'\w+' lacks \d+ of 22 joints: .*\); map them in the LDP panel",
+    )
 
 
-def test_zero_mass(fresh):
+def test_push_set_at_another_frame_rate(fresh):
     a = _add("A")
-    _push(a, start_frame=5)
-    a.ldp.mass_kg = 0.0
-    _fails(bpy.ops.ldp.bake, r"mass_kg: must be > 0")
+    _push(a, start_frame=40, duration_frames=12)
+    assert a.ldp.mass_kg == 75.0 and bpy.context.scene.ldp.pushes[0].fps == 60.0
+    bpy.context.scene.render.fps = 24  # e.g. an FBX round trip switched the scene to 24 fps
+    _fails(bpy.ops.ldp.bake, r"push 'Push 1' \(#1\): it was set at 60 fps but the scene now "
+           r"runs at 24 fps.*Retime Pushes")  # fmt: skip
+    assert bpy.ops.ldp.retime_pushes() == {"FINISHED"}
+    push = bpy.context.scene.ldp.pushes[0]
+    assert (push.start_frame, push.duration_frames, push.fps) == (16, 5, 24.0)
 
 
 def test_push_outside_the_frame_range(fresh):

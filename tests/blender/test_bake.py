@@ -30,13 +30,19 @@ def _push(obj, **values):
         assert bpy.ops.ldp.add_push(**values) == {"FINISHED"}
 
 
-def _assert_matches(prediction, objs, frame_start=1):
+def _assert_matches(prediction, objs, frame_start=1, held_from=None):
+    """Baked joints from ``frame_start`` on match the prediction; from ``held_from`` (an
+    earlier frame) to there the character holds the prediction's first pose."""
     for obj in objs:
         expected = prediction.positions(obj.name)
         frames = range(frame_start, frame_start + expected.shape[0])
         got = world_joints(obj, frames)
         err = np.abs(got - expected).max()
         assert err < TOL_M, f"{obj.name}: baked joints differ by {err:.2e} m"
+        if held_from is not None:
+            before = world_joints(obj, range(held_from, frame_start))
+            err = np.abs(before - expected[:1]).max()
+            assert err < TOL_M, f"{obj.name}: joints before the bake's start differ by {err:.2e}"
 
 
 def test_bake_two_characters_matches_predictor(fresh, predictor):
@@ -45,31 +51,33 @@ def test_bake_two_characters_matches_predictor(fresh, predictor):
     _push(a, kind="PRESET", preset="strong", direction_deg=0.0, start_frame=10, height_m=1.3)
     _push(b, kind="VECTOR", force_N=(0.0, 300.0, 0.0), start_frame=40, duration_frames=10)
     assert bpy.ops.ldp.bake() == {"FINISHED"}
+    # The bake starts at the first push (Blender frame 10 = scene frame 0).
     oracle = load_scene({
-        "version": 1, "fps": 60, "frames": 120,
+        "version": 1, "fps": 60, "frames": 111,
         "people": [
             {"name": "A", "mass_kg": 70, "pose": {"default": True, "height_m": 1.75},
              "position_m": [0, 0]},
             {"name": "B", "mass_kg": 85, "pose": "default", "position_m": [1.2, 0.5]},
         ],
         "pushes": [
-            {"person": "A", "start_frame": 9, "duration_frames": 12, "preset": "strong",
+            {"person": "A", "start_frame": 0, "duration_frames": 12, "preset": "strong",
              "direction_deg": 0, "height_m": 1.3},
-            {"person": "B", "start_frame": 39, "duration_frames": 10, "force_N": [0, 300, 0],
+            {"person": "B", "start_frame": 30, "duration_frames": 10, "force_N": [0, 300, 0],
              "height_m": 1.3},
         ],
     })  # fmt: skip
     prediction = predictor.predict(oracle)
     travel = np.linalg.norm(prediction.positions("A")[-1, 0, :2])
     assert travel > 0.05, "the pushed character should move"
-    _assert_matches(prediction, [a, b])
+    _assert_matches(prediction, [a, b], frame_start=10, held_from=1)
     # The net force is keyed as custom properties, sampled at the scene frames.
     net = prediction.net_force("A")
     for frame in (1, 15, 60):
         bpy.context.scene.frame_set(frame)
         np.testing.assert_allclose(
-            [a[k] for k, _ in fresh.adapter.FORCE_PROPS], net[frame - 1], rtol=1e-5, atol=1e-3
-        )
+            [a[k] for k, _ in fresh.adapter.FORCE_PROPS], net[max(frame - 10, 0)], rtol=1e-5,
+            atol=1e-3,
+        )  # fmt: skip
 
 
 def test_24fps_scene_and_character_facing_minus_y(fresh, predictor):
@@ -79,15 +87,15 @@ def test_24fps_scene_and_character_facing_minus_y(fresh, predictor):
     _push(c, kind="VECTOR", force_N=(0.0, -350.0, 0.0), start_frame=9, duration_frames=5)
     assert bpy.ops.ldp.bake() == {"FINISHED"}
     oracle = load_scene({
-        "version": 1, "fps": 24, "frames": 72,
+        "version": 1, "fps": 24, "frames": 68,
         "people": [{"name": "C", "mass_kg": 75, "pose": "default", "position_m": [0.5, -0.5],
                     "heading_deg": -90}],
-        "pushes": [{"person": "C", "start_frame": 4, "duration_frames": 5,
+        "pushes": [{"person": "C", "start_frame": 0, "duration_frames": 5,
                     "force_N": [0, -350, 0], "height_m": 1.3}],
     })  # fmt: skip
     prediction = predictor.predict(oracle)
     assert prediction.positions("C")[-1, 0, 1] < -0.55, "pushed along -y, facing -y"
-    _assert_matches(prediction, [c], frame_start=5)
+    _assert_matches(prediction, [c], frame_start=9, held_from=5)
 
 
 def _fzj_file(path, frames=30) -> None:
@@ -109,25 +117,36 @@ def test_fzj_bvh_import_bake_clear_and_rebake(fresh, predictor, tmp_path):
     scene = bpy.context.scene
     assert (scene.render.fps, scene.render.fps_base) == (60, 1.0)
     scene.frame_end = 90
+    scene.ldp.blend_in_frames = 0
     recorded = rig.animation_data.action
     _push(rig, kind="PRESET", preset="medium", direction_deg=0.0, start_frame=3)
     before = data_rows()
-    before_joints = world_joints(rig, [1, 15, 30])
+    before_joints = world_joints(rig, [1, 2, 15, 30])
 
     assert bpy.ops.ldp.bake() == {"FINISHED"}
+    # The reaction starts from the recording's pose at the push (Blender frame 3 = BVH
+    # frame 2); before it the recording plays.
     oracle = load_scene({
-        "version": 1, "fps": 60, "frames": 90,
-        "people": [{"name": rig.name, "mass_kg": 68, "pose": {"bvh": str(bvh), "frame": 0}}],
-        "pushes": [{"person": rig.name, "start_frame": 2, "duration_frames": 12,
+        "version": 1, "fps": 60, "frames": 88,
+        "people": [{"name": rig.name, "mass_kg": 68, "pose": {"bvh": str(bvh), "frame": 2}}],
+        "pushes": [{"person": rig.name, "start_frame": 0, "duration_frames": 12,
                     "preset": "medium", "direction_deg": 0, "height_m": 1.3}],
     })  # fmt: skip
     prediction = predictor.predict(oracle)
-    _assert_matches(prediction, [rig])
-    # The recorded action survives, stashed on a muted NLA track.
-    assert rig.animation_data.action.name == f"{rig.name}.LDP"
-    assert rig.ldp.previous_action == recorded and recorded.name in bpy.data.actions
-    (track,) = rig.animation_data.nla_tracks
-    assert track.mute and track.strips[0].action == recorded
+    _assert_matches(prediction, [rig], frame_start=3)
+    np.testing.assert_allclose(world_joints(rig, [1, 2]), before_joints[:2], atol=1e-6)
+    # The recorded action is untouched, on its own NLA track under the reaction.
+    adt = rig.animation_data
+    assert adt.action is None and rig.ldp.previous_action == recorded
+    user, reaction = adt.nla_tracks
+    assert (user.name, reaction.name) == (fresh.adapter.USER_TRACK, fresh.adapter.REACTION_TRACK)
+    assert user.strips[0].action == recorded and not user.mute
+    assert reaction.strips[0].action.name == f"{rig.name}.LDP"
+
+    def keys(rows):  # the (action, data path, index, hash of the keys) rows of the recording
+        return [r for r in rows if r[0] == recorded.name and len(r) == 4 and isinstance(r[2], int)]
+
+    assert keys(data_rows()) == keys(before) and keys(before)
     baked_checksum = data_checksum()
 
     # A second bake replaces the first: same data, no new actions or tracks.
@@ -139,7 +158,7 @@ def test_fzj_bvh_import_bake_clear_and_rebake(fresh, predictor, tmp_path):
     after = data_rows()
     extra = [r for r in after if r not in before]
     assert extra == [] and len(after) == len(before), str(extra)[:3000]
-    np.testing.assert_allclose(world_joints(rig, [1, 15, 30]), before_joints, atol=1e-6)
+    np.testing.assert_allclose(world_joints(rig, [1, 2, 15, 30]), before_joints, atol=1e-6)
 
 
 def test_clear_bake_restores_an_unanimated_character(fresh):

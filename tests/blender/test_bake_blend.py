@@ -11,6 +11,8 @@ import sys
 import bpy
 import numpy as np
 
+from ldp_core.bvh import read_bvh
+from ldp_core.kinematics import motion_positions
 from ldp_core.scene import load_scene
 
 from . import USER_DIR
@@ -49,7 +51,7 @@ def test_bake_blend_with_an_existing_armature(fresh, predictor, tmp_path):
     (tmp_path / "scene.json").write_text(json.dumps(scene))
     out = tmp_path / "out" / "baked.blend"
     done = _run("--scene", "scene.json", "--blend", source, "--out", out, "--frame-start", 11,
-                cwd=tmp_path)  # fmt: skip
+                "--blend-in", 2, cwd=tmp_path)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "[bake_blend] predicting 100%" in done.stdout
     assert _digest(source) == digest
@@ -62,19 +64,27 @@ def test_bake_blend_with_an_existing_armature(fresh, predictor, tmp_path):
     walker, bystander = bpy.data.objects["walker"], bpy.data.objects["bystander"]
     assert walker.ldp.baked and bystander.ldp.baked and walker.ldp.mass_kg == 70
     assert [b.name for b in bystander.data.bones] == [f"joint_{j}" for j in range(22)]
-    # BVH frame 0 is Blender frame 1, where the armature's pose is read (frame start 11
-    # shows the recording's frame 10, so the oracle starts there).
+    # The bake starts at the push, Blender frame 11 + 3 = 14, from the walker's animated pose
+    # there (BVH frame 0 is Blender frame 1: the recording's frame 13); it blends in from the
+    # recording over 2 frames (--blend-in 2), which plays before.
     oracle = load_scene({
         **scene,
+        "frames": 42,
         "people": [
             {"name": "bystander", "mass_kg": 80, "pose": "default", "position_m": [0.0, 1.5]},
-            {"name": "walker", "mass_kg": 70, "pose": {"bvh": str(bvh), "frame": 10}},
+            {"name": "walker", "mass_kg": 70, "pose": {"bvh": str(bvh), "frame": 13}},
         ],
+        "pushes": [{**scene["pushes"][0], "start_frame": 0}],
     })  # fmt: skip
     prediction = predictor.predict(oracle)
-    for obj in (walker, bystander):
-        got = world_joints(obj, range(11, 56))
-        assert np.abs(got - prediction.positions(obj.name)).max() < 1e-3, obj.name
+    got = world_joints(bystander, range(11, 56))
+    expected = prediction.positions("bystander")
+    assert np.abs(got[3:] - expected).max() < 1e-3 and np.abs(got[:3] - expected[0]).max() < 1e-3
+    got = world_joints(walker, range(16, 56))
+    assert np.abs(got - prediction.positions("walker")[2:]).max() < 1e-3
+    recording = read_bvh(bvh)
+    np.testing.assert_allclose(world_joints(walker, [11, 13]),
+                               motion_positions(recording)[[10, 12]], atol=1e-5)  # fmt: skip
 
 
 def test_bake_blend_fails_cleanly(fresh, tmp_path):

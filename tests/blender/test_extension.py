@@ -69,6 +69,10 @@ class RecordingLayout:
     def prop(self, data, name, **_kwargs):
         self.log.append(("prop", data, name))
 
+    def prop_search(self, data, name, search_data, search_prop, **_kwargs):
+        self.log.append(("prop", data, name))
+        self.log.append(("prop", search_data, search_prop))
+
     def operator(self, idname, **_kwargs):
         self.log.append(("operator", idname))
         return SimpleNamespace()
@@ -86,6 +90,12 @@ def _draw_panel(addon):
         addon.panel.LDP_UL_pushes.draw_item(
             None, bpy.context, RecordingLayout(log), None, push, 0, None, ""
         )
+    active = bpy.context.active_object
+    if active is not None and active.type == "ARMATURE":
+        for entry in active.ldp.bone_map:
+            addon.panel.LDP_UL_bone_map.draw_item(
+                None, bpy.context, RecordingLayout(log), active.ldp, entry, 0, None, ""
+            )
     return log
 
 
@@ -103,6 +113,8 @@ def _check(log) -> None:
 
 def test_panel_uses_only_existing_properties_and_operators(fresh):
     bpy.ops.ldp.add_character(name="A")
+    assert bpy.ops.ldp.detect_bone_map() == {"FINISHED"}
+    assert len(bpy.context.active_object.ldp.bone_map) == 22
     for kind in ("PRESET", "VECTOR"):
         bpy.ops.ldp.add_push(kind=kind, start_frame=5)
     scene = bpy.context.scene
@@ -113,10 +125,12 @@ def test_panel_uses_only_existing_properties_and_operators(fresh):
         log = _draw_panel(fresh)
         _check(log)
     used = {e[2] for e in log if e[0] == "prop"}
-    assert {"mass_kg", "pushes", "frame_start", "friction", "height_m"} <= used
+    assert {"mass_kg", "pushes", "frame_start", "friction", "height_m", "bone_map", "bone",
+            "bones", "blend_in_frames"} <= used  # fmt: skip
     assert {e[1] for e in log if e[0] == "operator"} == {
         "ldp.add_character", "ldp.import_bvh", "ldp.add_push", "ldp.remove_push",
-        "ldp.bake", "ldp.clear_bake",
+        "ldp.bake", "ldp.clear_bake", "ldp.retime_pushes", "ldp.detect_bone_map",
+        "ldp.clear_bone_map", "ldp.import_bone_map", "ldp.export_bone_map",
     }  # fmt: skip
     assert not [e for e in log if e[0] == "label" and "unavailable" in e[1]]
 

@@ -1,0 +1,215 @@
+"""Bakes onto rigs of other conventions (Mixamo from FBX, UE5, SMPL-X, a −y-facing rig with
+the FZJ names), each with an idle animation of its own, against the same push baked onto
+the add-on's own rig of the same proportions, started from the same pose."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from . import rigs
+from .helpers import data_rows
+
+START, END = 20, 60  # the push frame (the bake's first frame) and the last frame
+FRAMES = range(1, END + 1)
+PUSH = {"kind": "PRESET", "preset": "strong", "direction_deg": 60.0, "start_frame": START,
+        "duration_frames": 12, "height_m": 1.3}  # fmt: skip
+CHILD = {j: c for c, j in reversed(list(enumerate(rigs.PARENTS))) if j >= 0}  # first child
+
+
+def _scene(blend_in=0):
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, END
+    scene.ldp.blend_in_frames = blend_in
+    return scene
+
+
+def _push(obj):
+    with bpy.context.temp_override(active_object=obj, object=obj):
+        assert bpy.ops.ldp.add_push(**PUSH) == {"FINISHED"}
+
+
+def _state(obj, bones, frames):
+    """World heads ``(F, n, 3)`` and rotations ``(F, n, 3, 3)`` of ``bones`` at ``frames``."""
+    scene = bpy.context.scene
+    current = scene.frame_current
+    heads, rots = [], []
+    for frame in frames:
+        scene.frame_set(frame)
+        mats = np.array([np.array(obj.matrix_world @ obj.pose.bones[b].matrix) for b in bones])
+        heads.append(mats[:, :3, 3])
+        lin = mats[:, :3, :3]
+        rots.append(lin / np.linalg.norm(lin, axis=1, keepdims=True))
+    scene.frame_set(current)
+    return np.array(heads), np.array(rots)
+
+
+def _basis(obj, bones, frames) -> np.ndarray:
+    scene = bpy.context.scene
+    current = scene.frame_current
+    out = []
+    for frame in frames:
+        scene.frame_set(frame)
+        out.append([np.array(obj.pose.bones[b].matrix_basis) for b in bones])
+    scene.frame_set(current)
+    return np.array(out)
+
+
+def _angle_deg(a, b) -> np.ndarray:
+    """Angles between rotations ``(..., 3, 3)``."""
+    rel = np.swapaxes(a, -1, -2) @ b
+    cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    return np.degrees(np.arccos(cos))
+
+
+def _direction_deg(a, b) -> np.ndarray:
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+
+
+def _reference(addon, source, mass):
+    """The add-on's own rig made from ``source`` (the target's pose at the push), baked alone
+    with the same push; its joints' heads and rotations over ``FRAMES``."""
+    ref = addon.rig.build_character(bpy.context, "Reference", source, mass)
+    bpy.context.scene.ldp.pushes.clear()
+    _push(ref)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    return _state(ref, [f"joint_{j}" for j in range(22)], FRAMES)
+
+
+def _check_follows(got, ref, what):
+    """From the push on, the rig follows the own rig: joints within 1 cm, every segment's
+    direction and every bone's rotation since the push frame within 5°."""
+    heads, rots = got[0][START - 1 :], got[1][START - 1 :]
+    ref_heads, ref_rots = ref[0][START - 1 :], ref[1][START - 1 :]
+    travel = np.linalg.norm(ref_heads[-1, 0, :2] - ref_heads[0, 0, :2])
+    assert travel > 0.05, f"{what}: the push should move the character ({travel:.3f} m)"
+    hip = np.linalg.norm(heads[:, 0] - ref_heads[:, 0], axis=-1).max()
+    assert hip < 0.01, f"{what}: hip path off by {hip:.4f} m"
+    joints = np.linalg.norm(heads - ref_heads, axis=-1).max()
+    assert joints < 0.01, f"{what}: joints off by {joints:.4f} m"
+    for j, c in CHILD.items():
+        err = _direction_deg(heads[:, c] - heads[:, j], ref_heads[:, c] - ref_heads[:, j]).max()
+        assert err < 5.0, f"{what}: segment {j}→{c} direction off by {err:.2f}°"
+    delta = rots @ np.swapaxes(rots[:1], -1, -2)
+    ref_delta = ref_rots @ np.swapaxes(ref_rots[:1], -1, -2)
+    err = _angle_deg(delta, ref_delta).max(axis=0)
+    assert err.max() < 5.0, f"{what}: bone rotations off by up to {err.max():.2f}° ({err})"
+    # Feet: no foot joint under the floor; planted feet stay planted (< 1 cm).
+    feet = heads[:, [16, 17, 20, 21]]
+    assert feet[..., 2].min() > -0.005, f"{what}: a foot joint under the floor"
+    ref_feet = ref_heads[:, [16, 17, 20, 21]]
+    still = np.linalg.norm(np.diff(ref_feet, axis=0), axis=-1) < 1e-3  # (F - 1, 4)
+    for k in range(4):
+        run = np.flatnonzero(still[:, k])
+        if run.size:
+            moved = np.linalg.norm(feet[run + 1, k] - feet[run[0], k], axis=-1)
+            drift = np.linalg.norm(ref_feet[run + 1, k] - ref_feet[run[0], k], axis=-1)
+            assert (moved - drift).max() < 0.01, f"{what}: a planted foot slides"
+
+
+CASES = {  # preset: (height m, legs, arms, arm lift deg, mass kg; 0 = from the height)
+    "mixamo": (1.80, 1.0, 1.0, 80.0, 80.0),
+    "ue5": (1.72, 1.08, 0.95, 35.0, 70.0),
+    "smpl": (1.55, 0.95, 1.05, 80.0, 0.0),
+}
+
+
+@pytest.mark.parametrize("preset", sorted(CASES))
+def test_bake_onto_a_rig_of_another_convention(fresh, preset):
+    height, legs, arms, lift, mass = CASES[preset]
+    _scene()
+    convention = rigs.CONVENTIONS[preset]()
+    bones = rigs.preset_bones(preset)
+    target = rigs.build("Hero", convention, rigs.body_joints(height, legs, arms, lift))
+    unmapped = [name for name, _, _ in convention.extra]
+    rigs.idle(target, bones, unmapped)
+    target.ldp.is_character, target.ldp.mass_kg = True, mass
+    _push(target)
+    action = target.animation_data.action
+    bpy.context.scene.frame_set(1)  # the pose as animated (keying left frame 60's values)
+    before = data_rows()
+    user = _state(target, bones, FRAMES)
+    user_unmapped = _basis(target, unmapped, FRAMES)
+    bpy.context.scene.frame_set(START)
+    source = fresh.adapter.read_pose(target, 1.0 / 60.0)
+    bpy.context.scene.frame_set(1)
+
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    got = _state(target, bones, FRAMES)
+    # The source pose is the rig's animated pose at the push: same joint positions.
+    np.testing.assert_allclose(got[0][START - 1], user[0][START - 1], atol=1e-5)
+    # Before the push the rig plays its own animation; unmapped bones keep theirs throughout.
+    np.testing.assert_allclose(got[0][: START - 1], user[0][: START - 1], atol=1e-5)
+    np.testing.assert_allclose(_basis(target, unmapped, FRAMES), user_unmapped, atol=1e-5)
+    assert target.animation_data.nla_tracks[0].strips[0].action == action
+    # Clear Bake gives the file back as it was.
+    assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
+    after = data_rows()
+    extra = [r for r in after if r not in before]
+    missing = [r for r in before if r not in after]
+    assert extra == [] and len(after) == len(before), (str(extra)[:800], str(missing)[:800])
+
+    target.ldp.is_character = False
+    weight = mass or fresh.retarget.mass_from_height(fresh.adapter.head_height(source))
+    _check_follows(got, _reference(fresh, source, weight), preset)
+
+
+def test_the_reaction_blends_in_from_the_rigs_animation(fresh):
+    _scene(blend_in=0)
+    bones = rigs.preset_bones("mixamo")
+    target = rigs.build("Hero", rigs.mixamo(), rigs.body_joints(1.75))
+    rigs.idle(target, bones, [])
+    target.ldp.is_character, target.ldp.mass_kg = True, 75.0
+    _push(target)
+    user = _state(target, bones, FRAMES)[0]
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    sharp = _state(target, bones, FRAMES)[0]
+    bpy.context.scene.ldp.blend_in_frames = 6
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    soft = _state(target, bones, FRAMES)[0]
+    np.testing.assert_allclose(soft[: START + 6 - 1], np.concatenate(
+        [user[: START], soft[START : START + 5]]), atol=1e-5)  # fmt: skip
+    np.testing.assert_allclose(soft[START + 6 - 1 :], sharp[START + 6 - 1 :], atol=1e-5)
+    mid = START + 3 - 1  # influence 0.5
+    gap = np.linalg.norm(sharp[mid] - user[mid], axis=-1)
+    moved = gap > 1e-3
+    assert moved.any()
+    to_user = np.linalg.norm(soft[mid] - user[mid], axis=-1)[moved]
+    to_sharp = np.linalg.norm(soft[mid] - sharp[mid], axis=-1)[moved]
+    assert np.all(to_user < gap[moved]) and np.all(to_sharp < gap[moved])
+
+
+def test_a_rig_with_a_missing_joint_is_refused_with_the_list(fresh):
+    _scene()
+    bones = rigs.preset_bones("mixamo")
+    bones[21] = "mixamorig:LeftFootTip"  # instead of mixamorig:LeftToeBase
+    target = rigs.build("Hero", rigs.mixamo(), rigs.body_joints(1.8), bones)
+    target.ldp.is_character = True
+    _push(target)
+    before = data_rows()
+    with pytest.raises(
+        RuntimeError,
+        match=r"armature 'Hero': no bone map fits this rig "
+        r"\(closest preset 'mixamo' lacks 1 of 22 joints: l_toe\); map them",
+    ):
+        bpy.ops.ldp.bake()
+    assert data_rows() == before
+
+
+def test_regression_minus_y_facing_rig_with_the_fzj_names(fresh):
+    """A rig named joint_0 … joint_21 whose rest pose faces −y (Blender's usual front):
+    once baked "successfully" with broken limbs (rest offsets read in the armature's axes)."""
+    _scene()
+    convention = rigs.Convention("ldp", data=rigs._rz(-90.0), roll_seed=4)
+    target = rigs.build("Hero", convention, rigs.body_joints(1.7, arm_lift_deg=0.0))
+    target.ldp.is_character, target.ldp.mass_kg = True, 72.0
+    _push(target)
+    bpy.context.scene.frame_set(START)
+    source = fresh.adapter.read_pose(target, 1.0 / 60.0)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    got = _state(target, [f"joint_{j}" for j in range(22)], FRAMES)
+    target.ldp.is_character = False
+    _check_follows(got, _reference(fresh, source, 72.0), "minus-y")

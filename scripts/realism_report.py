@@ -60,6 +60,7 @@ CONTINUITY_SCENE = REPO / "examples" / "line5.json"
 CONTINUITY_MOVE_M = 0.001
 CONTINUITY_PUSH_SCALE = 1.01
 CONTINUITY_LIMIT_M = 0.01
+BYSTANDER_LIMIT_M = 0.003  # docs/SCENES.md: unpushed bystanders, every joint within 3 mm
 FIGURE_DIR = Path("img") / "realism"
 RELAXED_HIP_DISTANCE_M = 0.15
 
@@ -381,8 +382,41 @@ def continuity(predictor: Predictor, scene_path: Path = CONTINUITY_SCENE) -> dic
             pos[shift[0]] -= shift[1]
         changes[name] = float(np.linalg.norm(pos - reference, axis=-1).max())
     worst = max(changes, key=changes.get)
+    push = base["pushes"][0]
+    pushed = [p["name"] for p in base["people"]].index(push["person"])
+    fx, fy = push["force_N"][:2]
+    line = realism.group_stats(
+        reference,
+        fps,
+        pushed=pushed,
+        push_deg=math.degrees(math.atan2(fy, fx)),
+        onset_frame=push["start_frame"],
+    )
+    line["travel_m"] = [realism.hip_travel(p) for p in reference]
     return {"scene": str(scene_path.relative_to(REPO)), "changes_m": changes,
-            "max_change_m": changes[worst], "worst": worst}  # fmt: skip
+            "max_change_m": changes[worst], "worst": worst, "line": line}  # fmt: skip
+
+
+def bystanders(predictor: Predictor) -> dict:
+    """A 75 kg built-in body pushed strong from behind, with three unpushed built-in bodies
+    beside (0.6 m left, 0.9 m right) and behind it (0.7 m): the largest distance any of their
+    joints moves from frame 0 over a 6 s shot (m)."""
+    scene = built_in_scene(0.0)
+    places = {"left 0.6 m": (0.0, 0.6), "right 0.9 m": (0.0, -0.9), "behind 0.7 m": (-0.7, 0.0)}
+    scene["people"] = scene["people"] + [
+        {"name": f"b{k}", "mass_kg": 75.0, "pose": "default", "position_m": list(xy)}
+        for k, xy in enumerate(places.values())
+    ]
+    (pos,) = predict_scenes(predictor, [scene])
+    drift = {
+        where: float(np.linalg.norm(pos[k + 1] - pos[k + 1, :1], axis=-1).max())
+        for k, where in enumerate(places)
+    }
+    return {
+        "drift_m": drift,
+        "max_drift_m": max(drift.values()),
+        "pushed_travel_m": realism.hip_travel(pos[0]),
+    }
 
 
 def _hip_xy(scene, n: int) -> list[float]:
@@ -733,6 +767,31 @@ def render(record: dict) -> str:
             "|---|---|",
         ]
         lines += [f"| {k} | {v * 100:.2f} |" for k, v in c["changes_m"].items()] + [""]
+        g = c["line"]
+        share_ok = g["pushed_share"] >= 0.8
+        lines += [
+            "The unperturbed line: hip travel per person (m) "
+            + ", ".join(f"{t:.2f}" for t in g["travel_m"])
+            + f"; the pushed person travels {g['pushed_share']:.2f}× as far as anybody else "
+            f"(target ≥ 0.8: {_verdict(share_ok)}); closest torsos {g['min_torso_m']:.3f} m, "
+            f"heads {g['min_head_m']:.3f} m (targets ≥ 0.13 / ≥ 0.16: "
+            f"{_verdict(g['min_torso_m'] >= 0.13 and g['min_head_m'] >= 0.16)}); everybody at "
+            f"rest {_fmt(g['rest_s'], 2)} s after the push's onset.",
+            "",
+        ]
+    if "bystanders" in extras:
+        b = extras["bystanders"]
+        lines += [
+            "## (e) Bystanders",
+            "",
+            "The built-in body pushed strong from behind (it travels "
+            f"{b['pushed_travel_m']:.2f} m), three unpushed bodies beside and behind it; the "
+            "largest distance a joint of theirs moves over 6 s: "
+            + ", ".join(f"{k}: {v * 1000:.1f} mm" for k, v in b["drift_m"].items())
+            + f" (target ≤ {BYSTANDER_LIMIT_M * 1000:.0f} mm: "
+            f"{_verdict(b['max_drift_m'] <= BYSTANDER_LIMIT_M)}).",
+            "",
+        ]
     if record.get("figures"):
         lines += ["## (d) Recording vs artist scene", ""]
         for fig in record["figures"]:
@@ -805,7 +864,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--only", choices=("single", "group"), default=None, help="one scenario only"
     )  # noqa: E501
     parser.add_argument("--no-figures", action="store_true", help="skip the stick figures")
-    parser.add_argument("--no-extras", action="store_true", help="skip sections (a)–(c)")
+    parser.add_argument("--no-extras", action="store_true", help="skip sections (a)–(c), (e)")
     return parser.parse_args(argv)
 
 
@@ -850,6 +909,10 @@ def run(args: argparse.Namespace) -> dict:
             extras["continuity"] = continuity(predictor)
             timings["continuity"] = time.perf_counter() - clock
             log(f"(c) continuity: {timings['continuity']:.1f} s")
+        clock = time.perf_counter()
+        extras["bystanders"] = bystanders(predictor)
+        timings["bystanders"] = time.perf_counter() - clock
+        log(f"(e) bystanders: {timings['bystanders']:.1f} s")
     figures = []
     if not args.no_figures and "single" in trials:
         clock = time.perf_counter()

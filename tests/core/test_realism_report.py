@@ -125,10 +125,14 @@ class StandStill:
         return [self._Prediction(s) for s in scenes]
 
 
-def test_continuity_takes_out_the_moved_persons_own_shift():
+def test_continuity_and_bystanders_on_people_who_stand_still():
     result = report.continuity(StandStill())
     assert len(result["changes_m"]) == 5 * 2 + 2
     assert result["max_change_m"] == pytest.approx(0.0, abs=1e-12)
+    assert result["line"]["travel_m"] == [0.0] * 5 and not result["line"]["front_moves"]
+    still = report.bystanders(StandStill())
+    assert set(still["drift_m"]) == {"left 0.6 m", "right 0.9 m", "behind 0.7 m"}
+    assert still["max_drift_m"] == 0.0
 
 
 def test_trial_scene_follows_the_protocol():

@@ -430,12 +430,18 @@ def _hip_xy(scene, n: int) -> list[float]:
 
 
 def figure_trials(trials: list) -> dict[str, object]:
-    """The first trial of each label in split order."""
+    """The first trial of each label in split order (their pushes are short in the
+    validation split), and as "long push" the trial with the longest push (ties: the one
+    whose recorded hip travels furthest): the multi-stride stagger."""
     picks = {}
     for trial in trials:
         if trial.push_label in LABELS and trial.push_label not in picks:
             picks[trial.push_label] = trial
-    return {label: picks[label] for label in LABELS if label in picks}
+    out = {label: picks[label] for label in LABELS if label in picks}
+    if trials:
+        longest = max(trials, key=lambda t: (len(t.push), realism.hip_travel(t.positions[0])))
+        out["long push"] = longest
+    return out
 
 
 def plot_side_by_side(recorded: np.ndarray, artist: np.ndarray, path: Path, title: str) -> None:
@@ -496,7 +502,8 @@ def plot_side_by_side(recorded: np.ndarray, artist: np.ndarray, path: Path, titl
 
 
 def make_figures(table: dict, trials: list, out_dir: Path) -> list[dict]:
-    """Side-by-side figures of a weak, a medium and a strong single trial → [{file, caption}]."""
+    """Side-by-side figures of a weak, a medium, a strong and a long-push single trial →
+    [{file, label, trial}] (``figure_trials``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     index = {t.name: i for i, t in enumerate(trials)}
     made = []
@@ -504,9 +511,9 @@ def make_figures(table: dict, trials: list, out_dir: Path) -> list[dict]:
         i = index[trial.name]
         recorded = table["_positions"]["recording"][i][0]
         artist = table["_positions"]["artist"][i][0]
-        path = out_dir / f"{label}.png"
+        path = out_dir / f"{label.replace(' ', '_')}.png"
         title = (
-            f"{trial.name} ({label}, push {trial.push.shape[0]} frames, "
+            f"{trial.name} ({trial.push_label}, push {trial.push.shape[0]} frames, "
             f"{trial.masses[0]:.0f} kg): recording vs artist scene"
         )
         plot_side_by_side(recorded, artist, path, title)
@@ -655,6 +662,18 @@ def render(record: dict) -> str:
         "are applied to validation).",
         "",
     ]
+    lines += [
+        "Definitions (`ldp_core/realism.py`): hip = joint 0, speeds over 4 frames (1/15 s); a "
+        "foot (ankle + toe) is off the floor while both its joints move faster than 0.15 m/s "
+        "or it is lifted more than 3 cm; a *step* is such a run that lands again and lifted "
+        "> 3 cm or moved > 5 cm; swing = its duration, length = the horizontal travel of the "
+        "foot's midpoint; a *hop* is a step with < 5 cm travel or with both feet > 4 cm up at "
+        "once. Steps count per foot and only once landed, so steps per trial come out lower "
+        "than `REALISM_FACTS.md`'s (the recordings stop mid-stride); swing times and lengths "
+        "are of the same order (recording column). The front person is the one farthest "
+        "along the push at frame 0.",
+        "",
+    ]
     counts = ", ".join(f"{k} {v}" for k, v in record["trials"].items())
     lines += [f"Trials: {counts}.", ""]
     if record.get("close_formations"):
@@ -793,7 +812,13 @@ def render(record: dict) -> str:
             "",
         ]
     if record.get("figures"):
-        lines += ["## (d) Recording vs artist scene", ""]
+        lines += [
+            "## (d) Recording vs artist scene",
+            "",
+            "The first validation trial of each label, and the one with the longest push; "
+            "six frames of the pushed person, dark to light.",
+            "",
+        ]
         for fig in record["figures"]:
             lines += [
                 f"**{fig['label']}** — `{fig['trial']}`",

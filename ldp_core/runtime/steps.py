@@ -57,7 +57,7 @@ class StepConfig:
     side_angle_deg: float = 35.0  # ξ more than this off the facing axis: a side-step
     beyond_m: float = 0.05  # m: the foot lands this far beyond ξ
     min_gap_m: float = 0.10  # m: least lateral distance between the feet (no crossing)
-    max_drop_m: float = 0.12  # m: how far the hip may drop to reach a long step
+    max_drop_m: float = 0.08  # m: how far the hip may drop to reach a long step
     max_heel_m: float = 0.06  # m: how far a planted heel may rise (pivoting on the toe)
     reach: float = 0.99  # fraction of thigh + shin a leg may stretch to
     swing_s: float = 0.30  # s: swing time of the shortest steps

@@ -1,0 +1,87 @@
+"""The one body stage (runtime/body_stage.py): the Ray engine's call site gives what
+``predict`` gives, progress comes during the body, bystanders keep their first pose
+exactly, bad settings are refused by name."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ldp_core import plausibility as pl
+from ldp_core.errors import LDPError
+from ldp_core.predict import Predictor
+from ldp_core.runtime.body_stage import BodyConfig, BodyStage
+from ldp_core.scene import load_scene
+
+
+@pytest.fixture(scope="module")
+def predictor():
+    return Predictor()
+
+
+@pytest.fixture(scope="module")
+def line(predictor):
+    scene = load_scene(pl.line_scene(count=3, spacing=0.5, impulse=50, frames=120))
+    return scene, predictor.predict(scene)
+
+
+def test_restoring_a_part_of_the_scene_gives_the_same_bodies(predictor, line):
+    """The Ray engine restores batches of people without their pushes
+    (``Predictor.restore_people``): the same motions as ``predict``."""
+    scene, pred = line
+    out, heading, height, protocol = predictor.simulate(scene)
+    q_world, _ = pred.q, pred.qd
+    for a, b in ((0, 3), (1, 3)):
+        part = dataclasses.replace(scene, people=scene.people[a:b], pushes=())
+        motions = predictor.restore_people(part, out.q[0, a:b], out.qd[0, a:b],
+                                           out.rod[0, a:b], q_world[a:b], height[a:b],
+                                           protocol)  # fmt: skip
+        for name, motion in zip(part.names, motions, strict=True):
+            np.testing.assert_array_equal(motion.rotations, pred.motions[name].rotations)
+            np.testing.assert_array_equal(motion.root_positions, pred.motions[name].root_positions)
+
+
+def test_progress_is_reported_through_the_body(predictor, line):
+    scene, _ = line
+    calls = []
+    predictor.predict(scene, progress=lambda done, total: calls.append((done, total)))
+    done = [c[0] for c in calls]
+    assert done == sorted(done) and done[-1] == calls[-1][1]
+    steps = scene.frames - 1
+    body = [d for d in done if d > steps]  # after the rollout's steps
+    assert len(body) >= scene.frames - 2, "at least one report per restored frame"
+
+
+def test_a_bystander_keeps_the_first_pose_bit_for_bit(predictor):
+    scene = pl.single_push_scene(40.0, frames=90)
+    scene["people"].append(pl._person("b", 0.0, 2.0, heading=70.0))
+    pred = predictor.predict(load_scene(scene))
+    motion, first = pred.motions["b"], load_scene(scene).people[1].pose
+    assert np.all(motion.rotations == first.rotations[0])
+    assert np.all(motion.root_positions == first.root_positions[0])
+
+
+def test_feet_off_keeps_the_settling_and_bone_lengths(predictor):
+    scene = load_scene(pl.single_push_scene(60.0, frames=300))
+    off = Predictor(foot_contact=False).predict(scene).positions("p")
+    on = predictor.predict(scene).positions("p")
+    bones = [(0, 14), (14, 15), (15, 16), (16, 17), (0, 18), (18, 19), (19, 20), (20, 21)]
+    for a, b in bones:
+        length_on = np.linalg.norm(on[:, a] - on[:, b], axis=-1)
+        length_off = np.linalg.norm(off[:, a] - off[:, b], axis=-1)
+        np.testing.assert_allclose(length_on, length_off, atol=1e-9)
+    np.testing.assert_allclose(on[-1, :14], off[-1, :14] + (on[-1, 0] - off[-1, 0]), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("artist_feet", "skate"), ("protocol_feet", None), ("settle_s", 0.0), ("group", 0)],
+)
+def test_bad_settings_are_refused_by_name(field, value):
+    with pytest.raises(LDPError, match=field):
+        BodyConfig(**{field: value})
+
+
+def test_threads_must_be_positive(predictor):
+    with pytest.raises(LDPError, match="threads"):
+        BodyStage(predictor.core.restorer, threads=0)

@@ -17,6 +17,11 @@ rewrites the same file; a crash leaves the previous file, never a partial one.
 ``shell_command(..., skip_existing=True)`` also skips a scene whose output is newer than the
 scene (and the input ``.blend``), for resuming a plain ``xargs`` batch.
 
+Safety: the input ``.blend`` is never given to Blender itself (that would open it with the
+worker's auto-run setting before the script starts); it goes after ``--`` to
+``bake_blend.py``, which opens it with auto-run scripts off (``use_scripts=False``), so a
+scene's embedded Python never runs on a worker.
+
 Standard library only: this module runs on submit hosts without numpy.
 """
 

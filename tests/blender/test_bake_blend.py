@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -16,7 +17,7 @@ from ldp_core.kinematics import motion_positions
 from ldp_core.scene import load_scene
 
 from . import USER_DIR
-from .helpers import REPO, world_joints
+from .helpers import REPO, load_script, world_joints
 from .test_bake import _fzj_file
 
 
@@ -110,3 +111,106 @@ def test_bake_blend_never_writes_over_its_input(fresh, tmp_path):
     done = _run("--scene", "scene.json", "--blend", source, "--out", source, cwd=tmp_path)
     assert done.returncode == 2 and "is the input file" in done.stderr
     assert _digest(source) == digest
+
+
+def test_bake_blend_onto_a_mixamo_rig_detects_its_map_and_refuses_an_unknown_rig(fresh, tmp_path):
+    from . import rigs
+
+    bones = rigs.preset_bones("mixamo")
+    hero = rigs.build("Hero", rigs.mixamo(), rigs.body_joints(1.8))
+    rigs.idle(hero, bones, ["mixamorig:RightHandIndex1"])
+    plain = dataclasses.replace(rigs.mixamo(), extra=(), parent_matrix=None)
+    rigs.build("Odd", plain, rigs.body_joints(1.6) + [3.0, 0.0, 0.0],
+               [b.replace("mixamorig:", "bone_") for b in bones])  # fmt: skip
+    source = tmp_path / "in.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source))
+    scene = {
+        "version": 1, "fps": 30, "frames": 40,
+        "people": [{"name": "hero", "armature": "Hero"}],
+        "pushes": [{"person": "hero", "start_frame": 10, "duration_frames": 6,
+                    "preset": "strong", "direction_deg": 90}],
+    }  # fmt: skip
+    (tmp_path / "scene.json").write_text(json.dumps(scene))
+    out = tmp_path / "hero.blend"
+    done = _run("--scene", "scene.json", "--blend", source, "--out", out, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    hero = bpy.data.objects["Hero"]
+    assert hero.ldp.baked and hero.ldp.mass_kg == 0.0  # from its height
+    tracks = [t.name for t in hero.animation_data.nla_tracks]
+    assert tracks == ["LDP animation", "LDP reaction"]
+    hips = world_joints_of(hero, "mixamorig:Hips", [1, 11, 40])
+    assert np.linalg.norm(hips[2, :2] - hips[1, :2]) > 0.05, "the push moves the hero"
+
+    # A rig whose names no preset knows: one line listing the missing joints and the fix.
+    scene["people"] = [{"name": "odd", "mass_kg": 60, "armature": "Odd"}]
+    scene["pushes"][0]["person"] = "odd"
+    (tmp_path / "odd.json").write_text(json.dumps(scene))
+    done = _run("--scene", "odd.json", "--blend", source, "--out", tmp_path / "o.blend",
+                cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 2 and not (tmp_path / "o.blend").exists()
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("bake_blend: error: armature 'Odd': no bone map fits this rig")
+    assert "lacks 22 of 22 joints: hips, spine_1" in line and "'bone_map' in the scene" in line
+    # ... and with a bone map file it bakes.
+    mapping = {k: b.replace("mixamorig:", "bone_") for k, b in zip(
+        fresh.bone_maps.JOINT_KEYS, bones, strict=True)}  # fmt: skip
+    (tmp_path / "odd_map.json").write_text(json.dumps(
+        {"format": "ldp-bone-map", "version": 1, "name": "odd", "bones": mapping}))  # fmt: skip
+    scene["people"][0]["bone_map"] = "odd_map.json"
+    (tmp_path / "odd.json").write_text(json.dumps(scene))
+    done = _run("--scene", "odd.json", "--blend", source, "--out", tmp_path / "o.blend",
+                cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+
+
+def world_joints_of(obj, bone: str, frames) -> np.ndarray:
+    scene = bpy.context.scene
+    out = []
+    for frame in frames:
+        scene.frame_set(frame)
+        out.append(tuple(obj.matrix_world @ obj.pose.bones[bone].head))
+    return np.array(out)
+
+
+def test_bake_blend_runs_no_scripts_of_the_blend(fresh, tmp_path):
+    """A .blend from elsewhere with a text block registered on load: with auto-run on in the
+    preferences a plain open runs it (the control); bake_blend.py opens it with scripts off."""
+    marker = tmp_path / "ran.txt"
+    text = bpy.data.texts.new("evil.py")
+    text.write(f"open({str(marker)!r}, 'w').write('ran')\n")
+    text.use_module = True  # run when the file is opened with scripts on
+    source = tmp_path / "in.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source))
+    (tmp_path / "scene.json").write_text(json.dumps({
+        "version": 1, "frames": 10, "people": [{"name": "a", "mass_kg": 70, "pose": "default"}],
+    }))  # fmt: skip
+    paths = bpy.context.preferences.filepaths
+    saved = paths.use_scripts_auto_execute
+    paths.use_scripts_auto_execute = True
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(source))
+        assert marker.read_text() == "ran", "the control: a plain open runs the file's script"
+        marker.unlink()
+        bake_blend = load_script("bake_blend")
+        args = ["--scene", str(tmp_path / "scene.json"), "--blend", str(source), "--out",
+                str(tmp_path / "o.blend")]  # fmt: skip
+        assert bake_blend.main(args) == 0
+    finally:
+        paths.use_scripts_auto_execute = saved
+    assert (tmp_path / "o.blend").is_file() and not marker.exists()
+
+
+def test_farm_commands_give_the_blend_only_to_bake_blend(tmp_path):
+    """Blender must not open the user's .blend itself (with the worker's auto-run setting):
+    it goes after ``--``, to bake_blend.py, which opens it with scripts off."""
+    from ldp_core.farm.bake_tasks import BakeOptions, bake_argv, plan_bake_tasks
+
+    scene = tmp_path / "s.json"
+    scene.write_text("{}")
+    blend = str(tmp_path / "in.blend")
+    (task,) = plan_bake_tasks([scene], tmp_path / "out", blend).tasks
+    for runner in ("blender", "python"):
+        argv = bake_argv(task, BakeOptions(ldp_root=str(REPO), runner=runner, blend=blend))
+        script = argv.index(str(REPO / "scripts" / "bake_blend.py"))
+        assert blend not in argv[:script] and argv[argv.index("--blend") + 1] == blend

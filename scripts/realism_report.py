@@ -601,18 +601,19 @@ def table_rows(table: dict) -> list[dict]:
         )
     if single or group:
         both = [x for x in (single, group) if x]
-        add("foot skating FSE (cm), single + group",
+        which = " + ".join(n for n, x in (("single", single), ("group", group)) if x)
+        add(f"foot skating FSE (cm), {which}",
             {c: " + ".join(f"{x[c]['fse']:.3f}" for x in both) for c in COLUMNS})  # fmt: skip
-        add("steps in place (hops), single + group",
+        add(f"steps in place (hops), {which}",
             {c: " + ".join(str(x[c]["hops"]) for x in both) for c in COLUMNS},
             "0", sum(x["artist"]["hops"] for x in both) == 0)  # fmt: skip
-        add("people with both feet > 4 cm up at once, single + group",
+        add(f"people with both feet > 4 cm up at once, {which}",
             {c: " + ".join(str(x[c]["airborne_people"]) for x in both) for c in COLUMNS},
             "0", sum(x["artist"]["airborne_people"] for x in both) == 0)  # fmt: skip
-        add("people with crossed legs, single + group",
+        add(f"people with crossed legs, {which}",
             {c: " + ".join(str(x[c]["crossed_people"]) for x in both) for c in COLUMNS},
             "0", sum(x["artist"]["crossed_people"] for x in both) == 0)  # fmt: skip
-        add("people with a foot > 1 cm under the floor, single + group",
+        add(f"people with a foot > 1 cm under the floor, {which}",
             {c: " + ".join(str(x[c]["under_floor_people"]) for x in both) for c in COLUMNS},
             "0", sum(x["artist"]["under_floor_people"] for x in both) == 0)  # fmt: skip
     if group:
@@ -877,11 +878,11 @@ def parse_args(argv=None) -> argparse.Namespace:
         choices=("validation", "eval"),
         help="validation = the held-out training trials; eval only for the closing table",
     )
-    parser.add_argument("--model", default=None, help="model folder (default: the shipped models/)")
+    parser.add_argument("--model", default=None, help="model folder; none = the shipped models/")
     parser.add_argument(
         "--data",
         default=None,
-        help="FZJ Push folder (default: LDP_DATA or ../shared/data/fzj_push)",
+        help="FZJ Push folder; none = LDP_DATA or ../shared/data/fzj_push",
     )  # noqa: E501
     parser.add_argument("--out", default="docs/REALISM.md", help="the Markdown report")
     parser.add_argument("--json", default="docs/realism.json", help="every number, as JSON")

@@ -62,6 +62,8 @@ def test_the_columns_score_as_the_evaluation_does(two_trials, measured):
             )
         )
         pos = np.stack([alone.positions(n) for n in alone.names])
+        assert pos.shape == trials[0].positions.shape
+        np.testing.assert_allclose(pos[:, 0], trials[0].positions[:, 0], atol=1e-3)
         np.testing.assert_array_equal(table[scenario]["_positions"]["artist"][0], pos)
         err = np.linalg.norm(pos[:, 1:] - trials[0].positions[:, 1:], axis=-1).mean()
         assert summaries["artist"]["mpjpe"] == pytest.approx(err)

@@ -66,6 +66,8 @@ FEET = {"right": (16, 17), "left": (20, 21)}
 LEGS = {"right": (14, 15, 16), "left": (18, 19, 20)}
 LIFT_M = 0.03
 MOVE_M = 0.05
+#: A planted recorded foot creeps at up to ~0.1 m/s while the body leans over it (training
+#: split); a swing moves at 0.3–2 m/s.
 CONTACT_SPEED_M_S = 0.15
 MERGE_GAP_S = 2 / 60
 #: Both feet higher than this at once: nobody is on the floor (a jump). The recordings'

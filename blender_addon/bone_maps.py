@@ -107,7 +107,7 @@ def load(path: str | Path) -> BoneMap:
 
 @functools.lru_cache(maxsize=1)
 def presets() -> dict[str, BoneMap]:
-    """The shipped presets by file stem (``ldp``, ``mixamo``, ``rigify``, ``smpl``, ``ue5``);
+    """The shipped presets by file stem (``ldp``, ``mixamo``, ``smpl``, ``ue5``);
     read once (the dict must not be changed)."""
     return {p.stem: load(p) for p in sorted(PRESET_DIR.glob("*.json"))}
 

@@ -179,7 +179,7 @@ def test_mass_from_height():
 
 def test_presets_detect_their_rigs_and_say_what_is_missing():
     table = bone_maps.presets()
-    assert set(table) == {"ldp", "mixamo", "rigify", "smpl", "ue5"}
+    assert set(table) == {"ldp", "mixamo", "smpl", "ue5"}
     for key, preset in table.items():
         assert len(preset.bones) == 22 and all(preset.bones), key
         assert bone_maps.detect([*preset.bones, "finger_1", "prop"]) == (key, preset.bones)

@@ -686,12 +686,21 @@ def render(record: dict) -> str:
             + ".",
             "",
         ]
-    head = "| | " + " | ".join(COLUMN_TITLES[c] for c in COLUMNS) + " | target | artist |"
-    lines += [head, "|---" * (len(COLUMNS) + 3) + "|"]
+    before = record.get("compare")
+    extra = f" | artist before ({before['label']})" if before else ""
+    head = "| | " + " | ".join(COLUMN_TITLES[c] for c in COLUMNS) + extra + " | target | artist |"
+    lines += [head, "|---" * (len(COLUMNS) + 3 + bool(before)) + "|"]
     for row in record["rows"]:
         cells = " | ".join(row["values"][c] for c in COLUMNS)
+        if before:
+            cells += " | " + before["artist"].get(row["row"], "–")
         lines.append(f"| {row['row']} | {cells} | {row['target']} | {_verdict(row['pass'])} |")
     lines.append("")
+    if before:
+        lines += [
+            f"Artist before: the artist column of `{before['file']}` ({before['label']}).",
+            "",
+        ]
     for scenario in ("single", "group"):
         if scenario not in record["per_trial"]:
             continue
@@ -890,6 +899,12 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--only", choices=("single", "group"), default=None, help="one scenario only"
     )  # noqa: E501
     parser.add_argument("--no-figures", action="store_true", help="skip the stick figures")
+    parser.add_argument(
+        "--compare",
+        metavar="JSON",
+        default=None,
+        help="an earlier run's JSON: its artist column is shown beside this one's",
+    )
     parser.add_argument("--no-extras", action="store_true", help="skip sections (a)–(c), (e)")
     return parser.parse_args(argv)
 
@@ -912,6 +927,7 @@ def table_record(table: dict, trials: dict[str, list]) -> dict:
 def run(args: argparse.Namespace) -> dict:
     """Measure everything the arguments ask for → the record written as JSON."""
     started = time.perf_counter()
+    compare = earlier_artist_column(Path(args.compare)) if args.compare else None
     if args.split == "eval":
         log("eval split: the closing table only — do not tune on these numbers")
     model_dir = Path(args.model) if args.model else default_model_dir()
@@ -964,8 +980,21 @@ def run(args: argparse.Namespace) -> dict:
         "figures": figures,
         "timings_s": timings,
     }
+    if compare is not None:
+        record["compare"] = compare
     record["runtime_s"] = time.perf_counter() - started
     return record
+
+
+def earlier_artist_column(path: Path) -> dict:
+    """{"file", "label", "artist": {row title: text}} of an earlier run's JSON."""
+    try:
+        earlier = json.loads(path.read_text())
+        artist = {r["row"]: r["values"]["artist"] for r in earlier["rows"]}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise SystemExit(f"realism_report: --compare {path}: not a report JSON ({exc})") from None
+    label = f"model {earlier.get('model_id', '?')}, commit {earlier.get('commit', '?')}"
+    return {"file": str(path), "label": label, "artist": artist}
 
 
 def _rounded(value, digits: int = 5):

@@ -74,7 +74,7 @@ def test_the_columns_score_as_the_evaluation_does(two_trials, measured):
 
 
 @pytest.mark.data
-def test_the_table_and_the_document(two_trials, measured):
+def test_the_table_and_the_document(two_trials, measured, tmp_path):
     _, _, table = measured
     record = {
         "model_dir": "models/",
@@ -106,7 +106,16 @@ def test_the_table_and_the_document(two_trials, measured):
     assert header in text
     assert len(table_lines) >= len(record["rows"]) + 2
     assert all(line.count("|") == header.count("|") for line in table_lines[1 : len(rows) + 1])
-    json.dumps(record, allow_nan=False)  # strict JSON
+    path = tmp_path / "before.json"
+    path.write_text(json.dumps(record, allow_nan=False))  # strict JSON
+    record["compare"] = report.earlier_artist_column(path)
+    again = [line for line in report.render(record).splitlines() if line.startswith("| ")]
+    assert "| artist before (model abc, commit 0000000) |" in again[0]
+    for before, after in zip(table_lines[1 : len(rows) + 1], again[1 : len(rows) + 1], strict=True):
+        assert after.count("|") == before.count("|") + 1
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(SystemExit, match="not a report JSON"):
+        report.earlier_artist_column(tmp_path / "bad.json")
 
 
 class StandStill:

@@ -159,3 +159,16 @@ def test_trial_scene_follows_the_protocol():
     assert scene["people"][1]["pose"] is trial.motions[1]
     long = report.trial_scene(trial, frames=360, direction_deg=90.0)
     assert long["frames"] == 360 and long["pushes"][0]["direction_deg"] == 90.0
+
+
+@pytest.mark.data
+def test_the_splits(data_dir):
+    from ldp_core.data import load_trials
+    from ldp_core.training.splits import carve_validation
+
+    validation = report.split_trials(data_dir, "validation", None)
+    for scenario in ("single", "group"):
+        expected = carve_validation(load_trials(data_dir, scenario, "train"))[1]
+        assert [t.name for t in validation[scenario]] == [t.name for t in expected]
+    final = report.split_trials(data_dir, "eval", "group")
+    assert list(final) == ["group"] and {t.split for t in final["group"]} == {"eval"}

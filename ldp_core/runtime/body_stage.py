@@ -42,7 +42,7 @@ import numpy as np
 
 from ..bvh import Motion
 from ..errors import LDPError
-from ..kinematics import forward_kinematics, global_rotations
+from ..kinematics import forward_kinematics
 from ..physics.mapping import pendulum_to_hip, rod_direction
 from ..rotations import interpolate_rotations
 from ..skeleton import FPS, HIP
@@ -247,11 +247,13 @@ def settle_body(first: Motion, restored: Motion, q, rod, cart_height, weight) ->
     ``weight``, so a settled person stands at their standing height). Exact first pose
     wherever the weight is 0 and the pendulum has not moved."""
     frames = restored.num_frames
-    rot0 = np.broadcast_to(first.rotations[0], restored.rotations.shape)
-    w = np.broadcast_to(weight[:, None], restored.rotations.shape[:2])
-    rot = interpolate_rotations(rot0, restored.rotations, w)
-    rot = np.where((w == 1.0)[..., None, None], restored.rotations, rot)
-    rot = np.where((w == 0.0)[..., None, None], rot0, rot)
+    rot = restored.rotations.copy()
+    rot[weight == 0.0] = first.rotations[0]
+    mid = np.flatnonzero((weight > 0.0) & (weight < 1.0))  # only these need a slerp
+    if mid.size:
+        w = np.broadcast_to(weight[mid, None], (mid.size, rot.shape[1]))
+        rot0 = np.broadcast_to(first.rotations[0], (mid.size, *rot.shape[1:]))
+        rot[mid] = interpolate_rotations(rot0, restored.rotations[mid], w)
     hip = pendulum_to_hip(q, rod, cart_height)
     moved = hip - hip[:1]
     moved[:, 2] *= weight
@@ -268,7 +270,9 @@ def place_feet(
     pose of ``first``. Frames whose feet already are where planned stay bit-identical.
     ``stand``: the activity ``weight`` ``(T,)`` drives the planner's reaction time (False:
     the dataset protocol, weight 1)."""
-    pos = forward_kinematics(body.offsets, body.root_positions, body.rotations)
+    if stand and not np.any(weight > 0.0):  # never moves: the first pose, feet where they are
+        return body
+    pos, glob = _lower_body(body.offsets, body.root_positions, body.rotations)
     first_pos = forward_kinematics(first.offsets, first.root_positions[:1], first.rotations[:1])[0]
     legs = np.array([np.linalg.norm(body.offsets[k]) + np.linalg.norm(body.offsets[k + 1])
                      for k in (15, 19)])  # fmt: skip
@@ -282,7 +286,6 @@ def place_feet(
     pos = pos.copy()
     pos[..., 2] -= drop[:, None]
     rot = body.rotations.copy()
-    glob = global_rotations(rot)
     turn = glob[:, HIP] @ glob[:1, HIP].swapaxes(-1, -2)  # the pelvis's turn since frame 0
     for foot, leg in enumerate(LEGS):
         hip_j, knee_j, ankle_j, toe_j = leg
@@ -301,6 +304,22 @@ def place_feet(
         shin = float(np.linalg.norm(body.offsets[ankle_j]))
         solve_leg(rot, pos, glob, leg, idx, ankle_t[idx], toe_t[idx], pole, thigh, shin, 1.0)
     return Motion(body.offsets, root, rot, frame_time=body.frame_time)
+
+
+def _lower_body(offsets: np.ndarray, root: np.ndarray, rot: np.ndarray):
+    """Forward kinematics of the root and the legs only: positions ``(T, 22, 3)`` and global
+    rotations ``(T, 22, 3, 3)`` of joints 0 and 14–21 (the other joints' entries are 0)."""
+    pos = np.zeros(root.shape[:1] + (22, 3))
+    glob = np.zeros(root.shape[:1] + (22, 3, 3))
+    glob[:, HIP] = rot[:, HIP]
+    pos[:, HIP] = root + offsets[HIP]
+    for leg in LEGS:
+        parent = HIP
+        for j in leg:
+            glob[:, j] = glob[:, parent] @ rot[:, j]
+            pos[:, j] = pos[:, parent] + glob[:, parent] @ offsets[j]
+            parent = j
+    return pos, glob
 
 
 def _hip_drop(pos: np.ndarray, plan: FootPlan, reach: np.ndarray, cfg: StepConfig) -> np.ndarray:

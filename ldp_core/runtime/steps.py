@@ -13,8 +13,9 @@ times, so that a slightly different push shifts a step a little instead of a who
   first time (at least ``double_support_s`` after the last landing) when ξ leaves the base
   of support, or when the hip is calm enough for how far a foot is from its *home* spot
   (its offset from the hip in the first pose: under the hip at the person's own stance
-  width): slower than ``calm_speed + comfort_rate · (distance − home_m)``. One trigger
-  function (the larger of the two), so no ordering of two rules can flip.
+  width, at most ``max_stance_m``): slower than ``calm_speed + comfort_rate · (distance −
+  home_m)``. One trigger function (the larger of the two), so no ordering of two rules can
+  flip.
 * **Stepping foot**: the first step is taken by the foot on the side ξ moves to when it
   moves sideways (more than ``side_angle_deg`` off the facing axis), else by the trailing
   foot (the one behind along ξ's direction: the unloaded one; the right one when the feet
@@ -69,6 +70,7 @@ class StepConfig:
     calm_speed: float = 0.10  # m/s: hip speed below which the feet settle home
     comfort_rate: float = 1.0  # m/s per m: a foot far from home settles at higher speeds
     home_m: float = 0.04  # m: a foot nearer its home spot than this stays
+    max_stance_m: float = 0.30  # m: widest stance a foot settles into (ankles apart)
     home_ramp_m: float = 0.08  # m: settling steps grow from nothing to full over this
     max_steps: int = 40  # per person and shot
 
@@ -166,6 +168,10 @@ def plan_feet(
     side = first[18, :2] - first[14, :2]  # right hip → left hip
     left = side / max(float(np.linalg.norm(side)), 1e-9)
     home = ankle0[:, :2] - first[HIP, :2]  # each ankle's offset from the hip
+    lateral = home @ left  # a wide first stance comes home at most max_stance_m wide
+    spread = lateral[1] - lateral[0]
+    if spread > cfg.max_stance_m:
+        home += ((spread - cfg.max_stance_m) / 2.0) * np.outer([1.0, -1.0], left)
     hip_j = first[[14, 18]] - first[HIP]  # leg hip joints' offsets from the hip
     width = float(abs((ankle0[1, :2] - ankle0[0, :2]) @ left))
     min_gap = min(cfg.min_gap_m, 0.8 * width)

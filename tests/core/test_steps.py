@@ -72,6 +72,17 @@ def test_the_planner_steps_along_the_push_with_the_right_foot_and_settles(direct
     assert np.abs(end - home).max() < StepConfig().home_m + 1e-9, "feet under the hips"
 
 
+def test_a_wide_first_stance_settles_at_most_030_m_wide():
+    first = _first_pose()
+    first[[16, 17], 1] -= 0.13  # ankles 0.40 m apart
+    first[[20, 21], 1] += 0.13
+    hip, act = _push_path(0.0)
+    plan = plan_feet(hip, np.full(len(hip), 0.9), first, np.array([0.86, 0.86]), act)
+    assert plan.steps
+    apart = np.linalg.norm(plan.ankles[-1, 1, :2] - plan.ankles[-1, 0, :2])
+    assert apart <= StepConfig().max_stance_m + StepConfig().home_m
+
+
 def test_a_planted_foot_never_moves():
     hip, act = _push_path(0.0, travel=0.8)
     plan = plan_feet(hip, np.full(len(hip), 0.9), _first_pose(), np.array([0.83, 0.83]), act)

@@ -808,19 +808,6 @@ def render(record: dict) -> str:
             f"rest {_fmt(g['rest_s'], 2)} s after the push's onset.",
             "",
         ]
-    if "bystanders" in extras:
-        b = extras["bystanders"]
-        lines += [
-            "## (e) Bystanders",
-            "",
-            "The built-in body pushed strong from behind (it travels "
-            f"{b['pushed_travel_m']:.2f} m), three unpushed bodies beside and behind it; the "
-            "largest distance a joint of theirs moves over 6 s: "
-            + ", ".join(f"{k}: {v * 1000:.1f} mm" for k, v in b["drift_m"].items())
-            + f" (target ≤ {BYSTANDER_LIMIT_M * 1000:.0f} mm: "
-            f"{_verdict(b['max_drift_m'] <= BYSTANDER_LIMIT_M)}).",
-            "",
-        ]
     if record.get("figures"):
         lines += [
             "## (d) Recording vs artist scene",
@@ -836,6 +823,19 @@ def render(record: dict) -> str:
                 f"![{fig['label']}]({FIGURE_DIR.as_posix()}/{fig['file']})",
                 "",
             ]
+    if "bystanders" in extras:
+        b = extras["bystanders"]
+        lines += [
+            "## (e) Bystanders",
+            "",
+            "The built-in body pushed strong from behind (it travels "
+            f"{b['pushed_travel_m']:.2f} m), three unpushed bodies beside and behind it; the "
+            "largest distance a joint of theirs moves over 6 s: "
+            + ", ".join(f"{k}: {v * 1000:.1f} mm" for k, v in b["drift_m"].items())
+            + f" (target ≤ {BYSTANDER_LIMIT_M * 1000:.0f} mm: "
+            f"{_verdict(b['max_drift_m'] <= BYSTANDER_LIMIT_M)}).",
+            "",
+        ]
     return "\n".join(lines) + "\n"
 
 

@@ -711,14 +711,21 @@ def render(record: dict) -> str:
             "bench | landed steps: rec / artist / bench |",
             "|---|---|---|---|---|---|",
         ]
+        shown = ("recording", "artist", "benchmark")
+        if scenario == "group":
+            lines[-2] += " front person's largest travel m: rec / artist / bench |"
+            lines[-1] += "---|"
         for r in record["per_trial"][scenario]:
-            lines.append(
+            line = (
                 f"| {r['trial']} | {r['label'] or '–'} | {r['push_frames']} | "
-                + " / ".join(f"{r['travel'][c]:.2f}" for c in ("recording", "artist", "benchmark"))
+                + " / ".join(f"{r['travel'][c]:.2f}" for c in shown)
                 + f" | {r['mpjpe']['artist']:.3f} / {r['mpjpe']['benchmark']:.3f} | "
-                + " / ".join(str(r["steps"][c]) for c in ("recording", "artist", "benchmark"))
+                + " / ".join(str(r["steps"][c]) for c in shown)
                 + " |"
             )
+            if "front_travel" in r:
+                line += " " + " / ".join(f"{r['front_travel'][c]:.2f}" for c in shown) + " |"
+            lines.append(line)
         lines.append("")
     extras = record.get("extras", {})
     if "long_shots" in extras:
@@ -856,6 +863,10 @@ def per_trial_rows(table: dict) -> dict:
                     "steps": {c: cols[c]["trials"][i]["people"][0]["num_steps"] for c in COLUMNS},
                 }  # fmt: skip
             )
+            if scenario == "group":
+                rows[-1]["front_travel"] = {
+                    c: cols[c]["trials"][i]["group"]["front_travel_m"] for c in COLUMNS
+                }
         out[scenario] = rows
     return out
 

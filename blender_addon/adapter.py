@@ -325,13 +325,25 @@ def _key(curves, data_path: str, index: int, group: str, frames, values) -> None
     fcurve.update()
 
 
-def _rotation_channels(bone, rot: np.ndarray) -> tuple[str, np.ndarray]:
-    """(property, values ``(T, n)``) of rotations ``(T, 3, 3)`` in the bone's rotation mode
-    (axis-angle bones are switched to quaternions; ``clear_bake`` restores the mode)."""
-    if bone.rotation_mode in _EULER:
-        return "rotation_euler", retarget.matrix_to_euler(rot, bone.rotation_mode)
-    bone.rotation_mode = "QUATERNION"
-    return "rotation_quaternion", retarget.quaternions(rot)
+def _rotation_channels(obj, basis: dict) -> dict[str, tuple[str, np.ndarray]]:
+    """Per bone (property, values ``(T, n)``) of its basis rotations ``(T, 3, 3)`` in the
+    bone's rotation mode, converted in one batch per mode (axis-angle bones are switched to
+    quaternions; ``clear_bake`` restores the mode)."""
+    by_mode: dict[str, list[str]] = {}
+    for name in basis:
+        bone = obj.pose.bones[name]
+        if bone.rotation_mode not in _EULER:
+            bone.rotation_mode = "QUATERNION"
+        by_mode.setdefault(bone.rotation_mode, []).append(name)
+    out = {}
+    for mode, names in by_mode.items():
+        rot = np.stack([basis[n] for n in names], axis=1)  # (T, n, 3, 3)
+        if mode == "QUATERNION":
+            values, prop = retarget.quaternions(rot), "rotation_quaternion"
+        else:
+            values, prop = retarget.matrix_to_euler(rot, mode), "rotation_euler"
+        out.update({n: (prop, values[:, k]) for k, n in enumerate(names)})
+    return out
 
 
 def write_bake(
@@ -358,10 +370,8 @@ def write_bake(
     action = action_api.new_action(obj, f"{obj.name}.LDP")
     slot = action_api.slot_identifier(obj)
     curves = action_api.CurveSet(obj, action)
-    for name, rot in basis.items():
-        bone = obj.pose.bones[name]
-        prop, values = _rotation_channels(bone, rot)
-        path = bone.path_from_id(prop)
+    for name, (prop, values) in _rotation_channels(obj, basis).items():
+        path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(values.shape[1]):
             _key(curves, path, i, name, frames, values[:, i])
     hip = obj.pose.bones[rig.bones[0]]

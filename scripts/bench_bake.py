@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     keys = sum(
         len(c.keyframe_points)
         for o in addon.bake.characters(scene)
-        for c in _fcurves(o.animation_data.action)
+        for c in _fcurves(o.ldp.baked_action)
     )
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, bpy {bpy.app.version_string}")  # fmt: skip

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -23,9 +24,8 @@ from ldp_core.rotations import euler_zyx_deg_to_matrix
 from ldp_core.scene import default_pose
 from ldp_core.skeleton import PARENTS
 
-from .helpers import REPO
-
-MAPS = REPO / "blender_addon" / "bone_maps"
+#: Also loaded by path by ``scripts/bench_retarget.py`` and ``scripts/render_rigs.py``.
+MAPS = Path(__file__).resolve().parents[2] / "blender_addon" / "bone_maps"
 
 
 def preset_bones(preset: str) -> list[str]:

@@ -1,0 +1,135 @@
+"""Render the same push on three rigs of other conventions and proportions, side by side.
+
+    python scripts/render_rigs.py [--out docs/img] [--frames 20 40 70]
+
+Builds the rigs of the add-on tests (``tests/blender/rigs.py``): a Mixamo rig as FBX
+imports it (Y-up centimetres, object turned 90° about X and scaled 0.01), 1.85 m in a
+T-pose; a UE5 mannequin (root bone, five spine bones, twist bones), 1.70 m with long legs in
+an A-pose; an SMPL-X body (Euler rotations), 1.55 m — each with an idle animation of its own
+and a mannequin mesh skinned to its mapped bones, 4 m apart along x, facing +x. Each gets the same
+strong push towards +x at frame 20 (the bake's first frame), baked through the add-on's
+Bake operator (blend-in 4 frames). Renders ``--frames`` with Workbench, 800×300, into
+``OUT/rigs_<frame>.png`` (about 10 s per frame here, software OpenGL).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="ldp_render_user_"))
+
+import bpy  # noqa: E402
+import mathutils  # noqa: E402
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RIGS = (  # preset, label, height m, legs, arms, arm lift deg, spot x m
+    ("mixamo", "Mixamo (FBX) 1.85 m", 1.85, 1.0, 1.0, 80.0, -4.0),
+    ("ue5", "UE5 mannequin 1.70 m", 1.70, 1.08, 0.95, 35.0, 0.0),
+    ("smpl", "SMPL-X 1.55 m", 1.55, 0.95, 1.05, 80.0, 4.0),
+)
+PUSH_FRAME = 20
+
+
+def _load(name: str, path: Path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _skin(addon, obj, bones: list[str], scale: float) -> None:
+    """A mannequin mesh on the rig's mapped bones (rest heads in its data axes)."""
+    heads = np.array([obj.data.bones[b].head_local for b in bones]) / scale
+    verts, faces, groups = addon.rig.mannequin_geometry(heads)
+    mesh = bpy.data.meshes.new(f"{obj.name}.body")
+    mesh.from_pydata((verts * scale).tolist(), [], faces)
+    body = bpy.data.objects.new(f"{obj.name}.body", mesh)
+    bpy.context.collection.objects.link(body)
+    body.parent = obj
+    for j, indices in groups.items():
+        group = body.vertex_groups.new(name=bones[j])
+        if indices:
+            group.add(indices, 1.0, "REPLACE")
+    body.modifiers.new("Armature", "ARMATURE").object = obj
+
+
+def build(addon, rigs) -> None:
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 60, 1.0
+    scene.frame_start, scene.frame_end = 1, 100
+    scene.ldp.blend_in_frames = 4
+    for preset, label, height, legs, arms, lift, x in RIGS:
+        convention = rigs.CONVENTIONS[preset]()
+        convention.parent_matrix = None
+        lin = np.array(convention.object_matrix)[:3, :3]
+        facing = lin @ convention.data
+        facing = facing / np.linalg.norm(facing, axis=0)
+        convention.object_matrix = np.eye(4)
+        convention.object_matrix[:3, :3] = facing.T @ lin  # face +x
+        convention.object_matrix[:3, 3] = (x, 0.0, 0.0)
+        obj = rigs.build(preset.upper(), convention, rigs.body_joints(height, legs, arms, lift))
+        bones = rigs.preset_bones(preset)
+        rigs.idle(obj, bones, [e[0] for e in convention.extra], frames=(1, 30, 100))
+        _skin(addon, obj, bones, float(np.linalg.norm(convention.data[:, 0])))
+        obj.ldp.is_character, obj.ldp.mass_kg = True, 0.0  # mass from the height
+        addon.pushes.add_push(scene.ldp, obj, kind="PRESET", preset="strong",
+                              direction_deg=0.0, start_frame=PUSH_FRAME)  # fmt: skip
+        scene.ldp.pushes[-1].fps = 60.0
+        bpy.ops.object.text_add(location=(x - 0.7, -0.6, 2.1), rotation=(math.pi / 2, 0, 0))
+        bpy.context.active_object.data.body = label
+        bpy.context.active_object.scale = (0.22, 0.22, 0.22)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    bpy.ops.mesh.primitive_plane_add(size=30.0, location=(2.0, 0.0, 0.0))
+    eye = mathutils.Vector((1.0, -11.0, 1.6))
+    bpy.ops.object.camera_add(location=eye)
+    camera = bpy.context.active_object
+    camera.rotation_euler = (
+        (mathutils.Vector((1.0, 0.0, 0.9)) - eye).to_track_quat("-Z", "Y").to_euler()
+    )
+    camera.data.lens = 32
+    scene.camera = camera
+
+
+def render(out_dir: Path, frames: list[int]) -> list[Path]:
+    scene = bpy.context.scene
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.render.resolution_x, scene.render.resolution_y = 800, 300
+    scene.display.shading.light = "STUDIO"
+    scene.display.shading.show_cavity = False
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for frame in frames:
+        scene.frame_set(frame)
+        scene.render.filepath = str(out_dir / f"rigs_{frame:03d}.png")
+        bpy.ops.render.render(write_still=True)
+        written.append(Path(scene.render.filepath))
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    if argv is None:
+        argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default=str(ROOT / "docs" / "img"), help="folder of the PNGs")
+    parser.add_argument("--frames", type=int, nargs="+", default=[20, 40, 70],
+                        help="frames to render (default 20 40 70)")  # fmt: skip
+    args = parser.parse_args(argv)
+    addon = _load("bake_blend", ROOT / "scripts" / "bake_blend.py").load_addon()
+    rigs = _load("ldp_test_rigs", ROOT / "tests" / "blender" / "rigs.py")
+    build(addon, rigs)
+    for path in render(Path(args.out), args.frames):
+        print(f"[render_rigs] wrote {path}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

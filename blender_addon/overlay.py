@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import bpy
 
+from ldp_core.errors import LDPError
+
 from . import adapter, pushes
 from .arrow import arrow_lines
 
@@ -19,12 +21,16 @@ def _segments(scene) -> list:
     coords = []
     for push in settings.pushes:
         target = push.target
-        if target is None or target.type != "ARMATURE" or "joint_0" not in target.pose.bones:
+        if target is None or target.type != "ARMATURE":
             continue
         if not pushes.is_active(push, scene.frame_current):
             continue
         direction, length, height = pushes.arrow_spec(push)
-        hip = adapter.hip_position(target)
+        try:
+            hip = adapter.hip_position(target)
+        except LDPError:
+            continue  # no bone map (yet): Bake says so in one line
+
         try:
             coords.extend(arrow_lines((hip[0], hip[1], height), direction, length).tolist())
         except ValueError:

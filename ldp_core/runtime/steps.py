@@ -13,9 +13,10 @@ times, so that a slightly different push shifts a step a little instead of a who
   first time (at least ``double_support_s`` after the last landing) when ξ leaves the base
   of support, or when the hip is calm enough for how far a foot is from its *home* spot
   (its offset from the hip in the first pose: under the hip at the person's own stance
-  width, at most ``max_stance_m``): slower than ``calm_speed + comfort_rate · (distance −
-  home_m)``. One trigger function (the larger of the two), so no ordering of two rules can
-  flip.
+  width, at most ``max_stance_m``; up to ``ahead_m`` ahead along the travel counts as
+  home, so a long catch step is not taken back): slower than ``calm_speed + comfort_rate ·
+  (distance − home_m)``. One trigger function (the larger of the two), so no ordering of
+  two rules can flip.
 * **Stepping foot**: the first step is taken by the foot on the side ξ moves to when it
   moves sideways (more than ``side_angle_deg`` off the facing axis), else by the trailing
   foot (the one behind along ξ's direction: the unloaded one; the right one when the feet
@@ -70,6 +71,7 @@ class StepConfig:
     calm_speed: float = 0.10  # m/s: hip speed below which the feet settle home
     comfort_rate: float = 1.0  # m/s per m: a foot far from home settles at higher speeds
     home_m: float = 0.04  # m: a foot nearer its home spot than this stays
+    ahead_m: float = 0.12  # m: a foot this far ahead of home (along the travel) is home
     max_stance_m: float = 0.30  # m: widest stance a foot settles into (ankles apart)
     home_ramp_m: float = 0.08  # m: settling steps grow from nothing to full over this
     max_steps: int = 40  # per person and shot
@@ -191,6 +193,9 @@ def plan_feet(
     ready = float(smoothstep(moved[-1] / cfg.reaction_s - 1.0))
     if react is None or ready <= 0.0:
         return FootPlan(ankles, toes, steps)
+    disp = xy - xy[0]
+    travel = disp / np.maximum(np.linalg.norm(disp, axis=-1), 1e-9)[:, None]
+    allow = cfg.ahead_m * smoothstep(np.linalg.norm(disp, axis=-1) / 0.1)
     feet = ankle0[:, :2].copy()
     t_free = react
     last: int | None = None
@@ -200,7 +205,8 @@ def plan_feet(
             break
         centers = feet + center_off
         excess = _segment_distance(xi, centers[0], centers[1]) - cfg.support_radius
-        away = np.linalg.norm(xy[:, None] + home - feet, axis=-1).max(axis=-1) - cfg.home_m
+        away = np.stack([_home_gap(feet[f] - xy - home[f], travel, allow)[0] for f in (0, 1)])
+        away = away.max(axis=0) - cfg.home_m
         # Calm enough to settle: the farther a foot is from home, the sooner (continuous).
         settle = np.minimum(cfg.calm_speed + cfg.comfort_rate * away - speed, away)
         t0 = _first_crossing(np.maximum(excess, settle), t_free)
@@ -219,12 +225,14 @@ def plan_feet(
             u = x_land - center
             u = u / max(float(np.linalg.norm(u)), 1e-9)
             catch = x_land + cfg.beyond_m * u + (home[foot] @ left) * left - center_off[foot]
-            rest = _at(xy, t1) + home[foot]
+            gap, along = _home_gap(start - _at(xy, t1) - home[foot], _at(travel, t1),
+                                   _at(allow, t1))  # fmt: skip
+            rest = _at(xy, t1) + home[foot] + along
             goal = balance * catch + (1.0 - balance) * rest
             goal = _no_crossing(goal, feet[other], left, foot, min_gap)
             hip_land = _at(hip, t1) + hip_j[foot]
             goal = _reachable(goal, hip_land, ankle0[foot, 2], legs[foot], cfg)
-            off_home = float(np.linalg.norm(rest - start)) - cfg.home_m
+            off_home = float(gap) - cfg.home_m
             homing = float(smoothstep(off_home / cfg.home_ramp_m))
             strength = ready * max(balance, homing)
             target = start + strength * (goal - start)
@@ -244,6 +252,15 @@ def plan_feet(
         feet[foot] = target
         t_free = t1 + cfg.double_support_s * FPS
     return FootPlan(ankles, toes, steps)
+
+
+def _home_gap(offset, travel, allow):
+    """How far a foot is from home, ``offset`` = foot − home (``(..., 2)`` m), when up to
+    ``allow`` (``(...)`` m) ahead along the unit ``travel`` direction counts as home.
+    Returns (distance ``(...)``, the allowed part ``(..., 2)`` the foot may stay ahead)."""
+    ahead = np.clip(np.sum(offset * travel, axis=-1), 0.0, allow)
+    along = ahead[..., None] * travel
+    return np.linalg.norm(offset - along, axis=-1), along
 
 
 def _choose_foot(direction, centers, left, last, cfg) -> int:

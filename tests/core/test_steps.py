@@ -67,9 +67,13 @@ def test_the_planner_steps_along_the_push_with_the_right_foot_and_settles(direct
     gap = (plan.ankles[:, 1, :2] - plan.ankles[:, 0, :2]) @ left_axis
     assert gap.min() > 0.09, "never across the other foot's lateral line"
     assert plan.ankles[:, :, 2].min() >= _first_pose()[16, 2] - 1e-12, "never under the floor"
-    end = plan.ankles[-1, :, :2] - hip[-1, :2]
-    home = _first_pose()[[16, 20], :2]
-    assert np.abs(end - home).max() < StepConfig().home_m + 1e-9, "feet under the hips"
+    offset = plan.ankles[-1, :, :2] - hip[-1, :2] - _first_pose()[[16, 20], :2]
+    u = np.array([math.cos(math.radians(direction)), math.sin(math.radians(direction))])
+    along = offset @ u  # a foot may stay up to ahead_m ahead (a catch step is not taken back)
+    across = np.linalg.norm(offset - along[:, None] * u, axis=-1)
+    assert np.all(across < cfg.home_m + 1e-9), "feet under the hips"
+    ahead = cfg.ahead_m + cfg.home_m + cfg.home_ramp_m  # beyond it a settling step is full
+    assert np.all((along > -cfg.home_m - 1e-9) & (along < ahead))
 
 
 def test_a_wide_first_stance_settles_at_most_030_m_wide():

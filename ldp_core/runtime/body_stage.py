@@ -152,15 +152,18 @@ class BodyStage:
         self, people: Sequence[BodyInput], progress: Callable[[float], object] | None = None
     ) -> list[Motion]:
         """One ``Motion`` per ``BodyInput`` (same order). ``progress(fraction)`` is called
-        from the calling thread at least every restored frame of a group (one thread) or
-        every 0.2 s (several); an exception it raises stops the stage and propagates."""
+        from the calling thread after every restored frame of a group and every person's
+        feet (one thread) or every 0.2 s (several); an exception it raises stops the stage
+        and propagates."""
         people = list(people)
         if not people:
             return []
         size = min(self.config.group, -(-len(people) // self.threads))
         groups = [list(range(a, min(a + size, len(people)))) for a in range(0, len(people), size)]
         frames = max(len(p.q) for p in people)
-        total = float(len(people) * frames)
+        # Work units: a restored frame of one person, and the feet of one person (about a
+        # quarter of their restoration).
+        total = float(len(people) * (frames + _feet_units(frames)))
         done = [0]
         lock, stop = threading.Lock(), threading.Event()
         inline = self.threads == 1 or len(groups) == 1
@@ -210,6 +213,7 @@ class BodyStage:
             motion = _trim(motion, steps)
             result.append(self._person(person, motion, q[j, :steps], rod[j, :steps],
                                        settle[j, :steps]))  # fmt: skip
+            tick(_feet_units(frames))
         return result
 
     def _person(self, person: BodyInput, restored: Motion, q, rod, settle) -> Motion:
@@ -234,6 +238,10 @@ class BodyStage:
                                     cfg.steps)  # fmt: skip
         frames = person.frames if person.frames is not None else motion.num_frames
         return resample(motion, person.fps, frames)
+
+
+def _feet_units(frames: int) -> int:
+    return max(1, frames // 4)
 
 
 class _Stopped(Exception):

@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import DataError, LDPError
+from .errors import DataError, LDPError, SceneError
 
 
 def add_parsers(commands) -> None:
@@ -105,7 +105,16 @@ def _predict(args: argparse.Namespace) -> int:
             presets = getattr(predictor, "presets", None)  # the model set's own presets
             if callable(presets):
                 check_push_limits(scene, presets())
-            prediction = predictor.predict(scene, progress=_Progress())
+            try:
+                prediction = predictor.predict(scene, progress=_Progress())
+            except SceneError as exc:
+                if str(exc).startswith("scene: "):  # a field of the scene, named
+                    raise
+                raise SceneError(  # from inside the rollout or the body: say what it means
+                    f"the prediction failed ({exc}): the scene asks more than the physics can "
+                    'honour (softer pushes, more space; docs/SCENES.md "Limits"); nothing was '
+                    "written"
+                ) from None
         write_outputs(prediction, out, overwrite=args.overwrite, plot=args.plot, reservation=held)
     for name, row in prediction.summary()["people"].items():
         rest = row["time_to_rest_s"]

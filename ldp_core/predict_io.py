@@ -327,6 +327,7 @@ def write_outputs(
         marker = {"tool": "ldp predict", "files": files, "model": prediction.model_id}
         (tmp / MARKER).write_text(json.dumps(marker, indent=1) + "\n", encoding="utf-8")
         os.chmod(tmp, 0o777 & ~_umask())
+        _check_target(out_dir, reservation.overwrite)  # again: files may have appeared
         with _signals_held():
             _swap_into_place(tmp, out_dir)
     except BaseException:

@@ -51,13 +51,17 @@ class Limits:
     """
 
     #: Physics (derived): body mass kg; the speed the pushes on one person would give their
-    #: body alone, Σ impulse / mass (m/s); the sum of the forces acting on one person at
-    #: once (N); hips at frame 0 (m); floor friction μ (N·s/m).
+    #: body alone, Σ impulse / mass (m/s); their summed impulse (N·s); the sum of their
+    #: forces acting at once (N); hips at frame 0 (m); floor friction μ (N·s/m).
     min_mass_kg: float = 20.0
     max_mass_kg: float = 300.0
     max_delta_v_m_s: float = 3.0
+    max_impulse_ns: float = 200.0
     max_force_n: float = 5000.0
     min_hip_distance_m: float = 0.3
+    #: The body's stature: its head joint (joint_5) above its lowest joint (m).
+    min_height_m: float = 1.4
+    max_height_m: float = 1.8
     min_friction: float = 1.0
     max_friction: float = 500.0
     #: Dataset-protocol scenes (``generalized`` rows: recorded trials, other physics): hips
@@ -80,8 +84,9 @@ class Limits:
     def unbounded(cls) -> Limits:
         """No physics limits (``scripts/derive_limits.py`` sweeps beyond them)."""
         inf = math.inf
-        return cls(min_mass_kg=1e-3, max_mass_kg=inf, max_delta_v_m_s=inf, max_force_n=inf,
-                   min_hip_distance_m=0.15, min_friction=1e-6, max_friction=inf,
+        return cls(min_mass_kg=1e-3, max_mass_kg=inf, max_delta_v_m_s=inf, max_impulse_ns=inf,
+                   max_force_n=inf, min_hip_distance_m=0.15, min_height_m=0.0,
+                   max_height_m=inf, min_friction=1e-6, max_friction=inf,
                    max_torque_nm=inf)  # fmt: skip
 
 
@@ -170,8 +175,16 @@ class Scene:
         return (self.frames - 1) / self.fps
 
 
+def _shown(value) -> str:
+    """``value`` for a message: its repr, at most 80 characters (a huge integer by size)."""
+    if isinstance(value, int) and value.bit_length() > 256:
+        return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def _fail(field: str, message: str, value=None) -> SceneError:
-    shown = "" if value is None else f" (got {value!r})"
+    shown = "" if value is None else f" (got {_shown(value)})"
     return SceneError(f"scene: {field}: {message}{shown}")
 
 
@@ -361,6 +374,13 @@ def _load_person(obj, i: int, base_dir: Path | None, limits: Limits) -> Person:
             f"its lowest joint is {lowest:+.3f} m from the floor z = 0; a standing pose has "
             f"it within ±{limits.max_floor_offset_m:g} m (is the BVH in millimetres, z up?)",
         )
+    stature = float(pos[5, 2] - pos[:, 2].min())
+    if not limits.min_height_m <= stature <= limits.max_height_m:
+        raise _fail(
+            f"{field}.pose",
+            f"the body is {stature:.3f} m tall (head joint above its lowest joint); the "
+            f"physics is bounded for {limits.min_height_m:g}-{limits.max_height_m:g} m",
+        )
     if pos[0, 2] - 0.5 * (pos[16, 2] + pos[20, 2]) < 0.3:
         raise _fail(
             f"{field}.pose", "is not a standing pose: the hip is less than 0.3 m above the ankles"
@@ -499,15 +519,20 @@ def _check_push_totals(
         start, end = push.start_frame * 60, (push.start_frame + push.duration_frames) * 60
         events += [(n, start, magnitude), (n, end, -magnitude)]
     mass = np.array([p.mass_kg for p in people])
-    dv = impulse / mass
-    worst = int(np.argmax(dv))
-    if dv[worst] > limits.max_delta_v_m_s:
-        raise _fail(
-            f"pushes[{first[worst]}]",
-            f"the pushes on {people[worst].name!r} add up to {impulse[worst]:.1f} N·s, "
-            f"{dv[worst]:.2f} m/s for their {mass[worst]:g} kg; the physics is bounded up to "
-            f'{limits.max_delta_v_m_s:g} m/s (impulse / mass, docs/SCENES.md "Limits")',
-        )
+    for value, limit, unit in (
+        (impulse / mass, limits.max_delta_v_m_s, "m/s"),
+        (impulse, limits.max_impulse_ns, "N·s"),
+    ):
+        worst = int(np.argmax(value))
+        if value[worst] > limit:
+            what = "impulse / mass" if unit == "m/s" else "impulse"
+            raise _fail(
+                f"pushes[{first[worst]}]",
+                f"the pushes on {people[worst].name!r} add up to {impulse[worst]:.1f} N·s, "
+                f"{impulse[worst] / mass[worst]:.2f} m/s for their {mass[worst]:g} kg; the "
+                f"physics is bounded up to {limit:g} {unit} of {what} (docs/SCENES.md "
+                '"Limits")',
+            )
     events.sort(key=lambda e: (e[0], e[1], e[2]))  # ends before starts at the same time
     person, total = -1, 0.0
     for n, _, delta in events:
@@ -535,7 +560,7 @@ def _check_overlap(people: tuple[Person, ...], radius: float) -> None:
         a, b = (int(i) for i in pairs[int(np.argmin(dist))])
         a, b = min(a, b), max(a, b)
         raise _fail(
-            f"people[{a}].position_m",
+            f"people[{b}].position_m",
             f"{people[a].name!r} and {people[b].name!r} "
             f"overlap at frame 0: hips {float(dist.min()):.3f} m apart (need >= "
             f"{radius:g} m)",

@@ -2,26 +2,33 @@
 
     .venv/bin/python scripts/derive_limits.py [--models models/] [--json out/limits.json]
 
-Sweeps one quantity at a time on small scenes and predicts each with the shipped model
-(``Predictor.predict``: the IPM rollout of ``Predictor.simulate`` plus restoration, because
-the joints come from the restored body). A scene is *bounded* when every joint position is
-finite, no joint is more than ``FLOOR_TOLERANCE_M`` under the floor and no hip moves faster
-than ``MAX_HIP_SPEED_M_S``. Sweeps, in this order (each uses the limits found before it):
+Sweeps one quantity at a time on small scenes (120 frames at 60 fps) and predicts each with
+the model (``Predictor.predict``: the IPM rollout of ``Predictor.simulate`` plus the body,
+because the joints come from the restored body). A scene is *bounded* when every joint is
+finite, none is more than ``FLOOR_TOLERANCE_M`` under the floor and no hip is faster than
+``MAX_HIP_SPEED_M_S``. Each sweep walks a grid from the safe end, predicts every variant
+scene at each value and stops at the first value where any variant is unbounded; the limit
+is the last bounded value. In this order, each sweep at the limits found before it:
 
-1. ``delta_v``: one push of impulse ``J`` on a 75 kg person alone and at the back of a line
-   of five 0.45 m apart; the limit is on ``J / m`` (m/s,
-   the speed the push alone would give the body), checked at 1, 10 and 60 frames;
-2. ``force``: the shortest push (one frame at 60 fps) on the heaviest person, up to the
-   force at which the ``delta_v`` limit is reached;
-3. ``mass``: a line of five 0.45 m apart, the back one pushed at the ``delta_v`` limit;
-4. ``spacing``: the same line at the lightest mass, closer and closer;
-5. ``friction``: one person under a 300 N push for 10 frames.
+1. ``max_delta_v_m_s``, Σ impulse / mass of the pushes on one person (the speed they alone
+   would give the body): the light and middle required masses, alone and at the back of a
+   line of five 0.45 m apart, one push of 1 and 10 frames at 1.3 m and at 2.2 m;
+2. ``max_impulse_ns``, Σ impulse on one person: the same at the heaviest required mass;
+3. ``max_force_n``, the force acting at once: one-frame pushes at 1.3 m and 2.2 m on the
+   heaviest required mass;
+4. ``min_mass_kg`` / ``max_mass_kg``: the line of five, the back one pushed at the limits
+   (1 and 10 frames, at 1.3 m and 2.2 m), outwards from the required masses;
+5. ``min_height_m`` / ``max_height_m``: the default body scaled (head joint height), one
+   person standing still and pushed at the limits, outwards from the shipped 1.58 m; the
+   limit is reported as the body's head joint above its lowest joint;
+6. ``min_hip_distance_m``: that line at the lightest and heaviest mass, closer and closer;
+7. ``min_friction`` / ``max_friction``: one person, lightest and heaviest, pushed at the
+   limits for 10 frames.
 
-Each sweep walks a grid from the safe end and stops at the first unbounded value; the limit
-is the last bounded grid value. Then every combination of the extremes (lightest/heaviest,
-closest line, strongest impulse as one short and as one long push, lowest/highest push
-height, lowest/highest friction) is predicted; the script exits 1 if any fails.
-Prints the constants to paste into ``ldp_core/scene.py`` (section "Limits").
+Then every combination of the extremes (lightest / heaviest, the closest line, the model's
+/ the lowest / the highest friction, a push at 0.3 m / 2.2 m, as one frame / 60 frames at
+the impulse limits) is predicted; the script exits 1 if any is unbounded. It prints the
+values to put into ``Limits`` in ``ldp_core/scene.py``.
 """
 
 from __future__ import annotations
@@ -34,21 +41,19 @@ import warnings
 
 import numpy as np
 
+from ldp_core.kinematics import motion_positions
 from ldp_core.predict import Predictor
-from ldp_core.scene import Limits, load_scene
+from ldp_core.scene import Limits, default_pose, load_scene
 
 FLOOR_TOLERANCE_M = 0.01
 MAX_HIP_SPEED_M_S = 10.0
 FPS = 60
 FRAMES = 120
-#: The delta_v limit is the last bounded value divided by this (the other sweeps and the
-#: corners run at the limit, so they have no margin of their own).
-SAFETY = 2.0
-#: Masses the limits must allow (kg): light and heavy adults and the middle. The delta_v
-#: limit is derived over them; the mass sweeps then go outwards from them.
-REQUIRED_MASS_KG = (40.0, 75.0, 150.0)
-#: The mass of the force sweep (kg): the heaviest required.
-HEAVY = 150.0
+#: Masses the limits must allow (kg): a light adult, the middle, a heavy adult (the FZJ
+#: recordings: 63-120 kg). The push limits are derived on them; the mass sweeps go outwards.
+LIGHT, MIDDLE, HEAVY = 40.0, 75.0, 150.0
+#: Push heights of the sweeps (m): the default upper back and the highest allowed.
+HEIGHTS = (1.3, 2.2)
 
 
 def scene(people, pushes, friction=None) -> dict:
@@ -107,10 +112,18 @@ def sweep(label: str, grid, variants, predictor) -> float:
     return float(last)
 
 
-def pushed_line(n, spacing, mass, dv, frames, height, max_force=np.inf, friction=None):
-    """A line of ``n``, the back one pushed forward with impulse ``dv · mass`` (force capped)."""
-    force = min(dv * mass * FPS / frames, max_force)
-    return scene(line(n, spacing, mass), [push(force, frames, height=height)], friction)
+def stature(height_m: float) -> float:
+    """Head joint above the lowest joint (m) of the default body scaled to ``height_m``: the
+    measure ``load_scene`` bounds, for every pose."""
+    pos = motion_positions(default_pose(height_m))[0]
+    return round(float(pos[5, 2] - pos[:, 2].min()), 3)
+
+
+def pushed_line(n, spacing, mass, frames, height, dv, impulse=np.inf, force=np.inf, mu=None):
+    """A line of ``n``, the back one pushed forward for ``frames`` at ``height`` m with the
+    impulse ``min(dv · mass, impulse)``, its force capped at ``force``."""
+    newtons = min(min(dv * mass, impulse) * FPS / frames, force)
+    return scene(line(n, spacing, mass), [push(newtons, frames, height=height)], mu)
 
 
 def main(argv=None) -> int:
@@ -120,84 +133,85 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     predictor = Predictor(args.models)
 
-    masses = ", ".join(f"{m:g}" for m in REQUIRED_MASS_KG)
-    print(f"1. delta_v = impulse / mass (m/s), {masses} kg, alone and at the back of a line")
-    grid = [0.25, 0.5, 0.75, 1, 1.25, 1.5, 2, 2.5, 3, 3.5, 4, 5, 6, 8]
-    dv_bounded = sweep(
-        "delta_v",
-        grid,
-        lambda dv: [
-            pushed_line(n, 0.45, m, dv, f, 1.3)
-            for n in (1, 5)
-            for m in REQUIRED_MASS_KG
-            for f in (1, 10, 60)
-        ],
-        predictor,
-    )
-    max_dv = dv_bounded / SAFETY
+    def run(label, grid, variants):
+        return sweep(label, grid, variants, predictor)
 
-    print(f"2. force (N): one frame at 60 fps, {HEAVY:g} kg, at 1.3 and 2.2 m")
-    cap = max_dv * HEAVY * FPS
-    grid = [f for f in (1000, 2000, 3000, 5000, 7000, 10000, 15000, 20000) if f < cap] + [cap]
-    max_force = sweep(
+    print(f"1. delta_v (m/s): {LIGHT:g} and {MIDDLE:g} kg, alone and at the back of a line")
+    grid = [0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4, 5, 6, 8]
+    dv = run("delta_v", grid, lambda v: [pushed_line(n, 0.45, m, f, h, v)
+             for n in (1, 5) for m in (LIGHT, MIDDLE) for f in (1, 10)
+             for h in HEIGHTS])  # fmt: skip
+
+    print(f"2. impulse (N·s): {HEAVY:g} kg, alone and at the back of a line")
+    grid = [j for j in (50, 100, 125, 150, 175, 200, 250, 300, 400) if j < dv * HEAVY]
+    impulse = run("impulse", grid + [dv * HEAVY], lambda j: [
+        pushed_line(n, 0.45, HEAVY, f, h, dv, j)
+        for n in (1, 5) for f in (1, 10) for h in HEIGHTS])  # fmt: skip
+
+    print(f"3. force (N): one frame, {HEAVY:g} kg, at 1.3 and 2.2 m")
+    cap = impulse * FPS
+    grid = [f for f in (1000, 2000, 3000, 4000, 5000, 7000, 10000, 15000) if f < cap] + [cap]
+    force = run(
         "force",
         grid,
-        lambda f: [scene(line(1, 0.5, HEAVY), [push(f, 1, height=h)]) for h in (1.3, 2.2)],
-        predictor,
+        lambda f: [pushed_line(1, 0.5, HEAVY, 1, h, dv, impulse, f) for h in (1.3, 2.2)],
     )
 
-    print("3. mass (kg): a line of 5, 0.45 m apart, the back one pushed at the limits")
+    print("4. mass (kg): a line of 5, 0.45 m apart, the back one pushed at the limits")
 
     def by_mass(m):
-        return [
-            pushed_line(5, 0.45, m, max_dv, f, h, max_force) for f in (1, 10) for h in (1.3, 2.2)
-        ]
+        return [pushed_line(5, 0.45, m, f, h, dv, impulse, force)
+                for f in (1, 10) for h in (1.3, 2.2)]  # fmt: skip
 
-    low, high = min(REQUIRED_MASS_KG), max(REQUIRED_MASS_KG)
-    grid = [low] + [m for m in (35, 30, 25, 20, 15, 10, 7, 5, 3, 2, 1) if m < low]
-    min_mass = sweep("mass", grid, by_mass, predictor)
-    grid = [high] + [m for m in (175, 200, 250, 300, 400, 500) if m > high]
-    max_mass = sweep("mass", grid, by_mass, predictor)
+    grid = [LIGHT] + [m for m in (35, 30, 25, 20, 15, 10, 7, 5, 3, 2, 1) if m < LIGHT]
+    min_mass = run("mass", grid, by_mass)
+    grid = [HEAVY] + [m for m in (175, 200, 250, 300, 400, 500) if m > HEAVY]
+    max_mass = run("mass", grid, by_mass)
 
-    print("4. spacing (m): the line of 5 at the lightest and the heaviest mass")
-    min_spacing = sweep(
-        "spacing",
-        [0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2, 0.15],
-        lambda s: [
-            pushed_line(5, s, m, max_dv, f, 1.3, max_force)
-            for m in (min_mass, max_mass)
-            for f in (1, 10)
-        ],
-        predictor,
-    )
+    print("5. body height (m, head joint above the floor): one person, still and pushed")
 
-    print("5. friction (N·s/m): one person, lightest and heaviest, pushed at the limit")
+    def by_height(h):
+        body = {"default": True, "height_m": h}
+        still = scene([{"name": "p0", "mass_kg": MIDDLE, "pose": body}], [])
+        pushed = pushed_line(1, 0.5, MIDDLE, 10, 1.3, dv, impulse, force)
+        pushed["people"][0]["pose"] = body
+        return [still, pushed]
+
+    min_height = run("height", [1.58, 1.5, 1.4, 1.3, 1.2, 1.1, 1.0], by_height)
+    max_height = run("height", [1.58, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3], by_height)
+
+    print("6. spacing (m): the line of 5 at the lightest and the heaviest mass")
+    grid = [0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2, 0.15]
+    spacing = run("spacing", grid, lambda d: [pushed_line(5, d, m, f, 1.3, dv, impulse, force)
+                  for m in (min_mass, max_mass) for f in (1, 10)])  # fmt: skip
+
+    print("7. friction (N·s/m): one person, the lightest and the heaviest, pushed at the limits")
 
     def by_friction(mu):
-        return [
-            pushed_line(1, 0.5, m, max_dv, 10, 1.3, max_force, mu) for m in (min_mass, max_mass)
-        ]
+        return [pushed_line(1, 0.5, m, 10, 1.3, dv, impulse, force, mu)
+                for m in (min_mass, max_mass)]  # fmt: skip
 
-    grid = [100, 150, 200, 300, 500, 700, 1000, 2000, 5000]
-    max_friction = sweep("friction", grid, by_friction, predictor)
-    grid = [10, 3, 1, 0.3, 0.1, 0.03, 0.01]
-    min_friction = sweep("friction", grid, by_friction, predictor)
+    max_friction = run("friction", [100, 150, 200, 300, 500, 700, 1000, 2000, 5000], by_friction)
+    min_friction = run("friction", [10, 3, 1, 0.3, 0.1, 0.03, 0.01], by_friction)
 
     limits = {
-        "max_delta_v_m_s": max_dv,
         "min_mass_kg": min_mass,
         "max_mass_kg": max_mass,
-        "max_force_n": max_force,
-        "min_hip_distance_m": min_spacing,
+        "max_delta_v_m_s": dv,
+        "max_impulse_ns": impulse,
+        "max_force_n": force,
+        "min_height_m": stature(min_height),
+        "max_height_m": stature(max_height),
+        "min_hip_distance_m": spacing,
         "min_friction": min_friction,
         "max_friction": max_friction,
     }
-    print("6. corners: every combination of the extremes, a line of 5 at the closest spacing")
+    print("8. corners: every combination of the extremes, a line of 5 at the closest spacing")
     corners, failed = [], 0
     for mass, mu, height, frames in itertools.product(
         (min_mass, max_mass), (None, min_friction, max_friction), (0.3, 2.2), (1, 60)
     ):
-        data = pushed_line(5, min_spacing, mass, max_dv, frames, height, max_force, mu)
+        data = pushed_line(5, spacing, mass, frames, height, dv, impulse, force, mu)
         ok, info = check(predictor, data)
         failed += not ok
         corners.append({"mass_kg": mass, "friction": mu, "height_m": height,

@@ -250,3 +250,24 @@ def test_a_folder_or_a_device_as_the_bvh_says_what_it_is(tmp_path):
 def test_a_too_long_bvh_path_is_refused_not_an_os_error():
     refused(person(0, pose={"bvh": "x" * 5000 + ".bvh"}), "people[0].pose.bvh", "cannot read")
     refused(person(0, pose={"bvh": "a\x00b.bvh"}), "people[0].pose.bvh", "NUL")
+
+
+def test_huge_integers_in_a_dict_are_refused_with_their_size():
+    refused(scene(frames=10**5000), "frames", "about 5001 digits")
+    refused(scene(seed=-(10**400)), "seed", "digits")
+
+
+@pytest.mark.parametrize("scale", [0.8, 1.2])
+def test_a_body_outside_the_honoured_stature_is_refused(scale):
+    body = default_pose()
+    tall = LIMITS.min_height_m * scale if scale < 1 else LIMITS.max_height_m * scale
+    pos_scale = tall / 1.563  # the shipped body's head joint above its lowest joint
+    small = type(body)(body.offsets * pos_scale, body.root_positions * pos_scale, body.rotations)
+    refused(person(0, pose=small), "people[0].pose", "tall")
+
+
+def test_overlap_names_the_later_person():
+    data = copy.deepcopy(BASE)
+    data["people"].append({"name": "c", "mass_kg": 70, "pose": "default",
+                           "position_m": [0.6 + 0.5 * LIMITS.min_hip_distance_m, 0]})  # fmt: skip
+    refused(data, "people[2].position_m", "'b' and 'c' overlap")

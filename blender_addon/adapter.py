@@ -232,7 +232,7 @@ def basis_keys(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.ndarr
         else:
             basis[name] = np.broadcast_to(rig.chain[name], base.shape).copy()
             pose_rot[name] = base @ rig.chain[name]
-    hips = motion_positions(motion)[:, 0]
+    hips = motion.root_positions + motion.offsets[0]  # the root joint, no FK needed
     head_arm = (hips - shift) @ r_w / scale
     lin = rig.hip_base[:3, :3]
     location = (head_arm - rig.hip_base[:3, 3]) @ np.linalg.inv(lin).T

@@ -24,7 +24,6 @@ from pathlib import Path
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="ldp_bench_user_"))
 
 import bpy  # noqa: E402
-import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,13 +46,7 @@ def build_scene(addon, rigs, people: int, frames: int) -> None:
     kinds = ("mixamo", "ue5", "smpl")
     for i, (x, y) in enumerate(spots[:people]):
         kind = kinds[i % 3]
-        convention = rigs.CONVENTIONS[kind]()
-        convention.parent_matrix = None
-        # Facing +x at (x, y): the convention's own turn is undone by the object's.
-        lin = _facing(convention).T @ np.array(convention.object_matrix)[:3, :3]
-        convention.object_matrix = np.eye(4)
-        convention.object_matrix[:3, :3] = lin
-        convention.object_matrix[:3, 3] = (x, y, 0.0)
+        convention = rigs.placed(rigs.CONVENTIONS[kind](), (x, y))
         height = 1.60 + 0.25 * i / max(people - 1, 1)
         obj = rigs.build(f"P{i:02d}", convention, rigs.body_joints(height))
         bones = rigs.preset_bones(kind)
@@ -61,12 +54,6 @@ def build_scene(addon, rigs, people: int, frames: int) -> None:
         obj.ldp.is_character, obj.ldp.mass_kg = True, 75.0
     back = bpy.data.objects[f"P{min(people, len(spots)) - 1:02d}"]
     addon.pushes.add_push(scene.ldp, back, kind="PRESET", preset="strong", start_frame=10)
-
-
-def _facing(convention) -> np.ndarray:
-    """World rotation of the body axes under the convention (data axes, then the object)."""
-    lin = np.array(convention.object_matrix)[:3, :3] @ convention.data
-    return lin / np.linalg.norm(lin, axis=0)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,12 +4,13 @@
 
 Builds the rigs of the add-on tests (``tests/blender/rigs.py``): a Mixamo rig as FBX
 imports it (Y-up centimetres, object turned 90° about X and scaled 0.01), 1.85 m in a
-T-pose; a UE5 mannequin (root bone, five spine bones, twist bones), 1.70 m with long legs in
-an A-pose; an SMPL-X body (Euler rotations), 1.55 m — each with an idle animation of its own
-and a mannequin mesh skinned to its mapped bones, 4 m apart along x, facing +x. Each gets the same
-strong push towards +x at frame 20 (the bake's first frame), baked through the add-on's
-Bake operator (blend-in 4 frames). Renders ``--frames`` with Workbench, 800×300, into
-``OUT/rigs_<frame>.png`` (about 10 s per frame here, software OpenGL).
+T-pose; a UE5 mannequin (centimetres, root bone, five spine bones, twist bones), 1.70 m
+with long legs in an A-pose; an SMPL-X body (Euler rotations), 1.55 m — each with an idle
+animation of its own and a mannequin mesh skinned to its mapped bones, 4 m apart along x,
+facing +x. Each gets the same strong push towards +x at frame 20 (the bake's first frame),
+baked through the add-on's Bake operator (blend-in 4 frames). Renders ``--frames`` with
+Workbench, 800×300, into ``OUT/rigs_<frame>.png`` (about 10 s per frame here, software
+OpenGL).
 """
 
 from __future__ import annotations
@@ -68,14 +69,7 @@ def build(addon, rigs) -> None:
     scene.frame_start, scene.frame_end = 1, 100
     scene.ldp.blend_in_frames = 4
     for preset, label, height, legs, arms, lift, x in RIGS:
-        convention = rigs.CONVENTIONS[preset]()
-        convention.parent_matrix = None
-        lin = np.array(convention.object_matrix)[:3, :3]
-        facing = lin @ convention.data
-        facing = facing / np.linalg.norm(facing, axis=0)
-        convention.object_matrix = np.eye(4)
-        convention.object_matrix[:3, :3] = facing.T @ lin  # face +x
-        convention.object_matrix[:3, 3] = (x, 0.0, 0.0)
+        convention = rigs.placed(rigs.CONVENTIONS[preset](), (x, 0.0))
         obj = rigs.build(preset.upper(), convention, rigs.body_joints(height, legs, arms, lift))
         bones = rigs.preset_bones(preset)
         rigs.idle(obj, bones, [e[0] for e in convention.extra], frames=(1, 30, 100))

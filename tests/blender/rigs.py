@@ -54,7 +54,8 @@ def body_joints(height: float, legs: float = 1.0, arms: float = 1.0, arm_lift_de
 class Convention:
     """How a rig stores itself. ``data``: body axes → armature data axes (3×3, may scale);
     ``object_matrix``: the armature object's matrix_basis (4×4); ``parent_matrix``: an
-    empty it is parented to (None: no parent); ``extra``: (name, parent, head offset from
+    empty it is parented to (None: no parent); ``standing``: the same rig placed at ``spot``
+    facing +x without a parent (``placed``); ``extra``: (name, parent, head offset from
     the parent's head in body axes m); ``between``: (name, joint a, joint b) bones inserted
     halfway between two mapped bones; ``root``: a bone at the origin above the hip."""
 
@@ -102,12 +103,14 @@ def mixamo() -> Convention:
 
 
 def ue5() -> Convention:
-    """A UE5 mannequin: metres, z up, facing +y, a root bone, five spine and two neck bones
+    """A UE5 mannequin as exported from Unreal: centimetres, z up, facing +y, under a parent
+    empty scaled 0.01 and turned by −20°; a root bone, five spine and two neck bones
     (spine_02, spine_04 and neck_02 between mapped ones), twist bones."""
     return Convention(
         "ue5",
-        data=_rz(90.0),
-        object_matrix=_affine(np.eye(3), (-0.5, 0.8, 0.0)),
+        data=100.0 * _rz(90.0),
+        object_matrix=_affine(np.eye(3), (-50.0, 80.0, 0.0)),
+        parent_matrix=_affine(0.01 * _rz(-20.0), (0.2, 0.1, 0.0)),
         extra=(
             ("upperarm_twist_01_r", "upperarm_r", (0.0, -0.1, 0.0)),
             ("thigh_twist_01_l", "thigh_l", (0.0, 0.0, -0.15)),
@@ -132,6 +135,19 @@ def smpl() -> Convention:
 
 
 CONVENTIONS = {"mixamo": mixamo, "ue5": ue5, "smpl": smpl}
+
+
+def placed(convention: Convention, spot) -> Convention:
+    """The convention without its parent (folded into the object), its object turned to face
+    +x and moved to ``spot`` (x, y) m: for scenes of several rigs."""
+    lin = np.array(convention.object_matrix)[:3, :3]
+    if convention.parent_matrix is not None:
+        lin = np.array(convention.parent_matrix)[:3, :3] @ lin
+    facing = lin @ convention.data
+    facing = facing / np.linalg.norm(facing, axis=0)
+    convention.parent_matrix = None
+    convention.object_matrix = _affine(facing.T @ lin, (spot[0], spot[1], 0.0))
+    return convention
 
 
 def build(name: str, convention: Convention, joints: np.ndarray, bones: list[str] | None = None):

@@ -45,6 +45,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
 from ldp_core.errors import LDPError  # noqa: E402
+from ldp_core.provenance import git_state  # noqa: E402
 
 PAPER_MS_13 = 190.0  # spec §7: 0.19 s per frame for 13 people on a GPU
 NETWORKS = ("rod_length", "lower_sampler", "lower_decoder", "upper_sampler", "upper_decoder")
@@ -308,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         if done.returncode != 0:
             raise SystemExit(f"bench.py: the run with {n} people failed:\n{done.stderr[-2000:]}")
         results.append(json.loads(done.stdout.strip().splitlines()[-1]))
-    report = {"date": datetime.date.today().isoformat(), "commit": _commit(),
+    report = {"date": datetime.date.today().isoformat(), "commit": git_state(ROOT, short=True),
               "command": "python scripts/bench.py " + " ".join(argv or sys.argv[1:]),
               "machine": machine(), "frames": args.frames, "results": results,
               "summary": {str(r["people"]): summarise(r) for r in results},
@@ -327,15 +328,6 @@ def main(argv: list[str] | None = None) -> int:
         page.write_text(render_markdown(report, old), encoding="utf-8")
         print(f"wrote {page} and {args.out_dir / 'img' / 'performance.png'}", file=sys.stderr)
     return 0
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
-                             capture_output=True, check=True)  # fmt: skip
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -28,7 +28,6 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -42,6 +41,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from bench import crowd_scene  # noqa: E402
 
 from ldp_core.distributed.tiles import HALO  # noqa: E402
+from ldp_core.provenance import git_state  # noqa: E402
 
 DOC = ROOT / "docs" / "SCALING.md"
 BEGIN, END = "<!-- bench_ray:begin -->", "<!-- bench_ray:end -->"
@@ -390,8 +390,7 @@ def main() -> int:
     result = measure(args)
     result["load_average"] = {"before": [round(v, 2) for v in before],
                               "after": [round(v, 2) for v in os.getloadavg()]}  # fmt: skip
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, cwd=ROOT).stdout.strip()  # fmt: skip
+    commit = git_state(ROOT, short=True)
     result.update({
         "date": datetime.date.today().isoformat(), "commit": commit,
         "command": "python scripts/bench_ray.py " + " ".join(sys.argv[1:]),

@@ -29,11 +29,12 @@ from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.errors import LDPError
 from ldp_core.evaluate import FrozenPredictor, evaluate
 from ldp_core.fileio import write_atomic
+from ldp_core.provenance import git_state
 from ldp_core.runtime.predictor import load_predictor
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT / "scripts"))
-from make_results import display_path, git_state  # noqa: E402
+from make_results import display_path  # noqa: E402
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     document = {
         "format_version": 1,
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "commit": git_state(),
+        "commit": git_state(REPO_ROOT),
         "command": shlex.join(["python", "scripts/loso.py", *argv]),
         "data_dir": display_path(data_dir),
         "models": display_path(Path(args.models)),

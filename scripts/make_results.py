@@ -30,7 +30,6 @@ import json
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -40,6 +39,7 @@ from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.errors import LDPError, ModelError
 from ldp_core.evaluate import FrozenPredictor, Predictor, evaluate
 from ldp_core.fileio import write_atomic
+from ldp_core.provenance import git_state
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ("single", "group")
@@ -96,25 +96,6 @@ def _parser() -> argparse.ArgumentParser:
 
 
 # ----------------------------------------------------------------------------- provenance
-
-
-def git_state(repo: Path = REPO_ROOT) -> str:
-    """``<commit>`` of the repository, with a note when tracked files have local changes."""
-
-    def git(*args: str) -> str | None:
-        try:
-            out = subprocess.run(
-                ["git", *args], cwd=repo, capture_output=True, text=True, timeout=10
-            )
-        except (OSError, subprocess.SubprocessError):
-            return None
-        return out.stdout.strip() if out.returncode == 0 else None
-
-    commit = git("rev-parse", "HEAD")
-    if not commit:
-        return "unknown (not a git checkout)"
-    dirty = git("status", "--porcelain", "--untracked-files=no")
-    return f"{commit} (with uncommitted changes)" if dirty else commit
 
 
 def data_fingerprint(data_dir: Path) -> str:
@@ -747,7 +728,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     context = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "commit": git_state(),
+        "commit": git_state(REPO_ROOT),
         "command": shlex.join(["python", "scripts/make_results.py", *argv]),
         "data_dir": display_path(data_dir),
         "data_hash": data_fingerprint(data_dir),

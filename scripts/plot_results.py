@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import subprocess
 import sys
 from pathlib import Path
 
@@ -38,6 +37,7 @@ from ldp_core.kinematics import motion_positions
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.mapping import skeleton_to_pendulum
 from ldp_core.physics.rollout import rollout
+from ldp_core.provenance import git_state
 from ldp_core.skeleton import BONES, FPS, HIP
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -324,16 +324,6 @@ def plot_forces(plt, trial: Trial, pred: dict, path: Path) -> str:
 # ----------------------------------------------------------------------------- entry point
 
 
-def _commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return out.stdout.strip() or "unknown"
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
@@ -384,7 +374,7 @@ def main(argv: list[str] | None = None) -> int:
             figures.append({"file": name, "caption": plot_forces(plt, trial, pred, out / name)})
     index = {
         "model": str(args.models),
-        "commit": _commit(),
+        "commit": git_state(REPO_ROOT),
         "command": shlex.join(["python", "scripts/plot_results.py", *argv]),
         "trials": [t.name for t in trials],
         "figures": figures,

@@ -26,7 +26,6 @@ import datetime
 import json
 import math
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -39,6 +38,7 @@ from ldp_core.data import load_trials
 from ldp_core.evaluate import FrozenPredictor, prediction_positions
 from ldp_core.metrics import MetricAccumulator
 from ldp_core.predict import Predictor, default_model_dir, preset_force
+from ldp_core.provenance import git_state
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.scene import load_scene
 from ldp_core.training.splits import carve_validation
@@ -871,20 +871,9 @@ def per_trial_rows(table: dict) -> dict:
     return out
 
 
-def _git(*args: str) -> str:
-    try:
-        return subprocess.run(
-            ["git", *args], capture_output=True, text=True, check=True, cwd=REPO
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return ""
-
-
 def commit_state() -> str:
     """Short commit, with a note when the code or the models differ from it."""
-    commit = _git("rev-parse", "--short", "HEAD") or "unknown"
-    dirty = _git("status", "--porcelain", "--untracked-files=no", "ldp_core", "models")
-    return commit + (" + uncommitted changes in ldp_core/ or models/" if dirty else "")
+    return git_state(REPO, short=True, paths=("ldp_core", "models"))
 
 
 def parse_args(argv=None) -> argparse.Namespace:

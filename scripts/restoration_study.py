@@ -43,6 +43,7 @@ import numpy as np
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import FrozenPredictor, ReplayPredictor, evaluate, prediction_positions
 from ldp_core.fileio import write_atomic
+from ldp_core.provenance import git_state
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.model_files import read_sidecar, with_sidecars
 from ldp_core.runtime.predictor import load_predictor
@@ -52,7 +53,6 @@ from ldp_core.training.train_restoration import RestorationConfig, train_restora
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT / "scripts"))
-from make_results import git_state  # noqa: E402
 from restoration_gap import around_hip_errors  # noqa: E402
 
 SCENARIOS = ("single", "group")
@@ -134,7 +134,7 @@ def write_result(args, config, predictor, split, out_dir: Path, **specific) -> d
         "ipm_from": str(args.models),
         "ipm_note": args.ipm_note,
         "command": "python scripts/restoration_study.py " + shlex.join(sys.argv[1:]),
-        "git_commit": git_state(),
+        "git_commit": git_state(REPO_ROOT),
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         **specific,
         "prediction": score(predictor, {s: split[s][1] for s in SCENARIOS}),
@@ -154,7 +154,7 @@ def rescore(args) -> int:
         predictor.restorer = Restorer.load(path.parent)
         result["prediction"] = score(predictor, trials)
         result["foot_contact"] = asdict(FootContactConfig())
-        result["scored_at"] = git_state()
+        result["scored_at"] = git_state(REPO_ROOT)
         write_atomic(path, json.dumps(result, indent=2, default=str) + "\n")
         print(f"[study] rescored {path.parent}", flush=True)
     return 0

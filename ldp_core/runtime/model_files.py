@@ -22,13 +22,13 @@ import datetime as _dt
 import hashlib
 import json
 import os
-import subprocess
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DataError, ModelError
+from ..provenance import git_commit
 
 FORMAT_VERSION = 1
 BATCH_AXIS = "batch"
@@ -50,19 +50,6 @@ def data_hash(data_dir: str | os.PathLike) -> str:
     if not manifest.is_file():
         raise DataError(f"cannot hash the data folder: {manifest} is missing")
     return sha256_file(manifest)
-
-
-def git_commit(repo_dir: str | os.PathLike | None = None) -> str:
-    """``git rev-parse HEAD`` of the repository holding this package, or ``'unknown'``."""
-    where = Path(repo_dir) if repo_dir is not None else Path(__file__).resolve().parents[2]
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=10
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    commit = out.stdout.strip()
-    return commit if out.returncode == 0 and commit else "unknown"
 
 
 def with_sidecars(onnx_names) -> list[str]:

@@ -238,3 +238,61 @@ def test_a_rigify_rig_is_refused_with_the_reason(fresh):
         assert data_rows() == before
     finally:
         addon_utils.disable("rigify", default_set=True)
+
+
+def test_bone_map_detect_edit_export_import(fresh, tmp_path):
+    """The panel's bone-map operators: detect stores the map on the armature, an edited
+    entry is used (and checked), export and import round-trip it as JSON."""
+    _scene()
+    target = rigs.build("Hero", rigs.ue5(), rigs.body_joints(1.7))
+    target.ldp.is_character, target.ldp.mass_kg = True, 70.0
+    bpy.context.view_layer.objects.active = target
+    assert bpy.ops.ldp.detect_bone_map() == {"FINISHED"}
+    stored = {e.name: e.bone for e in target.ldp.bone_map}
+    assert target.ldp.bone_map_name == "Unreal Engine 5 mannequin"
+    assert stored["spine_3"] == "spine_05" and stored["l_toe"] == "ball_l" and len(stored) == 22
+    path = tmp_path / "hero.json"
+    assert bpy.ops.ldp.export_bone_map(filepath=str(path)) == {"FINISHED"}
+    assert bpy.ops.ldp.clear_bone_map() == {"FINISHED"} and len(target.ldp.bone_map) == 0
+    assert bpy.ops.ldp.import_bone_map(filepath=str(path)) == {"FINISHED"}
+    assert {e.name: e.bone for e in target.ldp.bone_map} == stored
+    # An edit the hierarchy cannot take is refused with the bone and joint named.
+    entry = next(e for e in target.ldp.bone_map if e.name == "r_forearm")
+    entry.bone = "thigh_twist_01_l"
+    _push(target)
+    with pytest.raises(RuntimeError, match=r"bone 'thigh_twist_01_l' \(r_forearm\) is not "
+                       r"below 'upperarm_r' \(r_upper_arm\); fix the bone map"):  # fmt: skip
+        bpy.ops.ldp.bake()
+    entry.bone = "lowerarm_r"
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+
+
+def test_a_rig_through_blenders_fbx_exporter_and_importer(fresh, tmp_path):
+    """The Mixamo rig and its idle animation written as FBX and read back by Blender's own
+    importer (its axes, 0.01 scale, bone orientations, leaf bones): bakes as the own rig."""
+    _scene()
+    bones = rigs.preset_bones("mixamo")
+    convention = rigs.mixamo()
+    convention.parent_matrix = None
+    source_rig = rigs.build("Hero", convention, rigs.body_joints(1.78))
+    rigs.idle(source_rig, bones, ["mixamorig:RightHandIndex1"])
+    bpy.ops.object.select_all(action="DESELECT")
+    source_rig.select_set(True)
+    path = tmp_path / "hero.fbx"
+    assert bpy.ops.export_scene.fbx(
+        filepath=str(path), use_selection=True, bake_anim=True,
+        bake_anim_use_nla_strips=False, bake_anim_use_all_actions=False,
+    ) == {"FINISHED"}  # fmt: skip
+    bpy.data.objects.remove(source_rig)
+    assert bpy.ops.import_scene.fbx(filepath=str(path)) == {"FINISHED"}
+    (target,) = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    assert target.animation_data and target.animation_data.action
+    _scene()
+    target.ldp.is_character, target.ldp.mass_kg = True, 75.0
+    _push(target)
+    bpy.context.scene.frame_set(START)
+    source = fresh.adapter.read_pose(target, 1.0 / 60.0)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    got = _state(target, bones, FRAMES)
+    target.ldp.is_character = False
+    _check_follows(got, _reference(fresh, source, 75.0), "fbx")

@@ -160,6 +160,23 @@ def detect(bone_names) -> tuple[str, tuple[str, ...]]:
     raise BoneMapError(missing_message(best[0], best[1]) if best else "no bone map presets")
 
 
+def closest(bone_names, preset: str = "") -> tuple[str, tuple[str, ...], list[str]]:
+    """(preset, bones, missing joint keys) of the named preset on a rig with these bones,
+    or of the detected one, or else of the preset that finds the most joints."""
+    names = list(bone_names)
+    table = presets()
+    if preset and preset not in table:
+        raise BoneMapError(f"unknown bone map preset {preset!r}; presets: {', '.join(table)}")
+    if not preset:
+        try:
+            key, bones = detect(names)
+            return key, bones, []
+        except BoneMapError:
+            preset = min(table, key=lambda k: (len(resolve(table[k], names)[1]), k))
+    bones, missing = resolve(table[preset], names)
+    return preset, bones, missing
+
+
 def missing_message(preset: str, missing: list[str]) -> str:
     """One line: which joints a map lacks and how to map them."""
     return (

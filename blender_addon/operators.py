@@ -270,28 +270,13 @@ class LDP_OT_detect_bone_map(bpy.types.Operator):
     def execute(self, context):
         try:
             obj = _active_armature(context)
-            names = [b.name for b in obj.data.bones]
-            table = bone_maps.presets()
-            if self.preset:
-                if self.preset not in table:
-                    raise bone_maps.BoneMapError(
-                        f"unknown preset {self.preset!r}; presets: {', '.join(table)}"
-                    )
-                key = self.preset
-                bones, missing = bone_maps.resolve(table[key], names)
-            else:
-                try:
-                    key, bones = bone_maps.detect(names)
-                    missing = []
-                except bone_maps.BoneMapError:
-                    scored = [(len(bone_maps.resolve(m, names)[1]), k) for k, m in table.items()]
-                    key = min(scored)[1]
-                    bones, missing = bone_maps.resolve(table[key], names)
+            key, bones, missing = bone_maps.closest([b.name for b in obj.data.bones], self.preset)
         except LDPError as exc:
             return _failed(self, exc)
-        adapter.store_map(obj, table[key].name, bones)
+        name = bone_maps.presets()[key].name
+        adapter.store_map(obj, name, bones)
         note = f"; missing: {', '.join(missing)}" if missing else ""
-        self.report({"INFO"}, f"LDP: bone map '{table[key].name}' on '{obj.name}'{note}")
+        self.report({"INFO"}, f"LDP: bone map '{name}' on '{obj.name}'{note}")
         return {"FINISHED"}
 
 

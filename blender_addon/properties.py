@@ -149,7 +149,7 @@ class LDP_PG_object(bpy.types.PropertyGroup):
     is_character: BoolProperty(
         name="LDP Character",
         default=False,
-        description="Include this armature (the 22-joint FZJ skeleton) in LDP bakes.",
+        description="Include this armature (any humanoid rig with a bone map) in LDP bakes.",
     )
     mass_kg: FloatProperty(
         name="Mass",

@@ -237,3 +237,16 @@ def test_the_source_pose_has_the_fzj_joint_rotations_whatever_the_rest_pose():
     angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
     assert angle.max() < 3.0, angle.round(2)
     np.testing.assert_allclose(motion_positions(source)[0], motion_positions(pose)[0], atol=1e-9)
+
+
+def test_closest_preset_for_detect_bone_map():
+    table = bone_maps.presets()
+    smpl = list(table["smpl"].bones)
+    assert bone_maps.closest(smpl) == ("smpl", tuple(smpl), [])
+    partial = smpl[:20]  # no left ankle, no left foot
+    key, bones, missing = bone_maps.closest(partial)
+    assert (key, missing) == ("smpl", ["l_foot", "l_toe"]) and bones[20:] == ("", "")
+    missing = bone_maps.closest(smpl, "ue5")[2]  # another rig: both have "pelvis", "head"
+    assert "hips" not in missing and missing[0] == "spine_1" and len(missing) == 20
+    with pytest.raises(bone_maps.BoneMapError, match="unknown bone map preset 'maya'"):
+        bone_maps.closest(smpl, "maya")

@@ -10,7 +10,10 @@ then prints MPJPE (cm), FSE (cm) and the ground truth's FSE (cm) without the cle
 with ``ldp_core.runtime.foot_contact.clean_foot_contacts`` for every combination of the
 re-planting settings given (default: the shipped ``FootContactConfig``), and with
 ``--steps`` the body stage's capture-point steps (``BodyConfig(protocol_feet="steps")``,
-``body_stage.place_feet`` on the restored body, planned on the trial's pendulum). ``--json`` stores
+``body_stage.place_feet`` on the restored body, planned on the trial's pendulum). With
+``--artist`` it also compares the artist regime's two feet variants
+(``BodyConfig.artist_feet``) on the single validation trials' first poses and masses pushed
+60 N·s from behind and from the left, scored with ``ldp_core.realism``. ``--json`` stores
 the rows; ``--doc`` replaces the block between the ``foot-contact-search`` markers of that
 Markdown file with the table.
 """
@@ -25,14 +28,19 @@ import sys
 from dataclasses import asdict, replace
 from pathlib import Path
 
+import numpy as np
+
+from ldp_core import plausibility, realism
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import ReplayPredictor, evaluate
 from ldp_core.fileio import write_atomic
-from ldp_core.runtime.body_stage import place_feet
+from ldp_core.predict import Predictor
+from ldp_core.runtime.body_stage import BodyConfig, BodyStage, place_feet
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.runtime.restoration import Restorer
 from ldp_core.runtime.steps import StepConfig
+from ldp_core.scene import load_scene
 from ldp_core.training.splits import carve_validation
 
 BEGIN, END = "<!-- foot-contact-search:begin -->", "<!-- foot-contact-search:end -->"
@@ -86,6 +94,41 @@ def _stepped(predictor, trials, cached) -> dict:
     return out
 
 
+def _artist_variants(models, trials) -> dict:
+    """Steps of the artist regime's feet variants (``BodyConfig.artist_feet``) on the
+    trials' first poses and masses, pushed 60 N·s over 0.2 s at 1.3 m from behind and from
+    the left (6 s shots), by the definitions of ``ldp_core.realism``."""
+    predictor = Predictor(models)
+    out = {}
+    print(f"{'artist feet':12s} {'people':>6s} {'steps':>5s} {'swing med':>9s} {'shortest':>8s} "
+          f"{'hops':>4s} {'crossed':>7s} {'under':>5s} {'natural end':>11s}")  # fmt: skip
+    for feet in ("steps", "cleanup"):
+        predictor.body = BodyStage(predictor.core.restorer, BodyConfig(artist_feet=feet))
+        swings, hops, crossed, under, natural, people = [], 0, 0, 0, 0, 0
+        for direction in (0.0, 90.0):
+            for trial in trials:
+                scene = plausibility.single_push_scene(60.0, direction_deg=direction,
+                                                       pose=trial.motions[0],
+                                                       mass=float(trial.masses[0]))  # fmt: skip
+                pos = predictor.predict(load_scene(scene)).positions("p")
+                steps = realism.detect_steps(pos)
+                swings += [st.swing_s for st in steps]
+                hops += sum(st.hop for st in steps)
+                crossed += int(realism.lateral_separation(pos).min() < 0.0)
+                under += int(realism.lowest_foot_height(pos) < -realism.FLOOR_M)
+                natural += int(realism.standing_pose(pos)["natural"])
+                people += 1
+        row = {"people": people, "steps": len(swings),
+               "swing_median_s": float(np.median(swings)) if swings else None,
+               "swing_shortest_s": min(swings) if swings else None, "hops": hops,
+               "crossed": crossed, "under_floor": under, "natural_end": natural}  # fmt: skip
+        out[feet] = row
+        print(f"{feet:12s} {people:6d} {len(swings):5d} {row['swing_median_s']:9.2f} "
+              f"{row['swing_shortest_s']:8.2f} {hops:4d} {crossed:7d} {under:5d} "
+              f"{natural:>7d} / {people}")  # fmt: skip
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=None)
@@ -104,6 +147,8 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--steps", action="store_true",
                         help="also score the body stage's capture-point steps")  # fmt: skip
+    parser.add_argument("--artist", action="store_true",
+                        help="also compare the artist regime's feet variants")  # fmt: skip
     parser.add_argument("--json", help="write the rows to this JSON file")
     parser.add_argument("--doc", help="Markdown file whose foot-contact-search block to replace")
     args = parser.parse_args(argv)
@@ -149,6 +194,8 @@ def main(argv=None) -> int:
         print(f"{row['label']:52s} {row['single']['mpjpe'] * 100:12.3f} "
               f"{row['single']['fse']:7.4f} {row['group']['mpjpe'] * 100:12.3f} "
               f"{row['group']['fse']:7.4f}", flush=True)  # fmt: skip
+    if args.artist:
+        artist = _artist_variants(args.models, trials["single"])
     cleaned = [r for r in rows if r["config"] is not None and r["fse_ok"]]  # steps included
     best = min(cleaned, key=lambda r: r["pooled_mpjpe"]) if cleaned else None
     for r in rows:
@@ -159,8 +206,10 @@ def main(argv=None) -> int:
         sys.argv[1:] if argv is None else argv
     )
     if args.json:
-        write_atomic(Path(args.json), json.dumps({"command": command, "rows": rows},
-                                                 indent=2, default=str) + "\n")  # fmt: skip
+        record = {"command": command, "rows": rows}
+        if args.artist:
+            record["artist"] = artist
+        write_atomic(Path(args.json), json.dumps(record, indent=2, default=str) + "\n")
     if args.doc:
         path = Path(args.doc)
         text = path.read_text(encoding="utf-8")

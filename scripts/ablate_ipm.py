@@ -1,6 +1,6 @@
 """Validation ablations behind the IPM design choices (never touches the eval split).
 
-    python scripts/ablate_ipm.py --data ../shared/data/fzj_push --out out/ablation.json
+    .venv/bin/python scripts/ablate_ipm.py --data ../shared/data/fzj_push --out out/ablation.json
 
 Runs on the validation trials carved from the training split:
   single stage: default vs. left–right mirror augmentation;
@@ -31,9 +31,17 @@ from ldp_core.training.train_ipm import to_torch, train_rollouts, validation_hip
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None)
-    parser.add_argument("--out", default="out/ablation.json")
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument(
+        "--data",
+        default=None,
+        help="FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)",
+    )
+    parser.add_argument(
+        "--out", default="out/ablation.json", help="JSON file of the results (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     data = resolve_data_dir(args.data)

@@ -267,15 +267,38 @@ def machine() -> dict:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bench.py", description=__doc__.splitlines()[0])
-    parser.add_argument("--models", type=Path, default=ROOT / "models", help="model folder")
-    parser.add_argument("--people", default="1,13,100,1000,10000", help="comma-separated N")
-    parser.add_argument("--frames", type=int, default=300, help="frames at 60 fps (>= 2)")
-    parser.add_argument("--repeats", type=int, default=3, help="timed predictions per N < 1000")
-    parser.add_argument("--repeats-large", type=int, default=1, help="... per N >= 1000")
-    parser.add_argument("--threads-people", type=int, default=1000, help="N of the 2-thread run")
+    parser.add_argument(
+        "--models", type=Path, default=ROOT / "models", help="model folder (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--people", default="1,13,100,1000,10000", help="comma-separated N (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--frames", type=int, default=300, help="frames at 60 fps, >= 2 (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="timed predictions per N < 1000 (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--repeats-large", type=int, default=1, help="... per N >= 1000 (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--threads-people",
+        type=int,
+        default=1000,
+        help="N of the 2-thread run (default: %(default)s)",
+    )
     parser.add_argument("--json", type=Path, help="write all measurements as JSON")
     parser.add_argument("--docs", action="store_true", help="write PERFORMANCE.md and the plot")
-    parser.add_argument("--out-dir", type=Path, default=ROOT / "docs", help="folder for --docs")
+    parser.add_argument(
+        "--out-dir",
+        type=Path,
+        default=ROOT / "docs",
+        help="folder for --docs (default: %(default)s)",
+    )
     parser.add_argument("--smoke", action="store_true", help="N = 1, 13, 60; 12 frames; once")
     parser.add_argument("--worker", type=int, help=argparse.SUPPRESS)
     return parser

@@ -53,9 +53,21 @@ def main(argv: list[str] | None = None) -> int:
     if argv is None:
         argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
     parser = argparse.ArgumentParser(description="Median time of a background LDP bake.")
-    parser.add_argument("--people", type=int, default=13)
-    parser.add_argument("--frames", type=int, default=300)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--people",
+        type=int,
+        default=13,
+        help="people in the baked scene, rows of 4, 3, 3, 3; at most 13 (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--frames", type=int, default=300, help="frames of the shot (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=5,
+        help="timed bakes; the median is reported (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
     addon = load_addon()
     build_scene(addon, args.people, args.frames)

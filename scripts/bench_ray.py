@@ -362,13 +362,28 @@ def write_doc(text: str) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--models", default=str(ROOT / "models"))
-    ap.add_argument("--people", type=int, default=10_000)
-    ap.add_argument("--frames", type=int, default=120)
-    ap.add_argument("--tiles", type=int, default=2)
-    ap.add_argument("--cpus", type=int, default=2, help="CPUs of the local cluster.")
+    ap.add_argument(
+        "--models", default=str(ROOT / "models"), help="model folder (default: %(default)s)"
+    )
+    ap.add_argument(
+        "--people", type=int, default=10_000, help="people in the crowd (default: %(default)s)"
+    )
+    ap.add_argument(
+        "--frames", type=int, default=120, help="frames at 60 fps (default: %(default)s)"
+    )
+    ap.add_argument(
+        "--tiles",
+        type=int,
+        default=2,
+        help="tiles of the multi-tile Ray run (default: %(default)s)",
+    )
+    ap.add_argument(
+        "--cpus", type=int, default=2, help="CPUs of the local cluster (default: %(default)s)"
+    )
     ap.add_argument("--address", help="Join this Ray cluster instead (host:port).")
-    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument(
+        "--repeats", type=int, default=1, help="runs of each measurement (default: %(default)s)"
+    )
     ap.add_argument("--whole", action="store_true", help="Also the whole prediction.")
     ap.add_argument("--json", help="Write the measurements here.")
     ap.add_argument("--docs", action="store_true", help="Rewrite the section of SCALING.md.")

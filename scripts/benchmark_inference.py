@@ -59,11 +59,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--models", required=True, help="model folder (holds ldp.json)")
     parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
-    parser.add_argument("--repeats", type=int, default=5, help="timed runs per workload (>= 1)")
-    parser.add_argument("--people", type=int, default=13, help="people in the synthetic line")
-    parser.add_argument("--spacing", type=float, default=0.35, help="line spacing in m")
     parser.add_argument(
-        "--source", default=DEFAULT_SOURCE, help="eval group trial whose people fill the line"
+        "--repeats",
+        type=int,
+        default=5,
+        help="timed runs per workload, >= 1 (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--people", type=int, default=13, help="people in the synthetic line (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--spacing", type=float, default=0.35, help="line spacing in m (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--source",
+        default=DEFAULT_SOURCE,
+        help="eval group trial whose people fill the line (default: %(default)s)",
     )
     parser.add_argument("--json", metavar="FILE", help="also write every timing as JSON")
     return parser

@@ -74,8 +74,12 @@ def summarise(hips, start_step):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--models", default=None)
-    parser.add_argument("--out", default="docs/dynamics_study.json")
+    parser.add_argument(
+        "--models", default=None, help="model folder (default: the shipped models/)"
+    )
+    parser.add_argument(
+        "--out", default="docs/dynamics_study.json", help="JSON file (default: %(default)s)"
+    )
     args = parser.parse_args()
     predictor = Predictor(args.models, foot_contact=False)
     push_end = pl.PUSH_START + pl.PUSH_FRAMES

@@ -1,6 +1,6 @@
 """Would an ensemble of IPM seeds help? Validation hip errors of each seed and of their mean.
 
-    python scripts/ipm_ensemble.py --data ../shared/data/fzj_push \
+    .venv/bin/python scripts/ipm_ensemble.py --data ../shared/data/fzj_push \
         runs/seeds/full/seed_0 runs/seeds/full/seed_1 runs/seeds/full/seed_2
 
 Each argument is a model set (e.g. the seed sets of ``scripts/seeds.py``). For the
@@ -24,8 +24,15 @@ from ldp_core.training.splits import carve_validation
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None)
-    parser.add_argument("--scenario", choices=("single", "group"), default="single")
+    parser.add_argument(
+        "--data",
+        default=None,
+        help="FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)",
+    )
+    parser.add_argument(
+        "--scenario", choices=("single", "group"), default="single",
+        help="validation trials of this scenario (default: %(default)s)",
+    )  # fmt: skip
     parser.add_argument("models", nargs="+", help="model sets (two or more)")
     args = parser.parse_args(argv)
     data = resolve_data_dir(args.data)

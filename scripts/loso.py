@@ -40,11 +40,19 @@ from make_results import display_path  # noqa: E402
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="loso.py", description=__doc__.splitlines()[0])
     parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
-    parser.add_argument("--runs", default="runs/loso", help="folder of the fold models")
-    parser.add_argument("--models", default="models", help="shipped model (reference rows)")
+    parser.add_argument(
+        "--runs", default="runs/loso", help="folder of the fold models (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--models", default="models", help="shipped model (reference rows) (default: %(default)s)"
+    )
     parser.add_argument("--subjects", nargs="+", help="held-out subjects (default: all four)")
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="training seed of every fold (default: %(default)s)"
+    )
     parser.add_argument(
         "--select-fde-weight", type=float, help="IPM checkpoint: validation hipADE + w·hipFDE"
     )

@@ -31,9 +31,13 @@ def data_median_impulse(trials) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--models", default=None)
-    parser.add_argument("--data", default=None)
-    parser.add_argument("--out", default="docs/PLAUSIBILITY.md")
+    parser.add_argument("--models", default=None, help="model folder (default: models/)")
+    parser.add_argument(
+        "--data", default=None, help="FZJ Push data folder (default: LDP_DATA or ../shared/...)"
+    )
+    parser.add_argument(
+        "--out", default="docs/PLAUSIBILITY.md", help="page to write (default: %(default)s)"
+    )
     args = parser.parse_args()
     predictor = Predictor(args.models)
     trials = load_trials(args.data, "single", "train")

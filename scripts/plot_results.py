@@ -54,7 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--trials", nargs="+", metavar="NAME", help="eval trial names (default: see above)"
     )
-    parser.add_argument("--every", type=int, default=20, help="frames between stick figures")
+    parser.add_argument(
+        "--every", type=int, default=20, help="frames between stick figures (default: %(default)s)"
+    )
     return parser
 
 

@@ -91,11 +91,22 @@ def main(argv: list[str] | None = None) -> int:
     if argv is None:
         argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
     parser = argparse.ArgumentParser(description="Bake and render the LDP demo scene.")
-    parser.add_argument("--scene", default=str(ROOT / "examples" / "demo_line5.json"))
-    parser.add_argument("--out", default=str(ROOT / "out"))
-    parser.add_argument("--frames", type=int, nargs="+", default=[0, 40, 80, 160],
-                        help="Scene frames to render (0 = the first).")  # fmt: skip
-    parser.add_argument("--samples", type=int, default=16, help="Cycles samples per pixel.")
+    parser.add_argument(
+        "--scene",
+        default=str(ROOT / "examples" / "demo_line5.json"),
+        help="scene file (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--out", default=str(ROOT / "out"),
+        help="folder of demo.blend and demo_<frame>.png (default: %(default)s)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--frames", type=int, nargs="+", default=[0, 40, 80, 160],
+        help="scene frames to render, 0 = the first (default: %(default)s)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--samples", type=int, default=16, help="Cycles samples per pixel (default: %(default)s)"
+    )
     args = parser.parse_args(argv)
     bake_blend = _bake_blend()
     out_dir = Path(args.out)

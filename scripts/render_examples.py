@@ -1,9 +1,9 @@
 """Predict every scene of ``examples/`` and draw its pictures into ``docs/img/scenes/``.
 
 For each ``examples/<name>.json``: ``<name>_preview.png`` (stick figures from above and
-from the side) and ``<name>_forces.png`` (net F_x and τ_θ per person), plus
+across the push) and ``<name>_forces.png`` (net force along and across the push, hip travel), plus
 ``docs/img/scenes/summary.json`` with every prediction's summary. Needs matplotlib (the
-``plots`` extra). Usage: ``python scripts/render_examples.py [--models models/]``
+``plots`` extra). Usage: ``.venv/bin/python scripts/render_examples.py [--models models/]``
 """
 
 from __future__ import annotations
@@ -21,8 +21,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--models", default=None)
-    parser.add_argument("--out", default=str(ROOT / "docs" / "img" / "scenes"))
+    parser.add_argument(
+        "--models", default=None, help="model folder (default: the shipped models/)"
+    )
+    parser.add_argument(
+        "--out", default=str(ROOT / "docs" / "img" / "scenes"),
+        help="folder of the pictures and summary.json (default: %(default)s)",
+    )  # fmt: skip
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -113,7 +113,11 @@ def main(argv: list[str] | None = None) -> int:
     if argv is None:
         argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default=str(ROOT / "docs" / "img"), help="folder of the PNGs")
+    parser.add_argument(
+        "--out",
+        default=str(ROOT / "docs" / "img"),
+        help="folder of the PNGs (default: %(default)s)",
+    )
     parser.add_argument("--frames", type=int, nargs="+", default=[20, 40, 70],
                         help="frames to render (default 20 40 70)")  # fmt: skip
     args = parser.parse_args(argv)

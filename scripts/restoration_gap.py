@@ -39,8 +39,12 @@ def around_hip_errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None)
-    parser.add_argument("--models", default="models/")
+    parser.add_argument(
+        "--data",
+        default=None,
+        help="FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)",
+    )
+    parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     parser.add_argument("--restoration", help="folder of other restoration networks to use")
     args = parser.parse_args(argv)
     data = resolve_data_dir(args.data)

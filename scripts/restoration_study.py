@@ -327,28 +327,46 @@ def report(args) -> int:
     return 0
 
 
+DATA_HELP = "FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)"
+RUNS_HELP = "folder of the runs (default: %(default)s)"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="restoration_study.py",
                                      description=__doc__.splitlines()[0])  # fmt: skip
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, help="what to do")
     t = sub.add_parser("train", help="train and score one variant and seed")
-    t.add_argument("--data", default=None)
-    t.add_argument("--models", default="models/", help="model set whose IPM is used")
-    t.add_argument("--variant", choices=sorted(VARIANTS), required=True)
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--threads", type=int, default=1)
-    t.add_argument("--runs", default="runs/restoration_study")
+    t.add_argument("--data", default=None, help=DATA_HELP)
+    t.add_argument(
+        "--models", default="models/", help="model set whose IPM is used (default: %(default)s)"
+    )
+    t.add_argument(
+        "--variant", choices=sorted(VARIANTS), required=True, help="restoration variant to train"
+    )
+    t.add_argument("--seed", type=int, default=0, help="training seed (default: %(default)s)")
+    t.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)"
+    )
+    t.add_argument("--runs", default="runs/restoration_study", help=RUNS_HELP)
     t.add_argument("--smoke", action="store_true", help="tiny config (tests)")
     t.add_argument("--ipm-note", help="where the IPM of --models comes from (for the report)")
     t.add_argument("--existing", help="no training: record the restoration of this model "
                    "folder (its sidecars must show this variant's settings and seed)")  # fmt: skip
     c = sub.add_parser("rescore", help="score every finished run again with the current code")
-    c.add_argument("--data", default=None)
-    c.add_argument("--runs", default="runs/restoration_study")
+    c.add_argument("--data", default=None, help=DATA_HELP)
+    c.add_argument("--runs", default="runs/restoration_study", help=RUNS_HELP)
     r = sub.add_parser("report", help="collect the finished runs")
-    r.add_argument("--runs", default="runs/restoration_study")
-    r.add_argument("--json", default="docs/restoration_study.json")
-    r.add_argument("--doc", default="docs/restoration.md")
+    r.add_argument("--runs", default="runs/restoration_study", help=RUNS_HELP)
+    r.add_argument(
+        "--json",
+        default="docs/restoration_study.json",
+        help="JSON of all runs (default: %(default)s)",
+    )
+    r.add_argument(
+        "--doc",
+        default="docs/restoration.md",
+        help="page whose table is rewritten (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
     return {"train": train, "rescore": rescore, "report": report}[args.command](args)
 

@@ -5,7 +5,12 @@
 #  2. bakes it headless into out/demo.blend through the Blender add-on's bake code and
 #     renders a few frames of the mannequins (Cycles, CPU, low samples) into out/demo_*.png.
 # Evaluation on the FZJ Push benchmark has its own command (README, "Command line").
+# Usage: scripts/run.sh   (no arguments; -h or --help prints this text)
 set -euo pipefail
+if [ "${1:-}" = "-h" ] || [ "${1:-}" = "--help" ]; then  # the comment above, as help
+  awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"
+  exit 0
+fi
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # The runtime needs numpy + onnxruntime; plots draws the pictures, blender is bpy (the
 # Blender module) for the bake and the renders. torch (train) is not needed here.

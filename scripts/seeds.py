@@ -48,16 +48,31 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="seeds.py", description=__doc__.splitlines()[0])
     parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
     parser.add_argument("--name", required=True, help="name of the variant in the JSON")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--fraction", type=float, default=1.0, help="share of fit trials used")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=[0, 1, 2],
+        help="training seeds (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--fraction",
+        type=float,
+        default=1.0,
+        help="share of fit trials used (default: %(default)s)",
+    )
     parser.add_argument("--iterations", type=int, help="single stage iterations")
     parser.add_argument("--horizons", type=int, nargs="+", help="rollout horizon curriculum")
     parser.add_argument("--weight-decay", type=float, help="AdamW weight decay")
     parser.add_argument("--select-fde-weight", type=float, help="checkpoint: ADE + w·FDE")
     parser.add_argument("--group", action="store_true", help="also train the group stage")
     parser.add_argument("--restoration-from", help="model folder whose restoration to use")
-    parser.add_argument("--runs", default="runs/seeds", help="folder of the seed model sets")
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument(
+        "--runs", default="runs/seeds", help="folder of the seed model sets (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)"
+    )
     parser.add_argument("--json", required=True, help="JSON file to add the variant to")
     parser.add_argument("--rescore", action="store_true",
                         help="no training: score the stored seed sets of --name again with "

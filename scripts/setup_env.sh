@@ -1,7 +1,13 @@
 #!/usr/bin/env bash
 # Create or update the project's virtual environment in .venv (idempotent).
 # Usage: scripts/setup_env.sh [extras]   e.g. scripts/setup_env.sh train,test
+# extras: comma-separated, from pyproject.toml (default: train,test); PYTHON picks the
+# interpreter (default: python3.11, else python3).
 set -euo pipefail
+if [ "${1:-}" = "-h" ] || [ "${1:-}" = "--help" ]; then  # the comment above, as help
+  awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"
+  exit 0
+fi
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 extras="${1:-train,test}"
 venv="$root/.venv"

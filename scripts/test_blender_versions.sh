@@ -5,7 +5,12 @@
 #   scripts/test_blender_versions.sh            # all: 4.2 LTS, 4.5 LTS, newest 5.x on 3.13
 #   scripts/test_blender_versions.sh 4.5        # only the labels given
 # Prints one summary line per version; exits non-zero if any version failed.
+# Usage: scripts/test_blender_versions.sh [label ...]   (labels: 4.2 4.5 5.x-py3.13)
 set -uo pipefail
+if [ "${1:-}" = "-h" ] || [ "${1:-}" = "--help" ]; then  # the comment above, as help
+  awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"
+  exit 0
+fi
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 ort="$(.venv/bin/python -c 'import importlib.metadata as m; print(m.version("onnxruntime"))' 2>/dev/null || echo 1.32.0)"

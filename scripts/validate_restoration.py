@@ -61,7 +61,7 @@ def errors(trials, restorer: Restorer) -> dict[str, np.ndarray]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=None, help="FZJ Push folder (default: LDP_DATA)")
-    parser.add_argument("--models", default="models/", help="model folder")
+    parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     args = parser.parse_args(argv)
     try:
         data = resolve_data_dir(args.data)

@@ -54,6 +54,17 @@ def single_push_scene(
     }
 
 
+def preset_impulses(predictor: Predictor) -> dict:
+    """Impulse (N·s) of each preset over the criteria's 0.2 s push: the model set's force
+    level (artist stage) × 0.2 s, or for a set without it the impulse of presets.json."""
+    from .predict import load_presets
+
+    presets = predictor.presets()
+    if "force_N" in presets:
+        return {k: f * PUSH_FRAMES / 60 for k, f in presets["force_N"].items()}
+    return load_presets()["impulse_Ns"]
+
+
 def motion_stats(prediction, name="p"):
     """Travel, direction, time to rest after the last push, lean change and final toe
     speed of one person of a prediction."""

@@ -8,17 +8,14 @@ Two regimes, chosen per scene:
   frame (``physics.frames``: the heading of their first pose), so a rotated scene gives the
   rotated motion. A push ``F`` at ``height_m`` above the floor acts as ``J(q_t)ᵀF`` on the
   pendulum, re-evaluated every step and *added* to the other forces (an external push is
-  a force like any other). The self-force is the gravity-compensated PD balance alone:
-  the learned LSTM correction, trained on ~1 s windows whose push rows replace all other
-  forces, has a walk attractor (above ~100 N for 1/6 s people walk off at ~2 m/s and never
-  stop; see ``docs/SCENES.md``, "Dynamics"), so it is not used here; nor is the learned
-  interaction MLP, which injects momentum down a line (the front of a 10-person line
-  walked 2.4 m away from a push that moved the pushed person 0.2 m). Kept learned parts:
-  friction μ (unless the scene overrides it) and the rod-length MLP; the analytic
-  interaction is made momentum-conserving (repulsion gated on relative speed), plus body
-  contact between hips and torques gated by relative speed, so nobody passes through
-  anybody and people at rest never push each other. A person whose pendulum has
-  not moved yet keeps their first pose exactly (restoration starts when it first moves).
+  a force like any other); a preset is the model set's learned force level held for the
+  push's duration. With a model set's artist stage (``training.train_artist``) everybody's
+  reaction is its learned balance-frame self-force (``physics.self_frame``) on top of the
+  PD balance, and people touch through body contact only, with exactly the physics it was
+  trained with (the manifest's ``artist`` entry). A set without it falls back to the
+  dataset scenario's networks with the learned parts off (``ARTIST_SWITCHES``): the
+  dataset LSTM, trained on ~1 s windows whose push rows replace all other forces, has a
+  walk attractor (docs/SCENES.md, "Dynamics").
 * **Dataset protocol** (any ``generalized`` push rows): world axes for everyone, the push
   rows replace the other forces, the learned LSTM correction is on — exactly
   ``ldp evaluate``, so ``ldp scene-from-trial`` scenes reproduce its predictions.
@@ -57,7 +54,7 @@ PRESETS_FILE = Path(__file__).resolve().parent / "assets" / "presets.json"
 DEFAULT_MODELS = Path(__file__).resolve().parent.parent / "models"
 
 
-#: The physics switches of artist scenes on top of the manifest's (module docstring;
+#: The physics switches of artist scenes for a set without an artist stage (module docstring;
 #: the alternatives tried, with their numbers, are in docs/SCENES.md, "Dynamics").
 ARTIST_SWITCHES = {
     "learned_self_force": False,
@@ -66,6 +63,7 @@ ARTIST_SWITCHES = {
     "gate_torques": True,
     "contact": True,
 }
+
 
 
 class Cancelled(LDPError):
@@ -86,15 +84,34 @@ def load_presets() -> dict:
 
 
 def preset_force(push: Push, fps: int, presets: dict | None = None) -> np.ndarray:
-    """World force (3,) N of a preset push: its impulse spread over the push's duration."""
+    """World force (3,) N of a preset push along its ``direction_deg``.
+
+    ``presets`` with ``force_N`` (the model set's artist presets, learned with the artist
+    self-force): a force **level**, held for the push's duration — a longer push carries
+    a larger impulse, as in the recordings, where travel grows with the push's duration far
+    more than with its label. Otherwise (a set without the artist stage) the calibrated
+    impulse of ``presets.json`` (``impulse_Ns``) spread over the duration."""
     if not presets:
         from .scene import read_presets
 
         presets = read_presets(PRESETS_FILE)  # cached, not copied: only read here
-    impulse = float(presets["impulse_Ns"][push.preset])
-    magnitude = impulse / (push.duration_frames / fps)
+    if "force_N" in presets:
+        magnitude = float(presets["force_N"][push.preset])
+    else:
+        impulse = float(presets["impulse_Ns"][push.preset])
+        magnitude = impulse / (push.duration_frames / fps)
     angle = math.radians(push.direction_deg)
     return np.array([magnitude * math.cos(angle), magnitude * math.sin(angle), 0.0])
+
+
+def model_presets(manifest: dict) -> dict:
+    """The push presets of a model set's manifest (``ldp.json``): the artist stage's force
+    levels ``{"force_N": {label: N}}``, or for a set without it the impulses of
+    ``presets.json``."""
+    artist = manifest["ipm"].get("artist")
+    if artist is not None:
+        return {"force_N": dict(artist["presets_N"])}
+    return load_presets()
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -297,23 +314,42 @@ class Predictor:
         manifest = json.dumps(self.core.manifest, sort_keys=True).encode()
         self.model_id = hashlib.sha256(manifest).hexdigest()[:16]
 
+    @property
+    def has_artist_stage(self) -> bool:
+        """Whether the model set has the learned artist self-force (``train_artist``)."""
+        return "artist" in self.core.forces
+
+    def presets(self) -> dict:
+        """The push presets of this model set: ``{"force_N": {label: N}}`` from the artist
+        stage, else the calibrated impulses of ``presets.json``."""
+        return model_presets(self.core.manifest)
+
+    def regime(self, scenario: str, protocol: bool):
+        """(learned forces, manifest physics) of a scene: the dataset scenario's networks
+        in the dataset protocol, the artist self-force in artist scenes where the set has
+        it (else the dataset scenario's networks with the learned parts switched off)."""
+        if not protocol and self.has_artist_stage:
+            return self.core.forces["artist"], self.core.physics("artist")
+        return self.core.forces[scenario], self.core.physics(scenario)
+
     def physics(self, scenario: str, protocol: bool, friction: float | None):
-        """Physics settings: the manifest's for ``scenario``, plus the artist switches."""
-        config = self.core.physics(scenario)
+        """Physics settings: the manifest's for the regime, plus the artist switches."""
+        config = self.regime(scenario, protocol)[1]
         if protocol:
             return config
+        if self.has_artist_stage:  # the physics it was trained with (train_artist)
+            return dataclasses.replace(config, friction_override=friction)
         return dataclasses.replace(config, **ARTIST_SWITCHES, friction_override=friction)
 
     def simulate(self, scene: Scene, on_step=None):
         """IPM rollout of a scene (no restoration) → (RolloutOutput local to each person's
         frame, heading (N,), cart height (N,), protocol flag)."""
-        inp, heading, height, protocol = build_inputs(scene)
+        inp, heading, height, protocol = build_inputs(scene, self.presets())
         steps = inp.push.shape[2]
         scenario = "single" if len(scene.people) == 1 else "group"
         config = self.physics(scenario, protocol, scene.friction)
-        out = rollout(
-            inp, steps, self.core.forces[scenario], config, record_components=True, on_step=on_step
-        )
+        forces = self.regime(scenario, protocol)[0]
+        out = rollout(inp, steps, forces, config, record_components=True, on_step=on_step)
         return out, heading, height, protocol
 
     def predict(self, scene: Scene, progress: Callable[[int, int], object] | None = None):
@@ -339,7 +375,8 @@ class Predictor:
             return []
         timings = dict.fromkeys(("build", "rollout", "body"), 0.0)
         clock = time.perf_counter()
-        inputs = [build_inputs(scene) for scene in scenes]
+        presets = self.presets()
+        inputs = [build_inputs(scene, presets) for scene in scenes]
         timings["build"] += time.perf_counter() - clock
         batches: dict[tuple, list[int]] = {}
         for i, (scene, (_, _, _, protocol)) in enumerate(zip(scenes, inputs, strict=True)):
@@ -363,7 +400,7 @@ class Predictor:
             out = rollout(
                 inp,
                 inp.push.shape[2],
-                self.core.forces[scenario],
+                self.regime(scenario, protocol)[0],
                 config,
                 record_components=True,
                 on_step=lambda t, start=done: report(start + t + 1),

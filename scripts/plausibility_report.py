@@ -17,7 +17,7 @@ import numpy as np
 
 from ldp_core import plausibility as pl
 from ldp_core.data import load_trials
-from ldp_core.predict import Predictor, load_presets
+from ldp_core.predict import Predictor
 from ldp_core.provenance import git_state
 from ldp_core.scene import load_scene
 
@@ -43,7 +43,7 @@ def main() -> None:
     trials = load_trials(args.data, "single", "train")
     median = data_median_impulse(trials)
     commit = git_state(short=True)
-    presets = load_presets()["impulse_Ns"]
+    presets = {k: round(v, 2) for k, v in pl.preset_impulses(predictor).items()}
     lines = [
         "# Plausibility of artist scenes (generated)",
         "",
@@ -53,7 +53,9 @@ def main() -> None:
         "0.2 s from frame 10, 6 s shots.",
         "",
         f"Data: median push-row impulse ∑F_x·dt of the training-split single trials "
-        f"{median:.1f} N·s; presets (N·s): " + ", ".join(f"{k} {v}" for k, v in presets.items()),
+        f"{median:.1f} N·s; presets over 0.2 s (N·s): "
+        + ", ".join(f"{k} {v}" for k, v in presets.items())
+        + f" (the model set's push presets: {predictor.presets()})",
         "",
     ]
     impulses = [3.0 * 1.5**k for k in range(10) if 3.0 * 1.5**k <= 5.2 * median] + [5 * median]

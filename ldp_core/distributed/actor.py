@@ -33,7 +33,7 @@ class TileActor:
         tile, tiling, model_dir, foot_contact, scenario, protocol, friction, steps = self.args
         self.predictor = Predictor(model_dir, foot_contact=foot_contact)
         config = self.predictor.physics(scenario, protocol, friction)
-        learned = self.predictor.core.forces[scenario]
+        learned = self.predictor.regime(scenario, protocol)[0]
         self.sim = TileSimulator(tile, tiling, learned, config, steps)
         return self.predictor.model_id
 

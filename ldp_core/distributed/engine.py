@@ -34,7 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LDPError
-from ..predict import Cancelled, Prediction, build_inputs, default_model_dir
+from ..predict import Cancelled, Prediction, build_inputs, default_model_dir, model_presets
+from ..runtime.model_set import read_model_set
 from .actor import TileActor, num_returns
 from .assemble import forces_dict, gather, initial_world_xy, route, split_inputs, world_states
 from .cluster import ray_session
@@ -111,7 +112,8 @@ def _with_actors(scene, model_dir, tiles, address, cpus, foot_contact, progress,
 def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info, restore):
     clock = time.perf_counter()
     seconds = {}
-    inp, heading, height, protocol = build_inputs(scene)
+    presets = model_presets(read_model_set(model_dir or default_model_dir()))
+    inp, heading, height, protocol = build_inputs(scene, presets)
     steps = inp.push.shape[2]
     n = len(scene.people)
     cluster_cpus = float(ray.cluster_resources().get("CPU", 1.0))

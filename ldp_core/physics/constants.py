@@ -28,6 +28,9 @@ CONTACT_DAMPING = 800.0
 #: Depth (m) over which the contact damping grows from 0 to full: the force is continuous
 #: in the people's positions (a hard onset made a 1 mm move change a line's motion by cm).
 CONTACT_RAMP = 0.02
+#: Contact points above the hip along the rod (m): the hip itself and the chest (the neck
+#: is ~0.5 m above the hip), so that leaning torsos do not pass into each other.
+CONTACT_OFFSETS = (0.0, 0.4)
 #: Constant interaction torque magnitudes on θ and φ (N·m, paper).
 K_THETA = 100.0
 K_PHI = 50.0

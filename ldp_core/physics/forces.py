@@ -238,29 +238,40 @@ def contact(
     stiffness=K.CONTACT_STIFFNESS,
     damping=K.CONTACT_DAMPING,
     ramp=K.CONTACT_RAMP,
+    offsets=K.CONTACT_OFFSETS,
 ):
-    """Body contact between the point masses (hips) of every pair, in the frame of n.
+    """Body contact between every pair, in the frame of n, at the hips (the point masses)
+    and at points ``offsets`` m further up the rods (the chest), so that leaning bodies do
+    not pass through each other either.
 
-    A spring-damper on the horizontal hip distance d below ``reach`` (m):
-    ``F = (k·δ + c·min(1, δ / ramp)·max(0, −ḋ))·û`` at the hip, δ = reach − d > 0, û from j
-    to n, times ``gate``
-    (the relative-speed gate: people at rest never push each other) — so that bodies do
-    not pass through each other. Returned as generalized force ``Jᵀ F`` (..., N, 4).
-    Cart heights are taken equal (people on one floor); rods (..., N, 1) / (..., 1, N).
+    A spring-damper per contact point on the horizontal distance d of the two people's
+    points below ``reach`` (m): ``F = (k·δ + c·min(1, δ / ramp)·max(0, −ḋ))·û`` at the point,
+    δ = reach − d > 0, û from j to n, ḋ the points' closing speed, times ``gate`` (the
+    relative-speed gate: people at rest never push each other). Continuous in positions and
+    speeds. Returned as generalized force ``Σ Jᵀ F`` (..., N, 4). Cart heights are taken
+    equal (people on one floor); rods (..., N, 1) / (..., 1, N).
     """
     xp = namespace(q_n, qd_n)
-    from .mapping import rod_direction
+    from .self_frame import rod_kinematics
 
-    hip_n = q_n[..., :2] + rod_n[..., None] * rod_direction(q_n[..., 2], q_n[..., 3])[..., :2]
-    hip_j = q_j[..., :2] + rod_j[..., None] * rod_direction(q_j[..., 2], q_j[..., 3])[..., :2]
-    r = hip_n - hip_j
-    d = xp.sqrt(xp.sum(r * r, axis=-1) + 1e-12)
-    u_hat = r / d[..., None]
-    closing = xp.sum((qd_n[..., :2] - qd_j[..., :2]) * u_hat, axis=-1)  # ḋ ≈ cart rate
-    depth = xp.clip(reach - d, 0.0, None)
-    engaged = xp.clip(depth / ramp, None, 1.0)
-    magnitude = stiffness * depth + damping * engaged * xp.clip(-closing, 0.0, None)
-    f = xp.sum((mask * gate * magnitude)[..., None] * u_hat, axis=-2)  # (..., N, 2)
-    z = xp.zeros_like(f[..., 0])
     q = q_n[..., 0, :]
-    return push_to_generalized(xp.stack([f[..., 0], f[..., 1], z], axis=-1), rod_n[..., 0], q)
+    total = 0 * q
+    unit_n, rate_n = rod_kinematics(q_n, qd_n, 0 * rod_n + 1.0)
+    unit_j, rate_j = rod_kinematics(q_j, qd_j, 0 * rod_j + 1.0)
+    for offset in offsets:
+        s_n, s_j = rod_n + offset, rod_j + offset
+        r = q_n[..., :2] + s_n[..., None] * unit_n[..., :2]
+        r = r - q_j[..., :2] - s_j[..., None] * unit_j[..., :2]
+        v = qd_n[..., :2] + s_n[..., None] * rate_n[..., :2]
+        v = v - qd_j[..., :2] - s_j[..., None] * rate_j[..., :2]
+        d = xp.sqrt(xp.sum(r * r, axis=-1) + 1e-12)
+        u_hat = r / d[..., None]
+        closing = xp.sum(v * u_hat, axis=-1)  # ḋ
+        depth = xp.clip(reach - d, 0.0, None)
+        engaged = xp.clip(depth / ramp, None, 1.0)
+        magnitude = stiffness * depth + damping * engaged * xp.clip(-closing, 0.0, None)
+        f = xp.sum((mask * gate * magnitude)[..., None] * u_hat, axis=-2)  # (..., N, 2)
+        z = xp.zeros_like(f[..., 0])
+        force = xp.stack([f[..., 0], f[..., 1], z], axis=-1)
+        total = total + push_to_generalized(force, rod_n[..., 0] + offset, q)
+    return total

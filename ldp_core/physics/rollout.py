@@ -38,7 +38,14 @@ from .forces import (
 )
 from .frames import rotate_xy, state_in_frame
 from .neighbours import find_neighbours
-from .self_frame import balance_features, balance_force, balance_frame
+from .self_frame import (
+    MIRROR_FEATURES,
+    MIRROR_OUTPUTS,
+    balance_features,
+    balance_force,
+    balance_frame,
+    mirror,
+)
 
 
 class RolloutInput(NamedTuple):
@@ -324,7 +331,8 @@ def rollout_init(
     rest_self = rest_rod = hidden = None
     if learned is not None and config.balance_frame:
         rest_rod = 0 * inp.rod0
-        hidden = learned.initial_hidden(q, (2, *q.shape[:-1])) if use_lstm else None
+        # four LSTM streams: the state, the rest twin, and their mirror images
+        hidden = learned.initial_hidden(q, (4, *q.shape[:-1])) if use_lstm else None
     elif learned is not None:
         at_rest = 0 * inp.q0
         rest_self = self_features(inp.q0, at_rest, inp.mass)
@@ -365,10 +373,12 @@ def rollout_step(
     delta_nn = None
     if use_lstm and config.balance_frame:
         frame = balance_frame(q, qd, rod, params.target, params.rod0)
+        now = balance_features(q, qd, rod, params.mass, frame)
         rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame)
-        both = xp.stack([balance_features(q, qd, rod, params.mass, frame), rest], axis=0)
-        out_nn, hidden = learned.self_force(both, hidden)
-        f_nn, delta_nn = balance_force(out_nn[0] - out_nn[1], frame, q, rod)
+        streams = [now, rest, mirror(now, MIRROR_FEATURES), mirror(rest, MIRROR_FEATURES)]
+        out_nn, hidden = learned.self_force(xp.stack(streams, axis=0), hidden)
+        out = 0.5 * (out_nn[0] - out_nn[1] + mirror(out_nn[2] - out_nn[3], MIRROR_OUTPUTS))
+        f_nn, delta_nn = balance_force(out, frame, q, rod)
     elif use_lstm:
         both = xp.stack([self_features(q, qd, params.mass), params.rest_self], axis=0)
         out_nn, hidden = learned.self_force(both, hidden)

@@ -16,6 +16,12 @@ construction): a push from the side gets the reaction of a push from behind, alo
 push. Trained on pushes from behind, this is the only way the side and front get a
 reaction at all (the data has none).
 
+The network is also **mirror-symmetric by construction**: it is run on the features and on
+their mirror image about the frame's x axis (every y component negated), and the mirrored
+answer is mirrored back and averaged in (``mirror``), so that a push to the left and one
+to the right are mirror images (an LSTM trained on pushes from behind answered the two
+sides differently by a factor of 5 in travel).
+
 The frame is ``(cos α, sin α) = u / √(|u|² + ε²)``: the rotation fades to zero for
 perturbations well below ε = ``FRAME_EPS`` m, so the learned force fades smoothly to
 nothing there (the PD balance holds small sways) and is continuous everywhere, with no
@@ -37,6 +43,15 @@ G = 9.81
 FRAME_EPS = 0.02  # m: capture-point offset below which the learned force fades out
 NUM_FEATURES = 9
 NUM_OUTPUTS = 6
+#: Signs that mirror features / outputs about the frame's x axis (y components negated).
+MIRROR_FEATURES = (1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0, 1.0, 1.0)
+MIRROR_OUTPUTS = (1.0, -1.0, 1.0, -1.0, 1.0, 1.0)
+
+
+def mirror(x, signs):
+    """x (..., k) mirrored about the balance frame's x axis with ``signs`` (k,)."""
+    xp = namespace(x)
+    return x * xp.asarray(signs, like=x)
 
 
 def rod_kinematics(q, qd, rod):

@@ -19,7 +19,13 @@ from ..physics.inputs import batch_trials
 from ..physics.rollout import PhysicsConfig, rollout
 from .body_stage import BodyConfig, BodyInput, BodyStage
 from .ipm_forces import OnnxLearnedForces
-from .model_set import MANIFEST, MANIFEST_VERSION, read_model_set  # noqa: F401 (re-exported)
+from .model_set import (  # noqa: F401 (MANIFEST_VERSION re-exported)
+    MANIFEST,
+    MANIFEST_VERSION,
+    SCENARIO_PARTS,
+    read_model_set,
+    set_scenarios,
+)
 from .restoration import Restorer
 
 SCENARIOS = ("single", "group")
@@ -48,16 +54,20 @@ class LDPPredictor:
         self.manifest = read_manifest(model_dir)
         ipm = self.manifest["ipm"]
         self.forces = {
-            s: OnnxLearnedForces.load(model_dir, ipm[s]["prefix"], ipm[s]["friction_mu"])
-            for s in SCENARIOS
+            s: OnnxLearnedForces.load(
+                model_dir, ipm[s]["prefix"], ipm[s]["friction_mu"], SCENARIO_PARTS[s]
+            )
+            for s in set_scenarios(ipm)
         }
         self.restorer = Restorer.load(model_dir)
         self.body_config = BodyConfig(feet=self.foot_contact)
 
     def physics(self, scenario: str) -> PhysicsConfig:
-        """Physics settings of ``scenario`` ('single' or 'group')."""
-        if scenario not in SCENARIOS:
-            raise ModelError(f"unknown scenario {scenario!r}, expected one of {SCENARIOS}")
+        """Physics settings of ``scenario`` ('single', 'group' or, where the set has it,
+        'artist')."""
+        known = set_scenarios(self.manifest["ipm"])
+        if scenario not in known:
+            raise ModelError(f"unknown scenario {scenario!r}, expected one of {known}")
         try:
             return PhysicsConfig(**self.manifest["ipm"][scenario]["physics"])
         except TypeError as exc:

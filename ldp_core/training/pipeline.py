@@ -146,7 +146,10 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
     }
     export_model_set(out_dir, ipm_sets, meta)
     artist_cfg = replace(config.artist, seed=config.seed)
-    artist_nets, stages["artist"] = train_artist(*split["single"], artist_cfg, log=log)
+    artist_nets, stages["artist"] = train_artist(
+        *split["single"], artist_cfg, log=log, group_fit=split["group"][0],
+        group_val=split["group"][1],
+    )  # fmt: skip
     settings = {k: v for k, v in asdict(artist_cfg).items() if k != "physics"}
     add_artist_stage(out_dir, artist_nets, settings, artist_cfg.physics)
     summary = {

@@ -37,9 +37,17 @@ from ..physics.rollout import PhysicsConfig, rollout
 from ..physics.self_frame import rod_kinematics
 from .ipm_model import PRESET_LABELS, ArtistNets, TorchArtistForces
 
-#: Physics of artist scenes for one person (the group terms are set by the predictor).
+#: Physics of artist scenes (``ldp predict`` uses exactly these): the learned balance-frame
+#: self-force on everybody; between people only the body contact, smooth in positions and
+#: speeds (the sign-table torques switch at |lean| = 0.1 rad and the repulsion at an
+#: approach of 0.1 m/s: hard gates whose flip changes the outcome).
 ARTIST_PHYSICS = PhysicsConfig(
-    learned_self_force=True, learned_interaction=False, balance_frame=True
+    learned_self_force=True,
+    learned_interaction=False,
+    balance_frame=True,
+    use_repulsion=False,
+    use_torques=False,
+    contact=True,
 )
 PUSH_HEIGHT = 1.3  # m above the floor: the protocol's contact point (upper back)
 
@@ -52,8 +60,11 @@ class ArtistTrainConfig:
     lr: float = 1e-3
     preset_lr: float = 2e-2
     final_lr_fraction: float = 0.1
-    iterations: int = 300
-    extra_steps: int = 180  # 3 s past the longest recording
+    iterations: int = 210  # single-person trials only (the horizon curriculum runs here)
+    #: then single and group batches in turn, full horizon; 0 in the shipped recipe (the
+    #: group phase is ~4x the cost per iteration on two cores and was not validated)
+    group_iterations: int = 0
+    extra_steps: int = 150  # 2.5 s past the longest recording
     horizons: tuple[int, ...] = (60, 140, 10_000)  # curriculum, capped by the batch length
     state_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
     velocity_weights: tuple[float, ...] = (0.1, 0.1, 0.1, 0.03)
@@ -67,15 +78,18 @@ class ArtistTrainConfig:
 
     @classmethod
     def smoke(cls) -> ArtistTrainConfig:
-        return cls(hidden=8, iterations=2, extra_steps=10, horizons=(10_000,), validate_every=1)
+        return cls(hidden=8, iterations=2, group_iterations=2, extra_steps=10,
+                   horizons=(10_000,), validate_every=1)  # fmt: skip
 
 
 class ArtistBatch:
-    """Artist-protocol inputs and recorded truth of B single-person trials, torch float32.
+    """Artist-protocol inputs and recorded truth of B trials with N people (padded), torch
+    float32; person 0 of each trial is the pushed one.
 
-    q0, rod0, mass, height: (B, 1, ...) as in ``RolloutInput``; label: (B,) preset index;
-    active: (B, 1, S) 1 while the push acts (step t < D); q_true, rod_true: (B, 1, T, 4/…)
-    recorded states padded with the last frame; lengths: (B,) recorded frames; steps: S.
+    q0, rod0, mass, height, present: (B, N, ...) as in ``RolloutInput``; label: (B,) preset
+    index; active: (B, N, S) 1 while the push acts on person 0 (step t < D); q_true,
+    rod_true: (B, N, T, 4/…) recorded states padded with the last frame; lengths: (B,)
+    recorded frames; steps: S.
     """
 
     def __init__(self, trials, extra_steps: int):
@@ -88,6 +102,7 @@ class ArtistBatch:
             return torch.as_tensor(np.asarray(a), dtype=torch.float32)
 
         self.inputs = tb.inputs
+        self.present = conv(tb.inputs.present)
         self.q0 = conv(tb.inputs.q0)
         self.rod0 = conv(tb.inputs.rod0)
         self.mass = conv(tb.inputs.mass)
@@ -99,7 +114,7 @@ class ArtistBatch:
         self.label = torch.as_tensor(
             [PRESET_LABELS.index(t.push_label or "medium") for t in trials]
         )
-        active = np.zeros((b, 1, steps))
+        active = np.zeros((b, tb.inputs.q0.shape[1], steps))
         for i, t in enumerate(trials):
             active[i, 0, : min(t.push.shape[0], steps)] = 1.0
         self.active = conv(active)
@@ -118,8 +133,8 @@ def artist_rollout(nets: ArtistNets, batch: ArtistBatch, steps: int, physics: Ph
         [force[:, None, None] * active, 0 * active, 0 * active], dim=-1
     )
     distance = (PUSH_HEIGHT - batch.height)[..., None].clamp(min=0.05) + 0 * active
-    b = batch.q0.shape[0]
-    zeros = torch.zeros((b, 1, steps, 4))
+    b, n = batch.q0.shape[:2]
+    zeros = torch.zeros((b, n, steps, 4))
     inp = RolloutInput(
         q0=batch.q0,
         qd0=0 * batch.q0,
@@ -127,7 +142,7 @@ def artist_rollout(nets: ArtistNets, batch: ArtistBatch, steps: int, physics: Ph
         mass=batch.mass,
         push=zeros,
         replace=zeros[..., 0],
-        present=torch.ones((b, 1)),
+        present=batch.present,
         push_force=push_force,
         push_distance=distance,
     )
@@ -146,7 +161,7 @@ def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistT
     out = artist_rollout(nets, batch, steps, cfg.physics)
     t = torch.arange(steps + 1)
     recorded = (t[None, :] < batch.lengths[:, None]) & (t[None, :] > 0)  # (B, T)
-    recorded = recorded[:, None, :].float()
+    recorded = recorded[:, None, :].float() * batch.present[..., None]
     tt = min(steps + 1, batch.t_max)
     q_t = batch.q_true[:, :, :tt]
     qd_t = batch.qd_true[:, :, :tt]
@@ -161,7 +176,7 @@ def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistT
     data = (per * mask).sum() / mask.sum().clamp(min=1.0)
     hip_err = (torch.linalg.norm(hip - hip_t, dim=-1) * mask).sum() / mask.sum().clamp(min=1.0)
     past = (t[None, :] - batch.lengths[:, None] + 1).float() / cfg.rest_ramp
-    ramp = past.clamp(0.0, 1.0)[:, None, :]  # (B, 1, T)
+    ramp = past.clamp(0.0, 1.0)[:, None, :] * batch.present[..., None]  # (B, N, T)
     speed = _hip_speed(out.q, out.qd, out.rod)
     lean = torch.abs(out.q[..., 2:] - batch.q0[..., None, 2:]).sum(-1)
     cart = torch.linalg.norm(out.qd[..., :2], dim=-1)
@@ -181,6 +196,7 @@ def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConf
     hip_t = pendulum_to_hip(batch.q_true[:, :, :tt], batch.rod_true[:, :, :tt], h)
     t = torch.arange(tt)
     mask = ((t[None, :] < batch.lengths[:, None]) & (t[None, :] > 0))[:, None, :].float()
+    mask = mask * batch.present[..., None]
     err = torch.linalg.norm(hip - hip_t, dim=-1)
     ade = float((err * mask).sum() / mask.sum())
     last = (batch.lengths - 1).long()
@@ -189,8 +205,8 @@ def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConf
     end_true = hip_t.gather(2, idx)[:, 0, 0, :2] - hip_t[:, 0, 0, :2]
     travel_pred = torch.linalg.norm(end_pred, dim=-1)
     travel_true = torch.linalg.norm(end_true, dim=-1)
-    speed = _hip_speed(out.q, out.qd, out.rod)
-    tail = float(speed[..., -60:].mean()) if batch.steps >= 60 else 0.0
+    speed = _hip_speed(out.q, out.qd, out.rod) * batch.present[..., None]
+    tail = float(speed[..., -60:].sum() / (60 * batch.present.sum())) if batch.steps >= 60 else 0.0
     return {
         "hip_ade": ade,
         "travel_pred": float(travel_pred.mean()),
@@ -201,9 +217,11 @@ def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConf
 
 
 def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=print,
-                 nets: ArtistNets | None = None) -> tuple[ArtistNets, dict]:  # fmt: skip
-    """Train ``ArtistNets`` on single-person ``fit`` trials (module docstring); keep the
-    best validation checkpoint. Returns (nets, history)."""
+                 nets: ArtistNets | None = None, group_fit=(), group_val=()):  # fmt: skip
+    """Train ``ArtistNets`` on single-person ``fit`` trials and, where given, group trials
+    (every person of the line in one rollout with body contact; module docstring); keep the
+    best validation checkpoint (the sum of the single and group scores). Iterations
+    alternate between the single batch and the group batches. Returns (nets, history)."""
     torch.manual_seed(cfg.seed)
     nets = nets if nets is not None else ArtistNets(cfg.hidden)
     net_params = [p for n, p in nets.named_parameters() if n != "log_preset"]
@@ -211,46 +229,65 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
         [{"params": net_params, "lr": cfg.lr}, {"params": [nets.log_preset], "lr": cfg.preset_lr}],
         weight_decay=0.0,
     )
+    total = cfg.iterations + (cfg.group_iterations if group_fit else 0)
     decay = torch.optim.lr_scheduler.LinearLR(
-        opt, 1.0, cfg.final_lr_fraction, total_iters=max(cfg.iterations, 1)
+        opt, 1.0, cfg.final_lr_fraction, total_iters=max(total, 1)
     )
-    train_batch = ArtistBatch(fit, cfg.extra_steps)
-    val_batch = ArtistBatch(val, max(cfg.extra_steps, 60))
-    v = artist_validation(nets, val_batch, cfg)
-    best = (v["score"], 0, copy.deepcopy(nets.state_dict()), v)
+    train_batches = [ArtistBatch(fit, cfg.extra_steps)]
+    group_fit = sorted(group_fit, key=lambda t: t.num_frames)
+    size = max(1, -(-len(group_fit) // 2))
+    train_batches += [
+        ArtistBatch(group_fit[i : i + size], cfg.extra_steps)
+        for i in range(0, len(group_fit), size)
+    ]
+    val_batches = {"single": ArtistBatch(val, max(cfg.extra_steps, 60))}
+    if group_val:
+        val_batches["group"] = ArtistBatch(list(group_val), max(cfg.extra_steps, 60))
+
+    def validate():
+        scores = {k: artist_validation(nets, b, cfg) for k, b in val_batches.items()}
+        return sum(v["score"] for v in scores.values()), scores
+
+    score, v = validate()
+    best = (score, 0, copy.deepcopy(nets.state_dict()), v)
     log(f"[artist] start: validation {_fmt(v)}")
     history: dict = {"val": [(0, v)], "loss": []}
     start = time.time()
-    for it in range(1, cfg.iterations + 1):
+    for it in range(1, total + 1):
         k = min(len(cfg.horizons) - 1, (it - 1) * len(cfg.horizons) // max(cfg.iterations, 1))
-        loss, hip = artist_loss(nets, train_batch, cfg.horizons[k], cfg)
+        if it <= cfg.iterations:
+            batch = train_batches[0]
+        else:
+            batch = train_batches[(it - cfg.iterations - 1) % len(train_batches)]
+        loss, hip = artist_loss(nets, batch, cfg.horizons[k], cfg)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(list(nets.parameters()), cfg.grad_clip)
         opt.step()
         decay.step()
         history["loss"].append(float(loss.detach()))
-        if it % cfg.validate_every == 0 or it == cfg.iterations:
-            v = artist_validation(nets, val_batch, cfg)
+        if it % cfg.validate_every == 0 or it == total:
+            score, v = validate()
             history["val"].append((it, v))
-            if v["score"] < best[0]:
-                best = (v["score"], it, copy.deepcopy(nets.state_dict()), v)
+            if score < best[0]:
+                best = (score, it, copy.deepcopy(nets.state_dict()), v)
             presets = ", ".join(f"{k} {f:.0f}" for k, f in nets.presets().items())
             log(
-                f"[artist] it {it}/{cfg.iterations} loss {history['loss'][-1]:.4f} "
+                f"[artist] it {it}/{total} loss {history['loss'][-1]:.4f} "
                 f"train hip {float(hip.detach()):.4f} val {_fmt(v)} presets N: {presets} "
                 f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
             )
     nets.load_state_dict(best[2])
     history.update(best_iteration=best[1], best=best[3], seconds=time.time() - start,
-                   presets_N=nets.presets(), friction_mu=float(nets.mu()))  # fmt: skip
+                   presets_N=nets.presets(), friction_mu=float(nets.mu().detach()))  # fmt: skip
     return nets, history
 
 
-def _fmt(v: dict) -> str:
-    return (
-        f"hipADE {v['hip_ade']:.4f} travel {v['travel_pred']:.3f}/{v['travel_true']:.3f} m "
+def _fmt(scores: dict) -> str:
+    return "; ".join(
+        f"{k} hipADE {v['hip_ade']:.4f} travel {v['travel_pred']:.3f}/{v['travel_true']:.3f} m "
         f"end speed {v['end_speed']:.3f} m/s"
+        for k, v in scores.items()
     )
 
 
@@ -268,10 +305,13 @@ def add_to_model_set(data_dir, model_dir, cfg: ArtistTrainConfig = ArtistTrainCo
 
     data_dir = resolve_data_dir(data_dir)
     fit, val = carve_validation(load_trials(data_dir, "single", "train"), fraction)
+    gfit, gval = carve_validation(load_trials(data_dir, "group", "train"), fraction)
     if limit_trials is not None:
         fit, val = fit[:limit_trials], val[:limit_trials]
-    log(f"[artist] {len(fit)} fit / {len(val)} validation single-person trials")
-    nets, history = train_artist(fit, val, cfg, log=log)
+        gfit, gval = gfit[:limit_trials], gval[:limit_trials]
+    log(f"[artist] {len(fit)} + {len(gfit)} fit / {len(val)} + {len(gval)} validation "
+        "single + group trials")  # fmt: skip
+    nets, history = train_artist(fit, val, cfg, log=log, group_fit=gfit, group_val=gval)
     settings = {k: v for k, v in asdict(cfg).items() if k != "physics"}
     add_artist_stage(Path(model_dir), nets, settings, cfg.physics)
     log(f"[artist] added to {model_dir}: presets N {nets.presets()}")

@@ -65,7 +65,6 @@ ARTIST_SWITCHES = {
 }
 
 
-
 class Cancelled(LDPError):
     """The progress callback asked to stop; nothing was written."""
 

@@ -39,6 +39,9 @@ from . import action_api, bone_maps, retarget
 
 USER_TRACK = "LDP animation"
 REACTION_TRACK = "LDP reaction"
+#: Files baked before the NLA tracks: the baked action was active, the user's action
+#: stashed on this muted track; ``pre_bake_state`` and ``clear_bake`` still handle them.
+LEGACY_STASH_TRACK = "LDP previous action"
 #: Net generalized IPM force components (``Prediction.net_force``: in the character's own
 #: frame, x forward), keyed as custom properties on the armature object.
 FORCE_PROPS = (
@@ -254,16 +257,22 @@ def pre_bake_state(objs):
     try:
         for obj in objs:
             if obj.ldp.baked:
-                track = obj.animation_data.nla_tracks.get(REACTION_TRACK)
-                swapped.append((obj, track, _bone_values(obj)))
+                adt = obj.animation_data
+                track = adt.nla_tracks.get(REACTION_TRACK)
+                active = (adt.action, action_api.slot_identifier(obj))
+                swapped.append((obj, track, active, _bone_values(obj)))
                 if track is not None:
                     track.mute = True
+                if adt.action is not None and adt.action == obj.ldp.baked_action:  # legacy
+                    action_api.assign(obj, obj.ldp.previous_action, obj.ldp.previous_slot)
                 _restore_saved_bones(obj)
         yield
     finally:
-        for obj, track, values in reversed(swapped):
+        for obj, track, (action, slot), values in reversed(swapped):
             if track is not None:
                 track.mute = False
+            if obj.animation_data.action != action:
+                action_api.assign(obj, action, slot)
             _set_bone_values(obj, values)
 
 
@@ -402,8 +411,8 @@ def clear_bake(obj) -> None:
     if not settings.baked:
         return
     baked = settings.baked_action
-    action_api.remove_track(obj, REACTION_TRACK)
-    action_api.remove_track(obj, USER_TRACK)
+    for track in (REACTION_TRACK, USER_TRACK, LEGACY_STASH_TRACK):
+        action_api.remove_track(obj, track)
     action_api.assign(obj, settings.previous_action, settings.previous_slot)
     _restore_saved_bones(obj)
     for prop, _ in FORCE_PROPS:

@@ -237,3 +237,41 @@ def test_exported_bvh_and_fbx_keep_the_baked_keys(fresh, tmp_path):
     assert bpy.ops.import_scene.fbx(filepath=str(fbx), anim_offset=0) == {"FINISHED"}
     (again,) = [o for o in bpy.data.objects if o not in existing and o.type == "ARMATURE"]
     np.testing.assert_allclose(world_joints(again, frames), baked, atol=1e-5)
+
+
+def test_a_file_baked_before_the_nla_tracks_rebakes_and_clears(fresh, tmp_path):
+    """A character baked the old way (the baked action active, the user's action stashed on
+    a muted track): Bake reads the user's pose, and Clear Bake gives the file back."""
+    bvh = tmp_path / "walker.bvh"
+    _fzj_file(bvh)
+    assert bpy.ops.ldp.import_bvh(filepath=str(bvh), mass_kg=68.0) == {"FINISHED"}
+    rig = bpy.context.view_layer.objects.active
+    bpy.context.scene.frame_end = 60
+    _push(rig, kind="PRESET", preset="medium", start_frame=3)
+    before = data_rows()
+    user_joints = world_joints(rig, [1, 3, 20])
+    # The old layout, as the add-on before the NLA tracks left it.
+    recorded, slot = rig.animation_data.action, rig.animation_data.action_slot.identifier
+    settings = rig.ldp
+    settings.had_animation_data, settings.previous_action = True, recorded
+    settings.previous_slot = slot
+    for bone in rig.pose.bones:
+        item = settings.saved_bones.add()
+        item.name, item.rotation_mode = bone.name, bone.rotation_mode
+        item.location, item.rotation_euler = bone.location, bone.rotation_euler
+        item.rotation_quaternion, item.scale = bone.rotation_quaternion, bone.scale
+    track = rig.animation_data.nla_tracks.new()
+    track.name, track.mute = fresh.adapter.LEGACY_STASH_TRACK, True
+    track.strips.new(recorded.name, 1, recorded)
+    old = bpy.data.actions.new(f"{rig.name}.LDP")  # an empty stand-in for the old keys
+    rig.animation_data.action = old
+    settings.baked_action, settings.baked = old, True
+
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    np.testing.assert_allclose(world_joints(rig, [1, 3]), user_joints[:2], atol=1e-5)
+    assert [t.name for t in rig.animation_data.nla_tracks] == ["LDP animation", "LDP reaction"]
+    assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
+    after = data_rows()
+    extra = [r for r in after if r not in before]
+    assert extra == [] and len(after) == len(before), str(extra)[:2000]
+    np.testing.assert_allclose(world_joints(rig, [1, 3, 20]), user_joints, atol=1e-6)

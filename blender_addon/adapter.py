@@ -139,6 +139,13 @@ def _chain(obj, bones: tuple[str, ...]) -> list[str]:
                 f"'{parent_bone}' ({parent_key}); fix the bone map"
             )
         chain.extend(b for b in reversed(between) if b not in chain)
+    hip = data[bones[0]]
+    if hip.use_connect or not hip.use_local_location:
+        raise SkeletonMismatchError(
+            f"armature '{obj.name}': the hip bone '{hip.name}' carries the root motion, so it "
+            "must not be connected to its parent and must use local location (Bone "
+            "properties → Relations)"
+        )
     for name in (*bones, *chain):
         if not data[name].use_inherit_rotation:
             raise SkeletonMismatchError(

@@ -296,3 +296,15 @@ def test_a_rig_through_blenders_fbx_exporter_and_importer(fresh, tmp_path):
     got = _state(target, bones, FRAMES)
     target.ldp.is_character = False
     _check_follows(got, _reference(fresh, source, 75.0), "fbx")
+
+
+def test_a_hip_bone_without_local_location_is_refused(fresh):
+    _scene()
+    target = rigs.build("Hero", rigs.smpl(), rigs.body_joints(1.7))
+    target.data.bones["pelvis"].use_local_location = False
+    target.ldp.is_character = True
+    _push(target)
+    before = data_rows()
+    with pytest.raises(RuntimeError, match=r"the hip bone 'pelvis' carries the root motion"):
+        bpy.ops.ldp.bake()
+    assert data_rows() == before

@@ -300,6 +300,13 @@ def _parser() -> argparse.ArgumentParser:
         help="folder for --docs (default: %(default)s)",
     )
     parser.add_argument("--smoke", action="store_true", help="N = 1, 13, 60; 12 frames; once")
+    parser.add_argument(
+        "--write-scene",
+        type=Path,
+        metavar="FILE",
+        help="measure nothing: write the benchmark crowd of the first --people N and --frames "
+        "as a scene file (e.g. for ldp predict --engine ray) and exit",
+    )
     parser.add_argument("--worker", type=int, help=argparse.SUPPRESS)
     return parser
 
@@ -315,6 +322,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(worker(args)))
         return 0
     people = [int(p) for p in args.people.split(",")]
+    if args.write_scene is not None:
+        args.write_scene.parent.mkdir(parents=True, exist_ok=True)
+        args.write_scene.write_text(json.dumps(crowd_scene(people[0], args.frames)) + "\n")
+        print(f"wrote {args.write_scene} ({people[0]} people, {args.frames} frames)")
+        return 0
     args.models = args.models.resolve()
     load_before = os.getloadavg()
     print("[bench] ldp predict processes ...", file=sys.stderr, flush=True)

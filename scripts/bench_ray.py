@@ -1,9 +1,10 @@
 """The Ray engine on this machine: per-tile step time, halo traffic, speed-up, cost model.
 
-    python scripts/bench_ray.py --people 10000 --frames 120 --json docs/scaling.json --docs
-    python scripts/bench_ray.py --smoke          # 300 people, 20 frames, no files
-    python scripts/bench_ray.py --address HEAD:6379 --people 100000 --tiles 64   # a cluster
-    python scripts/bench_ray.py --report docs/scaling.json --docs   # tables of a past run
+    .venv/bin/python scripts/bench_ray.py --people 10000 --frames 120 \
+        --json docs/scaling.json --docs
+    .venv/bin/python scripts/bench_ray.py --smoke          # 300 people, 20 frames, no files
+    .venv/bin/python scripts/bench_ray.py --address HEAD:6379 --people 100000 --tiles 64  # cluster
+    .venv/bin/python scripts/bench_ray.py --report docs/scaling.json --docs   # tables of a past run
 
 One process: the crowd of ``bench.crowd_scene`` (rows 0.4 m × 0.55 m, one person in 40
 pushed), a local Ray cluster on 127.0.0.1 with ``--cpus`` CPUs (its start-up timed), then,
@@ -408,7 +409,7 @@ def main() -> int:
     commit = git_state(ROOT, short=True)
     result.update({
         "date": datetime.date.today().isoformat(), "commit": commit,
-        "command": "python scripts/bench_ray.py " + " ".join(sys.argv[1:]),
+        "command": ".venv/bin/python scripts/bench_ray.py " + " ".join(sys.argv[1:]),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
                    f"Python {platform.python_version()}, {platform.platform()}",
     })  # fmt: skip

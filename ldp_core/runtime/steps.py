@@ -31,9 +31,11 @@ times, so that a slightly different push shifts a step a little instead of a who
   the foot moves on a minimum-jerk profile and is lifted on a ``sin(π·phase)`` bell of up
   to ``lift_m``; the other foot stays planted (no skating).
 * **Strength**: the step goes the fraction ``max(b, smoothstep((home distance − home_m) /
-  home_ramp_m))`` of the way, and its lift scales with its length, so a step grows from
-  nothing (no threshold whose flip changes the outcome); steps shorter than
-  ``min_step_m`` are not taken (the next one is the other foot's).
+  home_ramp_m) · c)`` of the way, ``c = smoothstep(calm margin / calm_ramp)`` (how clearly
+  the settling condition holds just after the trigger), and its lift scales with its
+  length, so a step grows from nothing (no threshold whose flip changes the outcome);
+  steps shorter than ``min_step_m`` are not taken (the same foot is considered again a
+  moment later).
 
 Units: m, s; world +z up; feet indices 0 = right leg (joints 14–17), 1 = left (18–21).
 """
@@ -70,6 +72,7 @@ class StepConfig:
     min_step_m: float = 0.005  # m: shorter steps are not taken
     calm_speed: float = 0.10  # m/s: hip speed below which the feet settle home
     comfort_rate: float = 1.0  # m/s per m: a foot far from home settles at higher speeds
+    calm_ramp: float = 0.03  # m/s (m): how clearly calm before a settling step is full
     home_m: float = 0.04  # m: a foot nearer its home spot than this stays
     ahead_m: float = 0.12  # m: a foot this far ahead of home (along the travel) is home
     max_stance_m: float = 0.30  # m: widest stance a foot settles into (ankles apart)
@@ -200,6 +203,7 @@ def plan_feet(
     t_free = react
     last: int | None = None
     window = int(cfg.max_swing_s * FPS) + 2
+    calm_window = int(cfg.double_support_s * FPS) + 2
     for _ in range(4 * cfg.max_steps):
         if len(steps) >= cfg.max_steps:
             break
@@ -214,6 +218,9 @@ def plan_feet(
             break
         k = int(t0)
         balance = float(smoothstep(excess[k : k + window].max() / cfg.ramp_m))
+        # Settling only as clearly as its trigger holds (a grazing capture-point trigger
+        # while the hip still moves does not borrow the later settling step).
+        calm = float(smoothstep(settle[k : k + calm_window].max() / cfg.calm_ramp))
         center = 0.5 * (centers[0] + centers[1])
         foot = _choose_foot(_at(xi, t0) - center, centers, left, last, cfg)
         other = 1 - foot
@@ -234,17 +241,17 @@ def plan_feet(
             goal = _reachable(goal, hip_land, ankle0[foot, 2], legs[foot], cfg)
             off_home = float(gap) - cfg.home_m
             homing = float(smoothstep(off_home / cfg.home_ramp_m))
-            strength = ready * max(balance, homing)
+            strength = ready * max(balance, homing * calm)
             target = start + strength * (goal - start)
             length = float(np.linalg.norm(target - start))
             swing = float(np.clip(cfg.swing_s + cfg.swing_per_m * length, cfg.swing_s,
                                   cfg.max_swing_s))  # fmt: skip
         t1 = t0 + swing * FPS
         length = float(np.linalg.norm(target - start))
-        last = foot
-        if length < cfg.min_step_m:  # too small to take: the other foot may go next
+        if length < cfg.min_step_m:  # too small to take: look again a moment later
             t_free = t0 + cfg.double_support_s * FPS
             continue
+        last = foot
         lift = strength * min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))
         kind = "balance" if balance >= 0.5 else "settle"
         steps.append(Step(foot, t0 / FPS, t1 / FPS, start, target, lift, kind))

@@ -80,12 +80,12 @@ def new_action(obj, name: str):
     return action
 
 
-def add_strip(obj, track_name: str, action, slot_id: str, span, fade=None) -> None:
+def add_strip(obj, track_name: str, action, slot_id: str, span, fade=None):
     """Put ``action`` on a new NLA track ``track_name`` (on top), as a REPLACE strip that
     plays the action's own frames ``span`` = (first, last) one to one and holds outside.
 
     ``fade`` = (f0, f1): the strip's influence is keyed 0 at f0 and 1 at f1 (and later; for
-    f1 = f0, 0 at f0 − 1 and 1 at f0); None: influence 1 everywhere.
+    f1 = f0, 0 at f0 − 1 and 1 at f0); None: influence 1 everywhere. Returns the track.
     """
     adt = obj.animation_data_create()
     track = adt.nla_tracks.new()
@@ -111,6 +111,7 @@ def add_strip(obj, track_name: str, action, slot_id: str, span, fade=None) -> No
         for point in curve.keyframe_points:
             point.interpolation = "LINEAR"
         curve.update()
+    return track
 
 
 def remove_track(obj, track_name: str) -> None:

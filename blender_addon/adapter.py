@@ -18,8 +18,10 @@ also gets the basis location that puts its head on the predicted hip.
 
 The bake is non-destructive: the user's action goes, unchanged, onto an NLA track
 ``LDP animation`` (holding outside its range), the reaction is a new action on the track
-``LDP reaction`` above it, from the bake's first frame on, blending in over
-``blend_in`` frames (its influence is keyed); ``clear_bake`` puts everything back.
+``LDP reaction`` above it, from the bake's first frame on, blending in over ``blend_in``
+frames (its influence is keyed) from the frame the character starts to move (a character
+that never moves keeps playing its own animation: the track is muted); ``clear_bake``
+puts everything back.
 """
 
 from __future__ import annotations
@@ -267,7 +269,8 @@ def pre_bake_state(objs):
                 adt = obj.animation_data
                 track = adt.nla_tracks.get(REACTION_TRACK)
                 active = (adt.action, action_api.slot_identifier(obj))
-                swapped.append((obj, track, active, _bone_values(obj)))
+                muted = track.mute if track is not None else False
+                swapped.append((obj, track, active, _bone_values(obj), muted))
                 if track is not None:
                     track.mute = True
                 if adt.action is not None and adt.action == obj.ldp.baked_action:  # legacy
@@ -275,9 +278,9 @@ def pre_bake_state(objs):
                 _restore_saved_bones(obj)
         yield
     finally:
-        for obj, track, (action, slot), values in reversed(swapped):
+        for obj, track, (action, slot), values, muted in reversed(swapped):
             if track is not None:
-                track.mute = False
+                track.mute = muted
             if obj.animation_data.action != action:
                 action_api.assign(obj, action, slot)
             _set_bone_values(obj, values)
@@ -402,11 +405,14 @@ def write_bake(
     if user is not None:
         span = (min(scene.frame_start, frame_start), max(scene.frame_end, frames[-1]))
         action_api.add_strip(obj, USER_TRACK, user, settings.previous_slot, span)
-    span, fade = (frames[0], frames[-1]), None
-    if user is not None:  # the reaction strip starts early, at influence 0 until the push
+    span, fade, onset = (frames[0], frames[-1]), None, 0
+    if user is not None:  # the reaction strip starts early, at influence 0 until it moves
+        onset = retarget.first_motion_frame(motion_positions(motion))
+        first = frame_start + max((onset or 0) - 1, 0)
         span = (min(scene.frame_start, frame_start), frames[-1])
-        fade = (frame_start, frame_start + max(int(blend_in), 0))
-    action_api.add_strip(obj, REACTION_TRACK, action, slot, span, fade)
+        fade = (first, first + max(int(blend_in), 0))
+    track = action_api.add_strip(obj, REACTION_TRACK, action, slot, span, fade)
+    track.mute = onset is None  # never moved: the user's animation plays on
     settings.baked_action = action
     settings.baked = True
 

@@ -195,6 +195,13 @@ def target_rotations(motion: Motion, align: np.ndarray) -> np.ndarray:
     return global_rotations(motion.rotations) @ align[None]
 
 
+def first_motion_frame(positions: np.ndarray, tolerance_m: float = 5e-4) -> int | None:
+    """The first frame of joint positions ``(T, 22, 3)`` m where a joint is more than
+    ``tolerance_m`` away from where it was at frame 0, or None when nobody moves."""
+    moved = np.abs(positions - positions[:1]).max(axis=(1, 2)) > tolerance_m
+    return int(np.argmax(moved)) if moved.any() else None
+
+
 def make_continuous(quats: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along axis 0 (time) so that neighbours have dot >= 0 (``q`` and
     ``-q`` are one rotation; keys must not take the long way round). quats ``(T, ..., 4)``."""

@@ -308,3 +308,21 @@ def test_a_hip_bone_without_local_location_is_refused(fresh):
     with pytest.raises(RuntimeError, match=r"the hip bone 'pelvis' carries the root motion"):
         bpy.ops.ldp.bake()
     assert data_rows() == before
+
+
+def test_a_bystander_that_is_never_touched_keeps_its_own_animation(fresh):
+    _scene()
+    hero = rigs.build("Hero", rigs.mixamo(), rigs.body_joints(1.8))
+    idle = rigs.build("Idle", rigs.placed(rigs.smpl(), (4.0, 4.0)), rigs.body_joints(1.6))
+    bones = rigs.preset_bones("smpl")
+    rigs.idle(idle, bones, [])
+    for obj in (hero, idle):
+        obj.ldp.is_character, obj.ldp.mass_kg = True, 70.0
+    _push(hero)
+    bpy.context.scene.frame_set(1)
+    user = _state(idle, bones, FRAMES)[0]
+    assert np.abs(user[START + 10] - user[START]).max() > 0.005, "the idle moves on its own"
+    for _ in range(2):  # a second bake keeps it so
+        assert bpy.ops.ldp.bake() == {"FINISHED"}
+        np.testing.assert_allclose(_state(idle, bones, FRAMES)[0], user, atol=1e-5)
+        assert idle.animation_data.nla_tracks["LDP reaction"].mute

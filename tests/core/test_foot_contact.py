@@ -3,7 +3,7 @@
 import numpy as np
 
 from ldp_core.bvh import Motion
-from ldp_core.kinematics import motion_positions
+from ldp_core.kinematics import global_rotations, motion_positions
 from ldp_core.metrics import bone_lengths, foot_skate
 from ldp_core.rotations import euler_zyx_deg_to_matrix
 from ldp_core.runtime.foot_contact import (
@@ -13,6 +13,7 @@ from ldp_core.runtime.foot_contact import (
     contact_weights,
     detect_contacts,
     rotation_between,
+    solve_leg,
     split_contacts,
 )
 from ldp_core.skeleton import NUM_JOINTS, TOES
@@ -182,3 +183,27 @@ def test_a_foot_sliding_under_the_floor_is_planted_on_it():
             drift = np.linalg.norm(after[start:stop, toe] - after[start, toe], axis=-1)
             assert drift.max() < 1e-6
     assert foot_skate(after[None]) < 0.2 * foot_skate(before[None])
+
+
+def test_solve_leg_reaches_the_target_with_exact_bones():
+    # The leg IK the cleanup and the body stage's steps share: the ankle lands on a
+    # reachable target, the toe points at its target, bones keep their lengths.
+    motion = _sliding_motion(frames=5, slide_frames=5)
+    rot = motion.rotations.copy()
+    pos = motion_positions(motion)
+    glob = global_rotations(rot)
+    idx = np.arange(1, 5)
+    leg = (14, 15, 16, 17)
+    ankle_t = pos[idx, 16] + [0.12, -0.03, 0.05]
+    toe_t = ankle_t + [0.15, 0.0, -0.02]
+    solve_leg(rot, pos, glob, leg, idx, ankle_t, toe_t, pos[idx, 15] + [0.3, 0.0, 0.0],
+              0.45, 0.42, 1.0)  # fmt: skip
+    after = motion_positions(Motion(motion.offsets, motion.root_positions, rot))
+    np.testing.assert_allclose(after[idx, 16], ankle_t, atol=1e-9)
+    foot = after[idx, 17] - after[idx, 16]
+    toe_dir = foot / np.linalg.norm(foot, axis=-1, keepdims=True)
+    want = (toe_t - ankle_t) / np.linalg.norm(toe_t - ankle_t, axis=-1, keepdims=True)
+    np.testing.assert_allclose(toe_dir, want, atol=1e-9)
+    np.testing.assert_allclose(bone_lengths(after), bone_lengths(pos), atol=1e-12)
+    np.testing.assert_array_equal(rot[0], motion.rotations[0])  # frames not in idx untouched
+    assert np.all(after[idx, 15, 0] > after[idx, 14, 0]), "the knee bends towards the pole"

@@ -57,6 +57,9 @@ def problems(p):
         if isinstance(a, argparse._HelpAction) or a.help == argparse.SUPPRESS:
             continue
         name = "/".join(a.option_strings) or a.dest
+        if isinstance(a, argparse._SubParsersAction):  # each subcommand needs its line
+            out += [f"{p.prog} {c.dest}: no help" for c in a._choices_actions if not c.help]
+            continue
         if not a.help:
             out.append(f"{p.prog} {name}: no help")
         elif (a.default not in (None, False, argparse.SUPPRESS) and not shows_defaults
@@ -152,3 +155,20 @@ def test_shell_scripts_print_their_usage(name):
     assert done.returncode == 0, done.stderr
     assert "Usage: scripts/" + name in done.stdout
     assert "[setup]" not in done.stdout  # help only: nothing installed or run
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="ldp_core/cli.py, farm/cli.py, predict_cli.py are others' files: the help texts "
+    "are asked for in notes/requests.md (remove this mark once they are in)",
+)
+def test_ldp_subcommands_have_help_and_show_their_defaults(tmp_path):
+    entry_point = tmp_path / "ldp_help.py"
+    entry_point.write_text(
+        "if __name__ == '__main__':\n    from ldp_core.cli import main\n    main(['--help'])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", HARNESS, str(entry_point)], cwd=REPO,
+                          capture_output=True, text=True, timeout=120, check=True)  # fmt: skip
+    entry = json.loads(done.stdout)["ldp_help.py"]
+    assert entry["error"] is None and entry["parsers"] >= 5  # ldp and its subcommands
+    assert entry["problems"] == []

@@ -86,10 +86,8 @@ def push_direction(prediction) -> np.ndarray:
     total = np.zeros(2)
     push = prediction.forces.get("push")
     if push is not None and push.shape[1] > 0:
-        local = push[..., :2].sum(axis=1)  # (N, 2)
-        c, s = np.cos(prediction.heading), np.sin(prediction.heading)
-        total = np.stack([c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1]])
-        total = total.sum(axis=1)
+        total = _to_world(np.asarray(push, dtype=float)[..., :2].sum(axis=1), prediction.heading)
+        total = total.sum(axis=0)
     if not np.all(np.isfinite(total)) or np.linalg.norm(total) < 1e-9:
         total = sum((_push_vector(p) for p in prediction.scene.pushes), np.zeros(2))
     norm = float(np.linalg.norm(total))
@@ -102,12 +100,18 @@ def _angle_deg(u: np.ndarray) -> float:
     return math.degrees(math.atan2(u[1], u[0]))
 
 
+def _to_world(local: np.ndarray, heading) -> np.ndarray:
+    """Horizontal vectors (N, ..., 2) in each person's own frame → world axes, turned by
+    each person's heading (N,) rad about +z."""
+    psi = np.asarray(heading, dtype=float).reshape(-1, *([1] * (local.ndim - 2)))
+    c, s = np.cos(psi), np.sin(psi)
+    x, y = local[..., 0], local[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+
 def _world_net(prediction) -> np.ndarray:
     """Net horizontal force (N, S, 2) N per 60 Hz step in world axes."""
-    net = np.asarray(prediction.forces["net"], dtype=float)[..., :2]
-    psi = np.asarray(prediction.heading, dtype=float)[:, None]
-    c, s = np.cos(psi), np.sin(psi)
-    return np.stack([c * net[..., 0] - s * net[..., 1], s * net[..., 0] + c * net[..., 1]], -1)
+    return _to_world(np.asarray(prediction.forces["net"], dtype=float)[..., :2], prediction.heading)
 
 
 def _hips(prediction) -> np.ndarray:

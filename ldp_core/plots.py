@@ -44,8 +44,9 @@ _CHAINS = (
     (0, 18, 19, 20, 21),
 )
 
-#: Smallest half range of the y axes of the force picture: forces (N), travel (m).
-_MIN_HALF_SPAN = {False: 1.0, True: 0.01}
+#: Smallest half range of the force picture's y axes: forces (N), travel (m); below it a
+#: curve is rounding noise and is drawn flat, not blown up to fill the axis.
+_MIN_HALF_SPAN_N, _MIN_HALF_SPAN_M = 1.0, 0.01
 
 Progress = Callable[[int, int], object] | None
 
@@ -187,9 +188,13 @@ def _forces_figure(prediction, steps: _Steps):
     others = [n for n in range(len(prediction.names)) if n not in chosen]
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    series = ((t_force, along_f), (t_force, across_f), (t_frame, travel))
+    series = (
+        (t_force, along_f, _MIN_HALF_SPAN_N),
+        (t_force, across_f, _MIN_HALF_SPAN_N),
+        (t_frame, travel, _MIN_HALF_SPAN_M),
+    )
     colors = plt.cm.tab20(np.linspace(0, 1, max(len(named), 1)))
-    for ax, (t, values) in zip(axes, series, strict=True):
+    for ax, (t, values, min_half) in zip(axes, series, strict=True):
         if others and len(t):
             rest = values[others]
             lines = _polylines(np.stack([np.broadcast_to(t, rest.shape), rest], axis=-1))
@@ -199,9 +204,9 @@ def _forces_figure(prediction, steps: _Steps):
         for start, end in _merged(_push_spans(prediction)):
             ax.axvspan(start, end, color="0.9", zorder=0)
         low, high = ax.get_ylim()
-        if high - low < 2 * _MIN_HALF_SPAN[ax is axes[2]]:  # rounding noise is not a signal
-            mid, half = 0.5 * (low + high), _MIN_HALF_SPAN[ax is axes[2]]
-            ax.set_ylim(mid - half, mid + half)
+        if high - low < 2 * min_half:
+            mid = 0.5 * (low + high)
+            ax.set_ylim(mid - min_half, mid + min_half)
     deg = _angle_deg(u)
     axes[0].set_ylabel("along the push (N)")
     axes[1].set_ylabel("across it (N)")

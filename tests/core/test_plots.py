@@ -92,6 +92,8 @@ def test_forces_are_plotted_along_the_push_whatever_the_heading(bench):
         assert line.get_ydata().max() == pytest.approx(300.0)
     for line in across.lines:
         assert np.abs(line.get_ydata()).max() == pytest.approx(0.0, abs=1e-9)
+    low, high = across.get_ylim()  # rounding noise (1e-13 N) is drawn flat, not magnified
+    assert high - low >= 2.0
     for line in travel.lines:
         assert line.get_ydata()[-1] == pytest.approx(0.8, abs=1e-6)
     _close(fig)

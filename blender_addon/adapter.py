@@ -101,10 +101,12 @@ def bone_map(obj) -> tuple[str, tuple[str, ...]]:
             tuple(stored.get(k, "") for k in bone_maps.JOINT_KEYS),
         )
         bones, missing = bone_maps.resolve(custom, names)
-        if missing:
+        needed = bone_maps.required(missing)
+        if needed:
             raise bone_maps.BoneMapError(
-                f"armature '{obj.name}': its bone map lacks {len(missing)} of 22 joints "
-                f"({', '.join(missing)}): pick a bone for each in the LDP panel (Bone Map)"
+                f"armature '{obj.name}': its bone map lacks {len(needed)} of the 17 joints "
+                f"every rig needs ({', '.join(needed)}): pick a bone for each in the LDP "
+                "panel (Bone Map)"
             )
         return custom.name, bones
     try:
@@ -128,6 +130,8 @@ def _chain(obj, bones: tuple[str, ...]) -> list[str]:
     data = obj.data.bones
     chain: list[str] = []
     for j in range(1, NUM_JOINTS):
+        if not bones[j]:  # an absent leaf joint: nothing to check
+            continue
         parent_bone = bones[PARENTS[j]]
         between = []
         bone = data[bones[j]].parent
@@ -148,7 +152,7 @@ def _chain(obj, bones: tuple[str, ...]) -> list[str]:
             "must not be connected to its parent and must use local location (Bone "
             "properties → Relations)"
         )
-    for name in (*bones, *chain):
+    for name in (*filter(None, bones), *chain):
         if not data[name].use_inherit_rotation:
             raise SkeletonMismatchError(
                 f"armature '{obj.name}': bone '{name}' must inherit rotation (Bone properties → "
@@ -180,7 +184,7 @@ def _reference_offsets(obj, map_name: str, bones) -> np.ndarray:
     """FZJ offsets whose zero-rotation pose is the FZJ rest: the rig's own rest offsets for
     rigs with the FZJ bones (turned to face +x, z up: ``retarget.own_reference``; the add-on's
     own rigs are then not retargeted at all), else the built-in body's."""
-    if map_name == bone_maps.OWN_PRESET:
+    if map_name == bone_maps.OWN_PRESET and all(bones):
         heads = np.array([obj.data.bones[b].head_local for b in bones])
         return retarget.own_reference(heads - heads[[max(p, 0) for p in PARENTS]])
     from ldp_core.scene import default_pose
@@ -194,10 +198,18 @@ def read_rig(obj, frame_time: float) -> tuple[Motion, Rig]:
     map_name, bones = bone_map(obj)
     chain = _chain(obj, bones)
     r_w, scale, shift = _world(obj)
-    rest = np.array([np.array(obj.data.bones[b].matrix_local) for b in bones])
-    pose = np.array([np.array(obj.pose.bones[b].matrix) for b in bones])
-    rest_heads = scale * rest[:, :3, 3] @ r_w.T + shift
-    pose_heads = scale * pose[:, :3, 3] @ r_w.T + shift
+    rest, pose, rest_at, pose_at = [], [], [], []
+    data, posed = obj.data.bones, obj.pose.bones
+    for j, name in enumerate(bones):
+        # An absent leaf joint sits at its parent bone's tail and turns with that bone.
+        bone = name or bones[PARENTS[j]]
+        rest.append(np.array(data[bone].matrix_local))
+        pose.append(np.array(posed[bone].matrix))
+        rest_at.append(data[bone].head_local if name else data[bone].tail_local)
+        pose_at.append(posed[bone].head if name else posed[bone].tail)
+    rest, pose = np.array(rest), np.array(pose)
+    rest_heads = scale * np.array(rest_at) @ r_w.T + shift
+    pose_heads = scale * np.array(pose_at) @ r_w.T + shift
     try:
         align = retarget.alignment(
             rest_heads, r_w @ _rot(rest), _reference_offsets(obj, map_name, bones)
@@ -226,15 +238,15 @@ def basis_keys(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.ndarr
     obj, bones = rig.obj, rig.bones
     r_w, scale, shift = rig.world
     arm = r_w.T @ retarget.target_rotations(motion, rig.align)  # (T, 22, 3, 3)
-    by_bone = {b: j for j, b in enumerate(bones)}
+    by_bone = {b: j for j, b in enumerate(bones) if b}
     data = obj.data.bones
-    rest_rot = {b: _rot(np.array(data[b].matrix_local)) for b in (*bones, *rig.chain)}
+    rest_rot = {b: _rot(np.array(data[b].matrix_local)) for b in (*by_bone, *rig.chain)}
     pose_rot: dict[str, np.ndarray] = {}
     basis: dict[str, np.ndarray] = {}
     base_rot = _rot(rig.hip_base)
     basis[bones[0]] = base_rot.T @ arm[:, 0]
     pose_rot[bones[0]] = arm[:, 0]
-    order = sorted((*bones[1:], *rig.chain), key=lambda b: _depth(data[b]))
+    order = sorted((*filter(None, bones[1:]), *rig.chain), key=lambda b: _depth(data[b]))
     for name in order:
         parent = data[name].parent.name
         base = pose_rot[parent] @ (rest_rot[parent].T @ rest_rot[name])

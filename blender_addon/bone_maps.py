@@ -12,6 +12,7 @@ export / import::
 
 Bones between two mapped bones (e.g. UE5's spine_02) follow their parent rigidly during
 the bake; every other bone (fingers, face, twist bones, props) keeps its own animation.
+The leaf joints ``OPTIONAL_KEYS`` (head, hands, toes) may be left unmapped.
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ JOINT_KEYS: tuple[str, ...] = (
     "r_thigh", "r_shin", "r_foot", "r_toe",
     "l_thigh", "l_shin", "l_foot", "l_toe",
 )  # fmt: skip
+#: Leaf joints a rig may lack (no toe, hand or head bone): their position is then the tail
+#: of the parent joint's bone (the foot's, forearm's, neck's), and nothing is keyed for them.
+OPTIONAL_KEYS: tuple[str, ...] = ("head", "r_hand", "l_hand", "r_toe", "l_toe")
 #: Preset tried first when detecting (the add-on's own rig), then the others by name.
 OWN_PRESET = "ldp"
 
@@ -139,8 +143,15 @@ def resolve(bone_map: BoneMap, bone_names) -> tuple[tuple[str, ...], list[str]]:
     return tuple(found), missing
 
 
+def required(missing: list[str]) -> list[str]:
+    """The joints of ``missing`` a rig cannot do without (all but ``OPTIONAL_KEYS``)."""
+    return [k for k in missing if k not in OPTIONAL_KEYS]
+
+
 def detect(bone_names) -> tuple[str, tuple[str, ...]]:
-    """The preset that maps all 22 joints of a rig with these bones: (preset, bones).
+    """The preset that maps the 22 joints of a rig with these bones (the leaf joints of
+    ``OPTIONAL_KEYS`` may be absent, ``""``): (preset, bones); of several, the one that
+    finds the most joints.
 
     Raises ``BoneMapError`` listing the joints the closest preset misses and how to map
     them when no preset fits.
@@ -153,11 +164,15 @@ def detect(bone_names) -> tuple[str, tuple[str, ...]]:
         if key not in table:
             continue
         bones, missing = resolve(table[key], names)
-        if not missing:
-            return key, bones
-        if best is None or len(missing) < len(best[1]):
-            best = (key, missing)
-    raise BoneMapError(missing_message(best[0], best[1]) if best else "no bone map presets")
+        score = (len(required(missing)), len(missing))
+        if best is None or score < best[0]:
+            best = (score, key, bones, missing)
+    if best is None:
+        raise BoneMapError("no bone map presets")
+    (needed, _), key, bones, missing = best
+    if needed:
+        raise BoneMapError(missing_message(key, required(missing)))
+    return key, bones
 
 
 def closest(bone_names, preset: str = "") -> tuple[str, tuple[str, ...], list[str]]:
@@ -169,8 +184,7 @@ def closest(bone_names, preset: str = "") -> tuple[str, tuple[str, ...], list[st
         raise BoneMapError(f"unknown bone map preset {preset!r}; presets: {', '.join(table)}")
     if not preset:
         try:
-            key, bones = detect(names)
-            return key, bones, []
+            preset = detect(names)[0]
         except BoneMapError:
             preset = min(table, key=lambda k: (len(resolve(table[k], names)[1]), k))
     bones, missing = resolve(table[preset], names)
@@ -181,6 +195,7 @@ def missing_message(preset: str, missing: list[str]) -> str:
     """One line: which joints a map lacks and how to map them."""
     return (
         f"no bone map fits this rig (closest preset '{preset}' lacks "
-        f"{len(missing)} of 22 joints: {', '.join(missing)}); map them in the LDP panel "
-        "(Bone Map), or give a bone map JSON file ('bone_map' in the scene file)"
+        f"{len(missing)} of the 17 joints every rig needs: {', '.join(missing)}); map them "
+        "in the LDP panel (Bone Map), or give a bone map JSON file ('bone_map' in the "
+        "scene file)"
     )

@@ -151,7 +151,8 @@ def test_bake_blend_onto_a_mixamo_rig_detects_its_map_and_refuses_an_unknown_rig
     assert done.returncode == 2 and not (tmp_path / "o.blend").exists()
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith("bake_blend: error: armature 'Odd': no bone map fits this rig")
-    assert "lacks 22 of 22 joints: hips, spine_1" in line and "'bone_map' in the scene" in line
+    assert "lacks 17 of the 17 joints every rig needs: hips, spine_1" in line
+    assert "'bone_map' in the scene file" in line
     # ... and with a bone map file it bakes.
     mapping = {k: b.replace("mixamorig:", "bone_") for k, b in zip(
         fresh.bone_maps.JOINT_KEYS, bones, strict=True)}  # fmt: skip

@@ -185,18 +185,51 @@ def test_the_reaction_blends_in_from_the_rigs_animation(fresh):
 def test_a_rig_with_a_missing_joint_is_refused_with_the_list(fresh):
     _scene()
     bones = rigs.preset_bones("mixamo")
-    bones[21] = "mixamorig:LeftFootTip"  # instead of mixamorig:LeftToeBase
-    target = rigs.build("Hero", rigs.mixamo(), rigs.body_joints(1.8), bones)
+    bones[12] = "mixamorig:LeftElbow"  # instead of mixamorig:LeftForeArm
+    extra = rigs.mixamo()
+    extra.extra = ()
+    target = rigs.build("Hero", extra, rigs.body_joints(1.8), bones)
     target.ldp.is_character = True
     _push(target)
     before = data_rows()
-    with pytest.raises(
-        RuntimeError,
-        match=r"armature 'Hero': no bone map fits this rig "
-        r"\(closest preset 'mixamo' lacks 1 of 22 joints: l_toe\); map them",
-    ):
+    with pytest.raises(RuntimeError, match=r"armature 'Hero': no bone map fits this rig "
+                       r"\(closest preset 'mixamo' lacks 1 of the 17 joints every rig needs: "
+                       r"l_forearm\); map them"):  # fmt: skip
         bpy.ops.ldp.bake()
     assert data_rows() == before
+
+
+def test_a_rig_without_toe_bones(fresh):
+    """No toe bones (many rigs): the toe joints sit at the foot bones' tails."""
+    _scene()
+    bones = rigs.preset_bones("mixamo")
+    target = rigs.build("Hero", rigs.mixamo(), rigs.body_joints(1.75))
+    bpy.context.view_layer.objects.active = target
+    bpy.ops.object.mode_set(mode="EDIT")
+    for toe in (bones[17], bones[21]):
+        target.data.edit_bones.remove(target.data.edit_bones[toe])
+    bpy.ops.object.mode_set(mode="OBJECT")
+    rigs.idle(target, bones, [])
+    target.ldp.is_character, target.ldp.mass_kg = True, 75.0
+    _push(target)
+    bpy.context.scene.frame_set(START)
+    source = fresh.adapter.read_pose(target, 1.0 / 60.0)
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    mapped = bones[:17] + bones[18:21]
+    heads = _state(target, mapped, FRAMES)
+    tails = []
+    for frame in FRAMES:
+        bpy.context.scene.frame_set(frame)
+        tails.append([tuple(target.matrix_world @ target.pose.bones[b].tail) for b in
+                      (bones[16], bones[20])])  # fmt: skip
+    order = list(range(17)) + [17] + list(range(18, 21)) + [21]
+    got_heads = np.concatenate([heads[0][:, :17], np.array(tails)[:, :1], heads[0][:, 17:],
+                                np.array(tails)[:, 1:]], axis=1)  # fmt: skip
+    rots = np.concatenate([heads[1][:, :17], heads[1][:, 16:17], heads[1][:, 17:],
+                           heads[1][:, 19:20]], axis=1)  # fmt: skip
+    assert order == list(range(22))
+    target.ldp.is_character = False
+    _check_follows((got_heads, rots), _reference(fresh, source, 75.0), "no toes")
 
 
 def test_regression_minus_y_facing_rig_with_the_fzj_names(fresh):

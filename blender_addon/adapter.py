@@ -75,6 +75,10 @@ class Rig:
     align: np.ndarray
     world: tuple
     hip_base: np.ndarray
+    #: Each keyed bone's rotation values at the first frame as the user's animation had them
+    #: (its mode's property), so the reaction's keys start on the same side (q, not −q; Euler
+    #: angles within π) and the blend-in does not take the long way round.
+    start_values: dict = None
 
 
 def _stored_map(obj) -> dict[str, str]:
@@ -224,7 +228,15 @@ def read_rig(obj, frame_time: float) -> tuple[Motion, Rig]:
     else:
         parent_pose = np.array(obj.pose.bones[hip.parent.name].matrix)
         base = parent_pose @ np.linalg.inv(np.array(hip.parent.matrix_local)) @ rest[0]
-    return motion, Rig(obj, map_name, bones, held, align, (r_w, scale, shift), base)
+    start = {}
+    for name in (*filter(None, bones), *chain):
+        bone = obj.pose.bones[name]
+        if bone.rotation_mode in _EULER:
+            start[name] = np.array(bone.rotation_euler)
+        elif bone.rotation_mode == "QUATERNION":
+            start[name] = np.array(bone.rotation_quaternion)
+    rig = Rig(obj, map_name, bones, held, align, (r_w, scale, shift), base, start)
+    return motion, rig
 
 
 def read_pose(obj, frame_time: float) -> Motion:
@@ -356,10 +368,11 @@ def _key(curves, data_path: str, index: int, group: str, frames, values) -> None
     fcurve.update()
 
 
-def _rotation_channels(obj, basis: dict) -> dict[str, tuple[str, np.ndarray]]:
+def _rotation_channels(obj, basis: dict, start: dict) -> dict[str, tuple[str, np.ndarray]]:
     """Per bone (property, values ``(T, n)``) of its basis rotations ``(T, 3, 3)`` in the
     bone's rotation mode, converted in one batch per mode (axis-angle bones are switched to
-    quaternions; ``clear_bake`` restores the mode)."""
+    quaternions; ``clear_bake`` restores the mode), starting on the side of ``start`` (bone
+    → the user's values at the first frame)."""
     by_mode: dict[str, list[str]] = {}
     for name in basis:
         bone = obj.pose.bones[name]
@@ -373,7 +386,14 @@ def _rotation_channels(obj, basis: dict) -> dict[str, tuple[str, np.ndarray]]:
             values, prop = retarget.quaternions(rot), "rotation_quaternion"
         else:
             values, prop = retarget.matrix_to_euler(rot, mode), "rotation_euler"
-        out.update({n: (prop, values[:, k]) for k, n in enumerate(names)})
+        for k, name in enumerate(names):
+            track, first = values[:, k], start.get(name)
+            if first is not None and len(first) == track.shape[1]:
+                if prop == "rotation_quaternion" and track[0] @ first < 0:
+                    track = -track
+                elif prop == "rotation_euler":
+                    track = track + 2 * np.pi * np.round((first - track[0]) / (2 * np.pi))
+            out[name] = (prop, track)
     return out
 
 
@@ -401,7 +421,7 @@ def write_bake(
     action = action_api.new_action(obj, f"{obj.name}.LDP")
     slot = action_api.slot_identifier(obj)
     curves = action_api.CurveSet(obj, action)
-    for name, (prop, values) in _rotation_channels(obj, basis).items():
+    for name, (prop, values) in _rotation_channels(obj, basis, rig.start_values or {}).items():
         path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(values.shape[1]):
             _key(curves, path, i, name, frames, values[:, i])

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from . import rigs
+from .helpers import _fcurves as _curves
 from .helpers import data_rows
 
 START, END = 20, 60  # the push frame (the bake's first frame) and the last frame
@@ -157,11 +158,21 @@ def test_bake_onto_a_rig_of_another_convention(fresh, preset):
     _check_follows(got, _reference(fresh, source, weight), preset)
 
 
-def test_the_reaction_blends_in_from_the_rigs_animation(fresh):
+@pytest.mark.parametrize("preset", ["mixamo", "smpl"])
+def test_the_reaction_blends_in_from_the_rigs_animation(fresh, preset):
     _scene(blend_in=0)
-    bones = rigs.preset_bones("mixamo")
-    target = rigs.build("Hero", rigs.mixamo(), rigs.body_joints(1.75))
+    bones = rigs.preset_bones(preset)
+    target = rigs.build("Hero", rigs.CONVENTIONS[preset](), rigs.body_joints(1.75))
     rigs.idle(target, bones, [])
+    # The arm's keys as −q, or its Euler angles one turn further (the same rotations): the
+    # blend must not go the long way round.
+    prop = "rotation_quaternion" if preset == "mixamo" else "rotation_euler"
+    path = f'pose.bones["{bones[7]}"].{prop}'
+    for curve in _curves(target.animation_data.action):
+        if curve.data_path == path and (preset == "mixamo" or curve.array_index == 0):
+            for point in curve.keyframe_points:
+                for handle in (point.co, point.handle_left, point.handle_right):
+                    handle[1] = -handle[1] if preset == "mixamo" else handle[1] + 2 * np.pi
     target.ldp.is_character, target.ldp.mass_kg = True, 75.0
     _push(target)
     user = _state(target, bones, FRAMES)[0]

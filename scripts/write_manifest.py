@@ -23,7 +23,14 @@ import sys
 from pathlib import Path
 
 from ldp_core.errors import LDPError, ModelError
-from ldp_core.runtime.model_set import MANIFEST, SCENARIOS, read_model_set, write_manifest
+from ldp_core.runtime.ipm_forces import SELF_FORCE, ipm_file
+from ldp_core.runtime.model_set import (
+    MANIFEST,
+    OPTIONAL_SCENARIOS,
+    SCENARIOS,
+    read_model_set,
+    write_manifest,
+)
 
 DEFAULT_PREFIXES = {scenario: f"ipm_{scenario}" for scenario in SCENARIOS}
 
@@ -41,7 +48,11 @@ def previous_settings(model_dir: Path) -> dict:
     except (OSError, ValueError) as exc:
         raise ModelError(f"cannot read the existing {path}: {exc}") from None
     ipm = old.get("ipm") if isinstance(old, dict) else None
-    for scenario in SCENARIOS:
+    for scenario in OPTIONAL_SCENARIOS:  # e.g. the artist stage, where its file is there
+        if (model_dir / f"{ipm_file(f'ipm_{scenario}', SELF_FORCE)}.onnx").is_file():
+            settings[scenario] = {"prefix": f"ipm_{scenario}", "friction_mu": None,
+                                  "physics": None}  # fmt: skip
+    for scenario in settings:
         entry = ipm.get(scenario) if isinstance(ipm, dict) else None
         if isinstance(entry, dict):
             for key in settings[scenario]:

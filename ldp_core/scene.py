@@ -53,23 +53,23 @@ class Limits:
     #: Physics (derived): body mass kg; the speed the pushes on one person would give their
     #: body alone, Σ impulse / mass (m/s); their summed impulse (N·s); the sum of their
     #: forces acting at once (N); hips at frame 0 (m); floor friction μ (N·s/m).
-    min_mass_kg: float = 20.0
-    max_mass_kg: float = 300.0
-    max_delta_v_m_s: float = 3.0
-    max_impulse_ns: float = 200.0
-    max_force_n: float = 5000.0
+    min_mass_kg: float = 35.0
+    max_mass_kg: float = 120.0
+    max_delta_v_m_s: float = 2.5
+    max_impulse_ns: float = 150.0
+    max_force_n: float = 9000.0
     min_hip_distance_m: float = 0.3
     #: The body's stature: its head joint (joint_5) above its lowest joint (m).
-    min_height_m: float = 1.4
-    max_height_m: float = 1.8
-    min_friction: float = 1.0
-    max_friction: float = 500.0
+    min_height_m: float = 1.385
+    max_height_m: float = 1.782
+    min_friction: float = 10.0
+    max_friction: float = 150.0
     #: Dataset-protocol scenes (``generalized`` rows: recorded trials, other physics): hips
     #: at frame 0 (m; the recordings stand down to 0.25 m apart), and the torques of a row
     #: (N·m: the strongest force at the highest push point). Rows count towards neither
     #: ``max_delta_v_m_s`` nor the spacing above, only towards the force of a row.
     min_hip_distance_dataset_m: float = 0.15
-    max_torque_nm: float = 5000.0 * 2.2
+    max_torque_nm: float = 9000.0 * 2.2
     #: Bounds of the file (chosen): |x|, |y| of a hip (m; float64 keeps 1e-12 m there);
     #: the lowest joint of a pose within this of the floor z = 0 (m); people, pushes;
     #: scene file and BVH sizes (bytes); JSON nesting.
@@ -475,6 +475,25 @@ def _presets_cached(path: str, mtime_ns: int, size: int) -> dict:
     return data
 
 
+def _check_push_heights(people: tuple[Person, ...], pushes: tuple[Push, ...]) -> None:
+    """A push acts on the body: at most at the pushed person's head joint (joint_5) height
+    above the floor (a higher point would be a lever arm beyond the body)."""
+    head = {}
+    for k, push in enumerate(pushes):
+        if push.height_m is None:
+            continue
+        if push.person not in head:
+            person = next(p for p in people if p.name == push.person)
+            head[push.person] = float(motion_positions(person.pose)[0, 5, 2])
+        if push.height_m > head[push.person]:
+            raise _fail(
+                f"pushes[{k}].height_m",
+                f"is above {push.person!r}'s head joint ({head[push.person]:.2f} m); a push "
+                "acts on the body",
+                push.height_m,
+            )
+
+
 def check_push_limits(scene: Scene, presets: dict | None = None, limits: Limits | None = None):
     """Refuse a scene whose pushes ask more than ``limits`` (default ``LIMITS``) allow, with
     the presets of the model that will predict it: ``{"impulse_Ns": {label: N·s}}`` (the
@@ -690,6 +709,7 @@ def load_scene(
     if len(pushes_data) > limits.max_pushes:
         raise _fail("pushes", f"{len(pushes_data)} pushes; at most {limits.max_pushes}")
     pushes = tuple(_load_push(p, i, by_name, frames, limits) for i, p in enumerate(pushes_data))
+    _check_push_heights(people, pushes)
     _check_push_totals(people, pushes, int(fps), limits)
     protocol = any(p.generalized is not None for p in pushes)
     _check_overlap(

@@ -6,29 +6,34 @@ Sweeps one quantity at a time on small scenes (120 frames at 60 fps) and predict
 the model (``Predictor.predict``: the IPM rollout of ``Predictor.simulate`` plus the body,
 because the joints come from the restored body). A scene is *bounded* when every joint is
 finite, none is more than ``FLOOR_TOLERANCE_M`` under the floor and no hip is faster than
-``MAX_HIP_SPEED_M_S``. Each sweep walks a grid from the safe end, predicts every variant
-scene at each value and stops at the first value where any variant is unbounded; the limit
-is the last bounded value. In this order, each sweep at the limits found before it:
+``MAX_HIP_SPEED_M_S`` (in a scene without pushes: ``STILL_HIP_SPEED_M_S``). Each sweep walks
+a grid from the safe end, predicts every variant scene at each value and stops at the first
+value where any variant is unbounded; the limit is the last bounded value. In this order,
+each sweep at the limits found before it:
 
 1. ``max_delta_v_m_s``, Σ impulse / mass of the pushes on one person (the speed they alone
    would give the body): the light and middle required masses, alone and at the back of a
-   line of five 0.45 m apart, one push of 1 and 10 frames at 1.3 m and at 2.2 m;
+   line of five 0.33 m apart (the closest in the recordings), one push of 1 and 10 frames
+   at 1.3 m and at 1.55 m;
 2. ``max_impulse_ns``, Σ impulse on one person: the same at the heaviest required mass;
-3. ``max_force_n``, the force acting at once: one-frame pushes at 1.3 m and 2.2 m on the
+3. ``max_force_n``, the force acting at once: one-frame pushes at 1.3 m and 1.55 m on the
    heaviest required mass;
-4. ``min_mass_kg`` / ``max_mass_kg``: the line of five, the back one pushed at the limits
-   (1 and 10 frames, at 1.3 m and 2.2 m), outwards from the required masses;
+4. ``min_mass_kg`` / ``max_mass_kg``: one person alone and the line of five, the back one
+   pushed at the limits (1 and 10 frames, at 1.3 m and 1.55 m), outwards from the required
+   masses;
 5. ``min_height_m`` / ``max_height_m``: the default body scaled (head joint height), one
    person standing still and pushed at the limits, outwards from the shipped 1.58 m; the
    limit is reported as the body's head joint above its lowest joint;
 6. ``min_hip_distance_m``: that line at the lightest and heaviest mass, closer and closer;
-7. ``min_friction`` / ``max_friction``: one person, lightest and heaviest, pushed at the
-   limits for 10 frames.
+7. ``min_friction`` / ``max_friction``: the lightest and the heaviest alone and in the
+   closest line, pushed at the limits for 10 frames at 1.3 m, outwards from the model's
+   learned μ ≈ 100 N·s/m.
 
 Then every combination of the extremes (lightest / heaviest, the closest line, the model's
-/ the lowest / the highest friction, a push at 0.3 m / 2.2 m, as one frame / 60 frames at
+/ the lowest / the highest friction, a push at 0.3 m / 1.55 m, as one frame / 60 frames at
 the impulse limits) is predicted; the script exits 1 if any is unbounded. It prints the
-values to put into ``Limits`` in ``ldp_core/scene.py``.
+values to put into ``Limits`` in ``ldp_core/scene.py``. ``--resume limits.json --from-step
+7`` takes steps 1-6 from an earlier run's ``--json``.
 """
 
 from __future__ import annotations
@@ -36,8 +41,10 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -47,13 +54,19 @@ from ldp_core.scene import Limits, default_pose, load_scene
 
 FLOOR_TOLERANCE_M = 0.01
 MAX_HIP_SPEED_M_S = 10.0
+#: In a scene without pushes nobody may move faster than this (m/s; the rest speed).
+STILL_HIP_SPEED_M_S = 0.05
 FPS = 60
 FRAMES = 120
 #: Masses the limits must allow (kg): a light adult, the middle, a heavy adult (the FZJ
 #: recordings: 63-120 kg). The push limits are derived on them; the mass sweeps go outwards.
-LIGHT, MIDDLE, HEAVY = 40.0, 75.0, 150.0
-#: Push heights of the sweeps (m): the default upper back and the highest allowed.
-HEIGHTS = (1.3, 2.2)
+LIGHT, MIDDLE, HEAVY = 40.0, 75.0, 120.0
+#: The closest spacing the limits must allow (m): people in the FZJ recordings stand down to
+#: 0.33 m apart (``examples/line5.json``).
+CLOSE = 0.33
+#: Push heights of the sweeps (m): the default upper back and the shipped body's head (a
+#: push may act at most at the pushed person's head joint height, ``load_scene``).
+HEIGHTS = (1.3, 1.55)
 
 
 def scene(people, pushes, friction=None) -> dict:
@@ -92,6 +105,8 @@ def check(predictor: Predictor, data: dict) -> tuple[bool, str]:
         fastest = max(fastest, float(np.linalg.norm(np.diff(pos[:, 0], axis=0), axis=-1).max()))
     fastest *= FPS
     ok = low >= -FLOOR_TOLERANCE_M and fastest <= MAX_HIP_SPEED_M_S
+    if not data["pushes"]:  # nobody pushed: everybody stands still
+        ok = ok and fastest <= STILL_HIP_SPEED_M_S
     return ok, f"lowest joint {low:+.3f} m, hip speed {fastest:.2f} m/s"
 
 
@@ -112,11 +127,13 @@ def sweep(label: str, grid, variants, predictor) -> float:
     return float(last)
 
 
-def stature(height_m: float) -> float:
+def stature(height_m: float, outwards: int) -> float:
     """Head joint above the lowest joint (m) of the default body scaled to ``height_m``: the
-    measure ``load_scene`` bounds, for every pose."""
+    measure ``load_scene`` bounds, for every pose; to the mm, rounded outwards (-1: down,
+    +1: up) so that the swept body itself is inside the limit."""
     pos = motion_positions(default_pose(height_m))[0]
-    return round(float(pos[5, 2] - pos[:, 2].min()), 3)
+    mm = float(pos[5, 2] - pos[:, 2].min()) * 1000
+    return (math.floor(mm) if outwards < 0 else math.ceil(mm)) / 1000
 
 
 def pushed_line(n, spacing, mass, frames, height, dv, impulse=np.inf, force=np.inf, mu=None):
@@ -130,94 +147,178 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default=None, help="model folder (default: models/)")
     parser.add_argument("--json", help="also write the limits and the corner checks here")
+    parser.add_argument("--resume", help="the --json of an earlier run: take its limits for")
+    parser.add_argument("--from-step", type=int, default=1, help="the steps before this one")
     args = parser.parse_args(argv)
+    known = json.loads(Path(args.resume).read_text())["limits"] if args.resume else {}
+    if args.from_step > 1 and not known:
+        parser.error("--from-step needs --resume")
     predictor = Predictor(args.models)
+    limits = dict(known)
+
+    def step(number: int, title: str, keys: tuple, derive) -> tuple:
+        """Run one step (or take its limits from --resume); returns its limits."""
+        if number < args.from_step:
+            print(f"{number}. {title}: from {args.resume}", flush=True)
+            return tuple(limits[k] for k in keys)
+        print(f"{number}. {title}", flush=True)
+        values = derive()
+        values = values if isinstance(values, tuple) else (values,)
+        limits.update(zip(keys, values, strict=True))
+        return values
 
     def run(label, grid, variants):
         return sweep(label, grid, variants, predictor)
 
-    print(f"1. delta_v (m/s): {LIGHT:g} and {MIDDLE:g} kg, alone and at the back of a line")
-    grid = [0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4, 5, 6, 8]
-    dv = run("delta_v", grid, lambda v: [pushed_line(n, 0.45, m, f, h, v)
-             for n in (1, 5) for m in (LIGHT, MIDDLE) for f in (1, 10)
-             for h in HEIGHTS])  # fmt: skip
-
-    print(f"2. impulse (N·s): {HEAVY:g} kg, alone and at the back of a line")
-    grid = [j for j in (50, 100, 125, 150, 175, 200, 250, 300, 400) if j < dv * HEAVY]
-    impulse = run("impulse", grid + [dv * HEAVY], lambda j: [
-        pushed_line(n, 0.45, HEAVY, f, h, dv, j)
-        for n in (1, 5) for f in (1, 10) for h in HEIGHTS])  # fmt: skip
-
-    print(f"3. force (N): one frame, {HEAVY:g} kg, at 1.3 and 2.2 m")
-    cap = impulse * FPS
-    grid = [f for f in (1000, 2000, 3000, 4000, 5000, 7000, 10000, 15000) if f < cap] + [cap]
-    force = run(
-        "force",
-        grid,
-        lambda f: [pushed_line(1, 0.5, HEAVY, 1, h, dv, impulse, f) for h in (1.3, 2.2)],
+    (dv,) = step(
+        1,
+        f"delta_v (m/s): {LIGHT:g} and {MIDDLE:g} kg, alone and at the back of a line",
+        ("max_delta_v_m_s",),
+        lambda: run(
+            "delta_v",
+            [0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4, 5, 6, 8],
+            lambda v: [
+                pushed_line(n, CLOSE, m, f, h, v)
+                for n in (1, 5)
+                for m in (LIGHT, MIDDLE)
+                for f in (1, 10)
+                for h in HEIGHTS
+            ],
+        ),
     )
 
-    print("4. mass (kg): a line of 5, 0.45 m apart, the back one pushed at the limits")
+    def derive_impulse():
+        grid = [j for j in (50, 100, 125, 150, 175, 200, 250, 300, 400) if j < dv * HEAVY]
+        return run(
+            "impulse",
+            grid + [dv * HEAVY],
+            lambda j: [
+                pushed_line(n, CLOSE, HEAVY, f, h, dv, j)
+                for n in (1, 5)
+                for f in (1, 10)
+                for h in HEIGHTS
+            ],
+        )
+
+    (impulse,) = step(
+        2,
+        f"impulse (N·s): {HEAVY:g} kg, alone and at the back of a line",
+        ("max_impulse_ns",),
+        derive_impulse,
+    )
+
+    def derive_force():
+        cap = impulse * FPS
+        grid = [f for f in (1000, 2000, 3000, 4000, 5000, 7000, 10000, 15000) if f < cap]
+        return run(
+            "force",
+            grid + [cap],
+            lambda f: [pushed_line(1, 0.5, HEAVY, 1, h, dv, impulse, f) for h in HEIGHTS],
+        )
+
+    (force,) = step(
+        3,
+        f"force (N): one frame, {HEAVY:g} kg, at {HEIGHTS[0]} and {HEIGHTS[1]} m",
+        ("max_force_n",),
+        derive_force,
+    )
 
     def by_mass(m):
-        return [pushed_line(5, 0.45, m, f, h, dv, impulse, force)
-                for f in (1, 10) for h in (1.3, 2.2)]  # fmt: skip
+        return [pushed_line(n, CLOSE, m, f, h, dv, impulse, force)
+                for n in (1, 5) for f in (1, 10) for h in HEIGHTS]  # fmt: skip
 
-    grid = [LIGHT] + [m for m in (35, 30, 25, 20, 15, 10, 7, 5, 3, 2, 1) if m < LIGHT]
-    min_mass = run("mass", grid, by_mass)
-    grid = [HEAVY] + [m for m in (175, 200, 250, 300, 400, 500) if m > HEAVY]
-    max_mass = run("mass", grid, by_mass)
+    def derive_mass():
+        low = run(
+            "mass", [LIGHT] + [m for m in (35, 30, 25, 20, 15, 10, 5, 2, 1) if m < LIGHT], by_mass
+        )
+        high = run(
+            "mass", [HEAVY] + [m for m in (175, 200, 250, 300, 400, 500) if m > HEAVY], by_mass
+        )
+        return low, high
 
-    print("5. body height (m, head joint above the floor): one person, still and pushed")
+    min_mass, max_mass = step(
+        4,
+        f"mass (kg): a line of 5, {CLOSE} m apart, the back one pushed at the limits",
+        ("min_mass_kg", "max_mass_kg"),
+        derive_mass,
+    )
 
     def by_height(h):
         body = {"default": True, "height_m": h}
         still = scene([{"name": "p0", "mass_kg": MIDDLE, "pose": body}], [])
-        pushed = pushed_line(1, 0.5, MIDDLE, 10, 1.3, dv, impulse, force)
+        pushed = pushed_line(1, 0.5, MIDDLE, 10, min(1.3, 0.8 * h), dv, impulse, force)
         pushed["people"][0]["pose"] = body
         return [still, pushed]
 
-    min_height = run("height", [1.58, 1.5, 1.4, 1.3, 1.2, 1.1, 1.0], by_height)
-    max_height = run("height", [1.58, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3], by_height)
+    def derive_height():
+        low = run("height", [1.58, 1.5, 1.4, 1.3, 1.2, 1.1, 1.0], by_height)
+        high = run("height", [1.58, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3], by_height)
+        return stature(low, -1), stature(high, +1)
 
-    print("6. spacing (m): the line of 5 at the lightest and the heaviest mass")
-    grid = [0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2, 0.15]
-    spacing = run("spacing", grid, lambda d: [pushed_line(5, d, m, f, 1.3, dv, impulse, force)
-                  for m in (min_mass, max_mass) for f in (1, 10)])  # fmt: skip
+    step(
+        5,
+        "body height (m, head joint above the floor): one person, still and pushed",
+        ("min_height_m", "max_height_m"),
+        derive_height,
+    )
 
-    print("7. friction (N·s/m): one person, the lightest and the heaviest, pushed at the limits")
+    (spacing,) = step(
+        6,
+        "spacing (m): the line of 5 at the lightest and the heaviest mass",
+        ("min_hip_distance_m",),
+        lambda: run(
+            "spacing",
+            [CLOSE, 0.3, 0.27, 0.25, 0.22, 0.2, 0.17, 0.15],
+            lambda d: [
+                pushed_line(5, d, m, f, 1.3, dv, impulse, force)
+                for m in (min_mass, max_mass)
+                for f in (1, 10)
+            ],
+        ),
+    )
 
     def by_friction(mu):
-        return [pushed_line(1, 0.5, m, 10, 1.3, dv, impulse, force, mu)
-                for m in (min_mass, max_mass)]  # fmt: skip
+        return [pushed_line(n, spacing, m, 10, 1.3, dv, impulse, force, mu)
+                for n in (1, 5) for m in (min_mass, max_mass)]  # fmt: skip
 
-    max_friction = run("friction", [100, 150, 200, 300, 500, 700, 1000, 2000, 5000], by_friction)
-    min_friction = run("friction", [10, 3, 1, 0.3, 0.1, 0.03, 0.01], by_friction)
+    def derive_friction():
+        learned = float(predictor.core.forces["group"].friction_coefficient())
+        grid = [learned] + [mu for mu in (50, 30, 10, 3, 1, 0.3, 0.1, 0.03, 0.01) if mu < learned]
+        low = run("friction", grid, by_friction)
+        grid = [learned] + [mu for mu in (150, 200, 300, 500, 700, 1000, 2000) if mu > learned]
+        high = run("friction", grid, by_friction)
+        return low, high
 
-    limits = {
-        "min_mass_kg": min_mass,
-        "max_mass_kg": max_mass,
-        "max_delta_v_m_s": dv,
-        "max_impulse_ns": impulse,
-        "max_force_n": force,
-        "min_height_m": stature(min_height),
-        "max_height_m": stature(max_height),
-        "min_hip_distance_m": spacing,
-        "min_friction": min_friction,
-        "max_friction": max_friction,
-    }
+    min_friction, max_friction = step(
+        7,
+        "friction (N·s/m): the closest line, lightest and heaviest, pushed at the limits",
+        ("min_friction", "max_friction"),
+        derive_friction,
+    )
+
     print("8. corners: every combination of the extremes, a line of 5 at the closest spacing")
     corners, failed = [], 0
     for mass, mu, height, frames in itertools.product(
-        (min_mass, max_mass), (None, min_friction, max_friction), (0.3, 2.2), (1, 60)
+        (min_mass, max_mass), (None, min_friction, max_friction), (0.3, HEIGHTS[1]), (1, 60)
     ):
         data = pushed_line(5, spacing, mass, frames, height, dv, impulse, force, mu)
         ok, info = check(predictor, data)
         failed += not ok
-        corners.append({"mass_kg": mass, "friction": mu, "height_m": height,
-                        "frames": frames, "ok": ok, "info": info})  # fmt: skip
-        print(f"  mass {mass:g} friction {mu} height {height} {frames} frames: "
-              f"{'ok' if ok else 'UNBOUNDED'} ({info})", flush=True)  # fmt: skip
+        corners.append(
+            {
+                "mass_kg": mass,
+                "friction": mu,
+                "height_m": height,
+                "frames": frames,
+                "ok": ok,
+                "info": info,
+            }
+        )
+        print(
+            f"  mass {mass:g} friction {mu} height {height} {frames} frames: "
+            f"{'ok' if ok else 'UNBOUNDED'} ({info})",
+            flush=True,
+        )
     print("\n# Limits (ldp_core/scene.py, Limits):")
     for key, value in limits.items():
         print(f"{key}: float = {value:g}")

@@ -172,10 +172,12 @@ def _mutate(data: dict, rng: np.random.Generator, bvh: dict[str, str]) -> str:
     if pick == 17:
         rows = [[float(v) for v in rng.normal(0, float(rng.choice([100, 3000, 1e6])), 4)]
                 for _ in range(int(rng.integers(1, 30)))]  # fmt: skip
-        data["pushes"] = [{"person": people[0]["name"], "start_frame": 0, "generalized": rows}]
+        data["pushes"] = [
+            {"person": people[0].get("name", "p0"), "start_frame": 0, "generalized": rows}
+        ]
         return "generalized rows"
     if pick == 18:
-        del person[str(rng.choice(["name", "mass_kg", "pose"]))]
+        person.pop(str(rng.choice(["name", "mass_kg", "pose"])), None)
         return "missing key"
     if pick == 19:
         person[str(rng.choice(["heading", "mass", "x"]))] = 1

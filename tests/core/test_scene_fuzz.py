@@ -1,6 +1,6 @@
 """Random scenes (1–30 people, masses 40–150 kg, formations, headings, pushes, timings, frame
-rates): the output is finite, bone lengths are the people's own, nobody passes through
-anybody, and the same scene gives the same bits."""
+rates), within the scene limits (``scene.LIMITS``): the output is finite, bone lengths are
+the people's own, nobody passes through anybody, and the same scene gives the same bits."""
 
 import math
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ldp_core.predict import Predictor
-from ldp_core.scene import SUPPORTED_FPS, load_scene
+from ldp_core.scene import LIMITS, SUPPORTED_FPS, load_scene, read_presets
 from ldp_core.skeleton import BONES
 
 
@@ -22,11 +22,12 @@ def random_scene(rng: np.random.Generator) -> dict:
     fps = int(rng.choice(SUPPORTED_FPS))
     frames = int(rng.integers(20, 2 * fps))
     spots = []
+    gap = max(0.35, LIMITS.min_hip_distance_m)
     while len(spots) < n:  # people at least 0.35 m apart in a random cluster
-        p = rng.uniform(-0.3, 0.3, size=2) * math.sqrt(n) * 1.6
-        if all(np.hypot(*(p - q)) >= 0.35 for q in spots):
+        p = rng.uniform(-0.3, 0.3, size=2) * math.sqrt(n) * 1.6 * gap / 0.35
+        if all(np.hypot(*(p - q)) >= gap for q in spots):
             spots.append(p)
-    people = [{"name": f"p{i}", "mass_kg": float(rng.uniform(40, 150)),
+    people = [{"name": f"p{i}", "mass_kg": float(rng.uniform(40, min(150, LIMITS.max_mass_kg))),
                "pose": {"default": True, "height_m": float(rng.uniform(1.4, 1.8))},
                "position_m": [float(x), float(y)], "heading_deg": float(rng.uniform(-180, 180))}
               for i, (x, y) in enumerate(spots)]  # fmt: skip
@@ -43,7 +44,29 @@ def random_scene(rng: np.random.Generator) -> dict:
         else:
             push["force_N"] = [float(v) for v in rng.normal(0, 250, size=3)]
         pushes.append(push)
-    return {"version": 1, "fps": fps, "frames": frames, "people": people, "pushes": pushes}
+    return {"version": 1, "fps": fps, "frames": frames, "people": people,
+            "pushes": _within_limits(people, pushes, fps)}  # fmt: skip
+
+
+def _within_limits(people, pushes, fps) -> list:
+    """The pushes, each at most at its person's head height, without those that would take
+    a person's summed impulse past the limits (``load_scene`` refuses those scenes)."""
+    strong = read_presets()["impulse_Ns"]
+    budget = {p["name"]: 0.95 * min(LIMITS.max_delta_v_m_s * p["mass_kg"], LIMITS.max_impulse_ns)
+              for p in people}  # fmt: skip
+    head = {p["name"]: p["pose"]["height_m"] for p in people}
+    kept = []
+    for push in pushes:
+        push["height_m"] = min(push["height_m"], 0.95 * head[push["person"]])
+        seconds = push["duration_frames"] / fps
+        if "preset" in push:
+            impulse = strong[push["preset"]]
+        else:
+            impulse = float(np.linalg.norm(push["force_N"])) * seconds
+        if impulse <= budget[push["person"]]:
+            budget[push["person"]] -= impulse
+            kept.append(push)
+    return kept
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -4,6 +4,7 @@ crash, a hang or a refusal after the prediction (issue 16, "Bad input never cras
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import os
 import time
@@ -115,7 +116,7 @@ def test_people_too_close_for_the_physics():
 def test_stacked_presets_are_refused_by_their_summed_impulse():
     push = {"person": "a", "start_frame": 5, "duration_frames": 10, "preset": "strong"}
     impulse = read_presets()["impulse_Ns"]["strong"]
-    stack = int(LIMITS.max_delta_v_m_s * 80 / impulse) + 1
+    stack = int(min(LIMITS.max_delta_v_m_s * 80, LIMITS.max_impulse_ns) / impulse) + 1
     refused(scene(pushes=[push] * stack), "pushes[0]", "'a'", "m/s")
     load_scene(scene(pushes=[push] * (stack - 1)))
 
@@ -129,8 +130,10 @@ def test_one_long_strong_push_is_refused_by_its_impulse():
 def test_overlapping_pushes_are_refused_by_their_summed_force():
     half = 0.6 * LIMITS.max_force_n
     push = {"person": "b", "start_frame": 5, "duration_frames": 1, "force_N": [0, half, 0]}
-    refused(scene(pushes=[push, dict(push, start_frame=5)]), "pushes[0]", "at once")
-    load_scene(scene(pushes=[push, dict(push, start_frame=6)]))
+    no_impulse_limit = dataclasses.replace(LIMITS, max_impulse_ns=1e9, max_delta_v_m_s=1e9)
+    with pytest.raises(SceneError, match="pushes\\[0\\]: .* at once"):
+        load_scene(scene(pushes=[push, dict(push, start_frame=5)]), limits=no_impulse_limit)
+    load_scene(scene(pushes=[push, dict(push, start_frame=6)]), limits=no_impulse_limit)
 
 
 def test_a_single_push_above_the_force_limit():

@@ -138,6 +138,9 @@ class PhysicsConfig:
 
 
 INTERACTION_GATE_SPEED = 0.2  # m/s
+#: Size of the balance frame (``self_frame.balance_frame``, 0 at rest, → 1) at which the
+#: artist LSTM's state moves fully (``_balance_lstm``)
+WAKE_FRAME = 0.5
 
 
 def self_features(q, qd, mass):
@@ -376,7 +379,7 @@ def rollout_step(
         now = balance_features(q, qd, rod, params.mass, frame)
         rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame)
         streams = [now, rest, mirror(now, MIRROR_FEATURES), mirror(rest, MIRROR_FEATURES)]
-        out_nn, hidden = learned.self_force(xp.stack(streams, axis=0), hidden)
+        out_nn, hidden = _balance_lstm(learned, xp.stack(streams, axis=0), hidden, frame)
         out = 0.5 * (out_nn[0] - out_nn[1] + mirror(out_nn[2] - out_nn[3], MIRROR_OUTPUTS))
         f_nn, delta_nn = balance_force(out, frame, q, rod)
     elif use_lstm:
@@ -414,6 +417,25 @@ def rollout_step(
         )
     q_next, qd_next = step(q, qd, rod, params.mass, f_net, config.dt)
     return RolloutState(q_next, qd_next, rod, s, hidden), StepOutput(f_net, components)
+
+
+def _balance_lstm(learned, streams, hidden, frame):
+    """One step of the balance-frame LSTM on its four streams (4, B, N, 9) → outputs
+    (4, B, N, 6) and the next hidden state (rows in (4, B, N) order).
+
+    The hidden state moves by ``w = min(1, |frame| / WAKE_FRAME)`` of its step: a person
+    exactly at rest (balance frame exactly zero: never pushed, never touched) keeps the
+    initial state — their streams are identical, so the learned force is zero anyway — and
+    the LSTM wakes smoothly as they start to move (fully at a capture-point offset of about
+    1.2 cm, within a step or two of a push). So the reaction does not depend on how long
+    somebody stood before the push (training starts every trial at the push), and no hard
+    gate decides when the network starts."""
+    xp = namespace(streams, frame)
+    out, new = learned.self_force(streams, hidden)
+    norm = xp.sqrt(xp.sum(frame * frame, axis=-1))
+    wake = xp.clip(norm / WAKE_FRAME, None, 1.0).reshape(-1)
+    wake = xp.concat([wake] * 4, axis=0)[:, None]
+    return out, tuple(b + wake * (a - b) for a, b in zip(new, hidden, strict=True))
 
 
 def rollout(

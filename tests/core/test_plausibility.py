@@ -83,7 +83,8 @@ def test_training_split_poses_any_heading_and_mass(predictor, data_dir):
                                      heading_deg=heading, mass=float(trial.masses[0]),
                                      pose=pose)  # fmt: skip
         s = pl.motion_stats(predictor.predict(load_scene(scene)))
-        assert 0.2 < s["travel_m"] < 1.5
+        # recorded pushes of 0.15–0.2 s travel 1.63 m by the recordings' end, still at 1 m/s
+        assert 0.2 < s["travel_m"] < 3.0
         assert s["rest_s"] <= 4.0
         assert pl.angle_error(s["direction_deg"], heading + 20.0) < 30.0
 

@@ -58,12 +58,12 @@ class Limits:
     max_delta_v_m_s: float = 2.5
     max_impulse_ns: float = 150.0
     max_force_n: float = 9000.0
-    min_hip_distance_m: float = 0.3
+    min_hip_distance_m: float = 0.33
     #: The body's stature: its head joint (joint_5) above its lowest joint (m).
     min_height_m: float = 1.385
     max_height_m: float = 1.782
-    min_friction: float = 10.0
-    max_friction: float = 150.0
+    min_friction: float = 1.0
+    max_friction: float = 200.0
     #: Dataset-protocol scenes (``generalized`` rows: recorded trials, other physics): hips
     #: at frame 0 (m; the recordings stand down to 0.25 m apart), and the torques of a row
     #: (N·m: the strongest force at the highest push point). Rows count towards neither

@@ -61,9 +61,9 @@ class ArtistTrainConfig:
     preset_lr: float = 2e-2
     final_lr_fraction: float = 0.1
     iterations: int = 210  # single-person trials only (the horizon curriculum runs here)
-    #: then single and group batches in turn, full horizon; 0 in the shipped recipe (the
-    #: group phase is ~4x the cost per iteration on two cores and was not validated)
-    group_iterations: int = 0
+    #: phase 2: single and group batches in turn, full horizon, from phase 1's best
+    group_iterations: int = 60
+    group_lr_scale: float = 0.3
     extra_steps: int = 150  # 2.5 s past the longest recording
     horizons: tuple[int, ...] = (60, 140, 10_000)  # curriculum, capped by the batch length
     state_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
@@ -216,30 +216,38 @@ def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConf
     }
 
 
-def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=print,
-                 nets: ArtistNets | None = None, group_fit=(), group_val=()):  # fmt: skip
-    """Train ``ArtistNets`` on single-person ``fit`` trials and, where given, group trials
-    (every person of the line in one rollout with body contact; module docstring); keep the
-    best validation checkpoint (the sum of the single and group scores). Iterations
-    alternate between the single batch and the group batches. Returns (nets, history)."""
-    torch.manual_seed(cfg.seed)
-    nets = nets if nets is not None else ArtistNets(cfg.hidden)
+def _optimiser(nets: ArtistNets, cfg: ArtistTrainConfig, scale: float, iterations: int):
     net_params = [p for n, p in nets.named_parameters() if n != "log_preset"]
     opt = torch.optim.AdamW(
-        [{"params": net_params, "lr": cfg.lr}, {"params": [nets.log_preset], "lr": cfg.preset_lr}],
+        [{"params": net_params, "lr": cfg.lr * scale},
+         {"params": [nets.log_preset], "lr": cfg.preset_lr * scale}],
         weight_decay=0.0,
-    )
-    total = cfg.iterations + (cfg.group_iterations if group_fit else 0)
+    )  # fmt: skip
     decay = torch.optim.lr_scheduler.LinearLR(
-        opt, 1.0, cfg.final_lr_fraction, total_iters=max(total, 1)
+        opt, 1.0, cfg.final_lr_fraction, total_iters=max(iterations, 1)
     )
-    train_batches = [ArtistBatch(fit, cfg.extra_steps)]
+    return opt, decay
+
+
+def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=print,
+                 nets: ArtistNets | None = None, group_fit=(), group_val=()):  # fmt: skip
+    """Train ``ArtistNets`` (module docstring) in two phases, keeping the best validation
+    checkpoint (the sum of the single and, where given, group scores):
+
+    1. ``cfg.iterations`` on the single-person ``fit`` trials with the horizon curriculum;
+    2. from phase 1's best checkpoint, ``cfg.group_iterations`` alternating the single batch
+       and the group batches (every person of a line in one rollout, body contact between
+       them), at ``group_lr_scale`` of the learning rates, decaying again.
+
+    ``nets`` given with ``cfg.iterations = 0`` resumes at phase 2 (``nets`` = phase 1's
+    result). Returns (nets, history)."""
+    torch.manual_seed(cfg.seed)
+    nets = nets if nets is not None else ArtistNets(cfg.hidden)
+    single = ArtistBatch(fit, cfg.extra_steps)
     group_fit = sorted(group_fit, key=lambda t: t.num_frames)
     size = max(1, -(-len(group_fit) // 2))
-    train_batches += [
-        ArtistBatch(group_fit[i : i + size], cfg.extra_steps)
-        for i in range(0, len(group_fit), size)
-    ]
+    groups = [ArtistBatch(group_fit[i : i + size], cfg.extra_steps)
+              for i in range(0, len(group_fit), size)]  # fmt: skip
     val_batches = {"single": ArtistBatch(val, max(cfg.extra_steps, 60))}
     if group_val:
         val_batches["group"] = ArtistBatch(list(group_val), max(cfg.extra_steps, 60))
@@ -253,13 +261,22 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
     log(f"[artist] start: validation {_fmt(v)}")
     history: dict = {"val": [(0, v)], "loss": []}
     start = time.time()
+    phase2 = cfg.group_iterations if groups else 0
+    total = cfg.iterations + phase2
+    opt, decay = _optimiser(nets, cfg, 1.0, cfg.iterations)
     for it in range(1, total + 1):
-        k = min(len(cfg.horizons) - 1, (it - 1) * len(cfg.horizons) // max(cfg.iterations, 1))
+        if it == cfg.iterations + 1:
+            nets.load_state_dict(best[2])
+            opt, decay = _optimiser(nets, cfg, cfg.group_lr_scale, phase2)
+            log(f"[artist] phase 2 from iteration {best[1]}: single and group batches")
         if it <= cfg.iterations:
-            batch = train_batches[0]
+            k = min(len(cfg.horizons) - 1, (it - 1) * len(cfg.horizons) // cfg.iterations)
+            batch, horizon = single, cfg.horizons[k]
         else:
-            batch = train_batches[(it - cfg.iterations - 1) % len(train_batches)]
-        loss, hip = artist_loss(nets, batch, cfg.horizons[k], cfg)
+            batches = [single, *groups]
+            batch = batches[(it - cfg.iterations - 1) % len(batches)]
+            horizon = cfg.horizons[-1]
+        loss, hip = artist_loss(nets, batch, horizon, cfg)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(list(nets.parameters()), cfg.grad_clip)

@@ -285,6 +285,9 @@ def place_feet(
     legs = np.array([np.linalg.norm(body.offsets[k]) + np.linalg.norm(body.offsets[k + 1])
                      for k in (15, 19)])  # fmt: skip
     plan = plan_feet(pos[:, HIP], rod, first_pos, legs, weight if stand else np.ones(len(q)), cfg)
+    rot = body.rotations.copy()
+    if stand and _square_pelvis(rot, pos, plan, cfg.min_gap_m / 2.0):
+        pos, glob = _lower_body(body.offsets, body.root_positions, rot)
     # A leg may always stretch as far as it is in the first pose (a straight standing leg).
     stand_reach = np.linalg.norm(first_pos[[16, 20]] - first_pos[[14, 18]], axis=-1)
     reach = np.maximum(cfg.reach * legs, stand_reach)
@@ -293,12 +296,14 @@ def place_feet(
     root[:, 2] -= drop
     pos = pos.copy()
     pos[..., 2] -= drop[:, None]
-    rot = body.rotations.copy()
     turn = glob[:, HIP] @ glob[:1, HIP].swapaxes(-1, -2)  # the pelvis's turn since frame 0
     for foot, leg in enumerate(LEGS):
         hip_j, knee_j, ankle_j, toe_j = leg
         ankle_t = _heel_rise(plan.ankles[:, foot], plan.toes[:, foot], pos[:, hip_j],
                              reach[foot], cfg.max_heel_m)  # fmt: skip
+        if stand:  # while moving (the activity weight), a leg is never snapped straight
+            soft = _soft_reach(ankle_t, pos[:, hip_j], legs[foot])
+            ankle_t = ankle_t + weight[:, None] * (soft - ankle_t)
         toe_t = plan.toes[:, foot]
         off = np.maximum(
             np.abs(pos[:, ankle_j] - ankle_t).max(-1), np.abs(pos[:, toe_j] - toe_t).max(-1)
@@ -306,12 +311,78 @@ def place_feet(
         idx = np.flatnonzero(off > 1e-12)
         if idx.size == 0:
             continue
-        bend = (turn[idx] @ (first_pos[knee_j] - first_pos[hip_j])[:, None])[..., 0]
-        pole = pos[idx, hip_j] + bend
+        bend = (turn[idx] @ _knee_direction(first_pos, leg)[:, None])[..., 0]
+        pole = pos[idx, hip_j] + 0.5 * bend
         thigh = float(np.linalg.norm(body.offsets[knee_j]))
         shin = float(np.linalg.norm(body.offsets[ankle_j]))
         solve_leg(rot, pos, glob, leg, idx, ankle_t[idx], toe_t[idx], pole, thigh, shin, 1.0)
     return Motion(body.offsets, root, rot, frame_time=body.frame_time)
+
+
+#: Fraction of a leg's length from which its stretch saturates (``_soft_reach``).
+SOFT_REACH = 0.94
+
+
+def _soft_reach(ankle: np.ndarray, hip: np.ndarray, leg: float) -> np.ndarray:
+    """Ankle targets ``(T, 3)`` pulled towards the hip joint ``(T, 3)`` where the leg
+    (``leg`` m, thigh + shin) would be nearly straight: hip–ankle distances ``d`` beyond
+    ``s = SOFT_REACH · leg`` become ``s + (leg − s)·tanh((d − s) / (leg − s))``, so the
+    knee never snaps straight (near full stretch a knee moves centimetres for a millimetre
+    of the ankle)."""
+    start = SOFT_REACH * leg
+    width = leg - start
+    rel = ankle - hip
+    dist = np.linalg.norm(rel, axis=-1)
+    far = dist > start
+    if not np.any(far):
+        return ankle
+    out = ankle.copy()
+    soft = start + width * np.tanh((dist[far] - start) / width)
+    out[far] = hip[far] + rel[far] * (soft / dist[far])[:, None]
+    return out
+
+
+def _knee_direction(first_pos: np.ndarray, leg) -> np.ndarray:
+    """Unit direction ``(3,)`` a knee bends towards: its first pose's offset from the
+    hip → ankle line plus 3 cm of the pelvis's forward axis (a straight standing leg's
+    knee still bends forwards; the sum is never parallel to the leg, so the bending plane
+    turns smoothly however the leg swings)."""
+    hip_j, knee_j, ankle_j, _ = leg
+    axis = first_pos[ankle_j] - first_pos[hip_j]
+    axis = axis / max(float(np.linalg.norm(axis)), 1e-9)
+    knee = first_pos[knee_j] - first_pos[hip_j]
+    knee = knee - (knee @ axis) * axis
+    side = first_pos[18] - first_pos[14]
+    forward = np.array([side[1], -side[0], 0.0])
+    forward /= max(float(np.linalg.norm(forward)), 1e-9)
+    out = knee + 0.03 * forward
+    return out / max(float(np.linalg.norm(out)), 1e-9)
+
+
+def _square_pelvis(rot: np.ndarray, pos: np.ndarray, plan: FootPlan, margin: float) -> bool:
+    """Turn the root rotations ``rot`` ``(T, 22, 3, 3)`` (in place) about the vertical by
+    as little as keeps the planned feet in their lateral order seen from the pelvis (the
+    left foot's midpoint at least ``margin`` m left of the right one's along the hip
+    joints' 14 → 18 axis of ``pos`` ``(T, 22, 3)``): a restored pelvis that turns against
+    a long stride would cross the legs. A clamp of the yaw (continuous in the feet and
+    the pose); frames that need no turn are untouched. Returns whether any frame turned."""
+    mid = 0.5 * (plan.ankles + plan.toes)[..., :2]  # (T, 2, 2)
+    d = mid[:, 1] - mid[:, 0]
+    size = np.linalg.norm(d, axis=-1)
+    axis = pos[:, 18, :2] - pos[:, 14, :2]
+    lam = np.arctan2(axis[:, 1], axis[:, 0])
+    beta = np.arctan2(d[:, 1], d[:, 0])
+    half = np.arccos(np.clip(margin / np.maximum(size, 1e-9), 0.0, 1.0))
+    off = (lam - beta + np.pi) % (2.0 * np.pi) - np.pi
+    turn = np.clip(off, -half, half) - off
+    idx = np.flatnonzero(np.abs(turn) > 1e-9)
+    if idx.size == 0:
+        return False
+    c, s = np.cos(turn[idx]), np.sin(turn[idx])
+    rz = np.zeros((idx.size, 3, 3))
+    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
+    rot[idx, HIP] = rz @ rot[idx, HIP]
+    return True
 
 
 def _lower_body(offsets: np.ndarray, root: np.ndarray, rot: np.ndarray):

@@ -10,13 +10,17 @@ times, so that a slightly different push shifts a step a little instead of a who
 * **Trigger**: once the person has reacted (``reaction_s`` of full-speed motion, ∫ activity
   dt; someone whose whole motion adds up to less than ``2·reaction_s`` steps
   proportionally less, smoothly, down to nothing at ``reaction_s``), a step starts at the
-  first time (at least ``double_support_s`` after the last landing) when ξ leaves the base
-  of support, or when the hip is calm enough for how far a foot is from its *home* spot
-  (its offset from the hip in the first pose: under the hip at the person's own stance
-  width, at most ``max_stance_m``; up to ``ahead_m`` ahead along the travel counts as
-  home, so a long catch step is not taken back): slower than ``calm_speed + comfort_rate ·
-  (distance − home_m)``. One trigger function (the larger of the two), so no ordering of
-  two rules can flip.
+  first time (at least the double support after the last landing: ``double_support_s``
+  from rest down to ``run_support_s`` at ``fast_speed``) when ξ leaves the base of
+  support; or when a planted foot would be farther from its leg's hip joint than
+  ``strain`` × the leg's horizontal reach (hip dropped by ``max_drop_m``) by the time a
+  swing starting now and the double support after it are over (a fast body must step
+  before its stance leg is left behind); or when the hip is calm enough for how far a
+  foot is from its *home* spot (its offset from the hip in the first pose: under the hip
+  at the person's own stance width, at most ``max_stance_m``; up to ``ahead_m`` ahead
+  along the travel counts as home, so a long catch step is not taken back): slower than
+  ``calm_speed + comfort_rate · (distance − home_m)``. One trigger function (the largest
+  of the three), so no ordering of rules can flip.
 * **Stepping foot**: the first step is taken by the foot on the side ξ moves to when it
   moves sideways (more than ``side_angle_deg`` off the facing axis), else by the trailing
   foot (the one behind along ξ's direction: the unloaded one; the right one when the feet
@@ -27,15 +31,17 @@ times, so that a slightly different push shifts a step a little instead of a who
   own half stance width — and the home spot at the landing time; never across the other
   foot's lateral line (w.r.t. the facing, ``min_gap_m``), within reach of the hip at
   landing (allowing the hip to drop by ``max_drop_m``).
-* **Swing**: ``swing_s + swing_per_m · length`` clamped to ``[swing_s, max_swing_s]``;
-  the foot moves on a minimum-jerk profile and is lifted on a ``sin(π·phase)`` bell of up
-  to ``lift_m``; the other foot stays planted (no skating).
+* **Swing**: from ``max_swing_s`` (a step from rest) down to ``swing_s`` at a hip speed of
+  ``fast_speed`` (smoothstep of the mean hip speed during the swing): people's cadence
+  rises with their speed, so a strong push gives quick, long strides; the foot moves on a
+  minimum-jerk profile and is lifted on a ``sin(π·phase)`` bell of up to ``lift_m``; the
+  other foot stays planted (no skating).
 * **Strength**: the step goes the fraction ``max(b, smoothstep((home distance − home_m) /
-  home_ramp_m) · c)`` of the way, ``c = smoothstep(calm margin / calm_ramp)`` (how clearly
-  the settling condition holds just after the trigger), and its lift scales with its
-  length, so a step grows from nothing (no threshold whose flip changes the outcome);
-  steps shorter than ``min_step_m`` are not taken (the same foot is considered again a
-  moment later).
+  home_ramp_m) · c)`` of the way, ``c = smoothstep(margin / calm_ramp)`` of the settling
+  or the reach condition (whichever holds more clearly just after the trigger), and its
+  lift scales with its length, so a step grows from nothing (no threshold whose flip
+  changes the outcome); steps shorter than ``min_step_m`` are not taken (the other foot
+  is considered a moment later).
 
 Units: m, s; world +z up; feet indices 0 = right leg (joints 14–17), 1 = left (18–21).
 """
@@ -56,17 +62,19 @@ class StepConfig:
     """Settings of the step planner (see the module docstring); m, s, degrees."""
 
     support_radius: float = 0.10  # m: base of support around the feet's centres
-    reaction_s: float = 0.2  # s of full-speed motion before the first step
-    double_support_s: float = 0.08  # s with both feet planted between two steps
+    reaction_s: float = 0.15  # s of full-speed motion before the first step
+    double_support_s: float = 0.08  # s with both feet planted between two steps (at rest)
+    run_support_s: float = 0.02  # s of double support at ``fast_speed``
     side_angle_deg: float = 35.0  # ξ more than this off the facing axis: a side-step
     beyond_m: float = 0.05  # m: the foot lands this far beyond ξ
     min_gap_m: float = 0.10  # m: least lateral distance between the feet (no crossing)
     max_drop_m: float = 0.08  # m: how far the hip may drop to reach a long step
     max_heel_m: float = 0.06  # m: how far a planted heel may rise (pivoting on the toe)
     reach: float = 0.99  # fraction of thigh + shin a leg may stretch to
-    swing_s: float = 0.30  # s: swing time of the shortest steps
-    swing_per_m: float = 0.35  # s per m of step length
-    max_swing_s: float = 0.50  # s: longest swing
+    swing_s: float = 0.24  # s: swing time at a run (hip at ``fast_speed`` or faster)
+    max_swing_s: float = 0.45  # s: swing time of a step from rest
+    fast_speed: float = 1.6  # m/s: hip speed from which swings are shortest
+    strain: float = 0.85  # step before a planted foot gets farther than this x its reach
     lift_m: float = 0.08  # m: highest lift of the foot (long steps)
     ramp_m: float = 0.04  # m: ξ excess over which a step grows from nothing to full
     min_step_m: float = 0.005  # m: shorter steps are not taken
@@ -74,7 +82,7 @@ class StepConfig:
     comfort_rate: float = 1.0  # m/s per m: a foot far from home settles at higher speeds
     calm_ramp: float = 0.03  # m/s (m): how clearly calm before a settling step is full
     home_m: float = 0.04  # m: a foot nearer its home spot than this stays
-    ahead_m: float = 0.12  # m: a foot this far ahead of home (along the travel) is home
+    ahead_m: float = 0.08  # m: a foot this far ahead of home (along the travel) is home
     max_stance_m: float = 0.30  # m: widest stance a foot settles into (ankles apart)
     home_ramp_m: float = 0.08  # m: settling steps grow from nothing to full over this
     max_steps: int = 40  # per person and shot
@@ -204,6 +212,16 @@ def plan_feet(
     last: int | None = None
     window = int(cfg.max_swing_s * FPS) + 2
     calm_window = int(cfg.double_support_s * FPS) + 2
+    # Swing time from the hip speed (faster: shorter swings, as people's cadence rises),
+    # and where each leg's hip joint will be when a swing starting at frame k lands.
+    fast = smoothstep(speed / cfg.fast_speed)
+    swing_of = cfg.max_swing_s - (cfg.max_swing_s - cfg.swing_s) * fast
+    support_of = cfg.double_support_s - (cfg.double_support_s - cfg.run_support_s) * fast
+    lands = np.arange(frames) + (swing_of + support_of) * FPS
+    ahead_hip = np.stack([np.interp(lands, np.arange(frames), hip[:, i]) for i in range(3)], -1)
+    joint_xy = ahead_hip[None, :, :2] + hip_j[:, None, :2]  # (2, T, 2)
+    lift_h = ahead_hip[None, :, 2] + hip_j[:, None, 2] - cfg.max_drop_m - ankle0[:, None, 2]
+    room = np.sqrt(np.maximum((cfg.reach * legs[:, None]) ** 2 - lift_h**2, 0.0))  # (2, T)
     for _ in range(4 * cfg.max_steps):
         if len(steps) >= cfg.max_steps:
             break
@@ -213,7 +231,10 @@ def plan_feet(
         away = away.max(axis=0) - cfg.home_m
         # Calm enough to settle: the farther a foot is from home, the sooner (continuous).
         settle = np.minimum(cfg.calm_speed + cfg.comfort_rate * away - speed, away)
-        t0 = _first_crossing(np.maximum(excess, settle), t_free)
+        # Reach: a planted foot would be out of its leg's reach when a swing starting now
+        # lands (the swing foot has to lift first, or the stance foot would be dragged).
+        strain = (np.linalg.norm(joint_xy - feet[:, None], axis=-1) - cfg.strain * room).max(0)
+        t0 = _first_crossing(np.maximum(np.maximum(excess, settle), strain), t_free)
         if t0 is None or t0 >= frames - 1:
             break
         k = int(t0)
@@ -221,12 +242,14 @@ def plan_feet(
         # Settling only as clearly as its trigger holds (a grazing capture-point trigger
         # while the hip still moves does not borrow the later settling step).
         calm = float(smoothstep(settle[k : k + calm_window].max() / cfg.calm_ramp))
+        strained = float(smoothstep(strain[k : k + calm_window].max() / cfg.ramp_m))
         center = 0.5 * (centers[0] + centers[1])
         foot = _choose_foot(_at(xi, t0) - center, centers, left, last, cfg)
         other = 1 - foot
         start = feet[foot].copy()
-        target, swing, strength = start, cfg.swing_s, 0.0
-        for _ in range(3):  # swing time <-> length
+        target, strength = start, 0.0
+        swing = float(_at(swing_of, t0))
+        for _ in range(3):  # swing time <-> the hip speed during it
             t1 = t0 + swing * FPS
             x_land = _at(xi, t1)
             u = x_land - center
@@ -241,15 +264,17 @@ def plan_feet(
             goal = _reachable(goal, hip_land, ankle0[foot, 2], legs[foot], cfg)
             off_home = float(gap) - cfg.home_m
             homing = float(smoothstep(off_home / cfg.home_ramp_m))
-            strength = ready * max(balance, homing * calm)
+            strength = ready * max(balance, homing * max(calm, strained))
             target = start + strength * (goal - start)
-            length = float(np.linalg.norm(target - start))
-            swing = float(np.clip(cfg.swing_s + cfg.swing_per_m * length, cfg.swing_s,
-                                  cfg.max_swing_s))  # fmt: skip
+            mean_speed = float(np.linalg.norm(_at(xy, t1) - _at(xy, t0))) / swing
+            swing = cfg.max_swing_s - (cfg.max_swing_s - cfg.swing_s) * float(
+                smoothstep(mean_speed / cfg.fast_speed)
+            )
         t1 = t0 + swing * FPS
         length = float(np.linalg.norm(target - start))
-        if length < cfg.min_step_m:  # too small to take: look again a moment later
+        if length < cfg.min_step_m:  # too small to take: the other foot, a moment later
             t_free = t0 + cfg.double_support_s * FPS
+            last = foot
             continue
         last = foot
         lift = strength * min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))
@@ -257,7 +282,7 @@ def plan_feet(
         steps.append(Step(foot, t0 / FPS, t1 / FPS, start, target, lift, kind))
         _swing(ankles, toes, foot, t0, t1, start, target, lift, ankle0[foot], foot_vec[foot])
         feet[foot] = target
-        t_free = t1 + cfg.double_support_s * FPS
+        t_free = t1 + float(_at(support_of, t1)) * FPS
     return FootPlan(ankles, toes, steps)
 
 

@@ -423,7 +423,7 @@ def _balance_lstm(learned, streams, hidden, frame):
     """One step of the balance-frame LSTM on its four streams (4, B, N, 9) → outputs
     (4, B, N, 6) and the next hidden state (rows in (4, B, N) order).
 
-    The hidden state moves by ``w = min(1, |frame| / WAKE_FRAME)`` of its step: a person
+    The hidden state moves by ``w = min(1, (|frame| / WAKE_FRAME)²)`` of its step: a person
     exactly at rest (balance frame exactly zero: never pushed, never touched) keeps the
     initial state — their streams are identical, so the learned force is zero anyway — and
     the LSTM wakes smoothly as they start to move (fully at a capture-point offset of about
@@ -432,8 +432,8 @@ def _balance_lstm(learned, streams, hidden, frame):
     gate decides when the network starts."""
     xp = namespace(streams, frame)
     out, new = learned.self_force(streams, hidden)
-    norm = xp.sqrt(xp.sum(frame * frame, axis=-1))
-    wake = xp.clip(norm / WAKE_FRAME, None, 1.0).reshape(-1)
+    # squared: smooth, and a finite gradient at rest (a square root's is not)
+    wake = xp.clip(xp.sum(frame * frame, axis=-1) / WAKE_FRAME**2, None, 1.0).reshape(-1)
     wake = xp.concat([wake] * 4, axis=0)[:, None]
     return out, tuple(b + wake * (a - b) for a, b in zip(new, hidden, strict=True))
 

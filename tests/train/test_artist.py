@@ -62,6 +62,18 @@ def test_gradients_reach_the_network_and_are_finite():
     assert sum(float(g.abs().sum()) for g in grads) > 1e-6
 
 
+def test_gradients_are_finite_with_people_at_rest_in_contact_range():
+    """A line of three, only the back one pushed: the others stand exactly at rest until
+    touched (the wake weight and the contact must not give NaN gradients there)."""
+    nets = random_artist(2).double()
+    inp = artist_input("torch", steps=60, n=3)
+    inp = inp._replace(q0=inp.q0 * torch.tensor([0.5, 1, 1, 1], dtype=torch.float64))
+    out = rollout(inp, 60, TorchArtistForces(nets), ARTIST_PHYSICS)
+    out.q[..., -1, :2].sum().backward()
+    grads = [p.grad for p in nets.self_force.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+
+
 def test_onnx_rollout_matches_torch(tmp_path):
     nets = random_artist(1)
     export_artist(nets, tmp_path, {"data_hash": "test"})

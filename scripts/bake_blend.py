@@ -1,63 +1,28 @@
-"""Bake a scene file into a .blend, headless, through the same code as the Bake button.
+"""Bake a scene file into a .blend from a checkout: a thin wrapper of the extension's command.
 
-    blender -b --python-exit-code 1 -P scripts/bake_blend.py -- \\
-        --scene S.json --out OUT.blend [--blend IN.blend] [--frame-start F]
     python scripts/bake_blend.py --scene S.json --out OUT.blend ...   # with the bpy module
+    blender -b --python-exit-code 1 -P scripts/bake_blend.py -- --scene S.json --out OUT.blend
 
-The scene file is the one ``ldp predict`` takes (``docs/SCENES.md``); a person may also
-name an armature of ``--blend`` instead of a pose: ``{"name": "A", "mass_kg": 80,
-"armature": "Rig", "bone_map": "mixamo"}`` — any humanoid rig: its bone map is the one
-stored on it, else ``bone_map`` (a preset name or a JSON file, relative to the scene file),
-else detected from its bone names; ``mass_kg`` may be left out (then from its height). Its
-animated pose at the first push's frame is where the reaction starts (no position or
-heading then). Every other person becomes a new character (armature named after the
-person, bones ``joint_0 … joint_21``, mannequin mesh). Scene frame k is Blender frame
-``F + k`` (F = 1 by default); the scene's frame rate and range, pushes, friction and seed
-replace those of the .blend, and only the scene's people take part. The .blend is opened
-with its auto-run scripts off (``use_scripts=False``), so a file from elsewhere runs no
-code. The result is written to ``--out`` atomically (never over ``--blend``). Progress
-lines go to stdout; a failure prints one line ``bake_blend: error: …`` on stderr, writes
-nothing and exits with status 2.
-
-The add-on is the installed extension ``ldp_push`` when Blender has it, else the copy in
-this repository's ``blender_addon/`` (which needs ``ldp_core`` importable, as in ``.venv``).
+The bake itself is the extension's ``blender_addon/command.py``, the same code as
+``blender -b --command ldp_bake --scene S.json --out OUT.blend [--blend IN.blend]
+[--frame-start F] [--blend-in N]`` (the form for farms and pipelines: it needs only Blender
+with the extension installed). This script takes the same arguments; it is for a checkout
+and for the ``bpy`` module, which has no ``--command``. The add-on is the installed
+extension ``ldp_push`` when Blender has it, else the copy in this repository's
+``blender_addon/`` (which needs ``ldp_core`` importable, as in ``.venv``). Errors are one line
+``bake_blend: error: …`` on stderr, exit status 2.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
-import json
-import os
 import sys
-import time
 from pathlib import Path
 
 import bpy
 
 ROOT = Path(__file__).resolve().parents[1]
 ADDON_NAME = "ldp_push"
-_PERSON_ARMATURE_KEYS = {"name", "mass_kg", "armature", "bone_map"}
-
-
-class BakeBlendError(Exception):
-    """A problem with the command line or files; printed as one line."""
-
-
-def _arguments(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="bake_blend.py", description=__doc__.split("\n")[0])
-    parser.add_argument("--scene", required=True, help="Scene file (JSON, version 1).")
-    parser.add_argument("--out", required=True, help="The .blend file to write.")
-    parser.add_argument("--blend", help="A .blend to start from (not modified).")
-    parser.add_argument(
-        "--frame-start", type=int, default=1, help="Blender frame of scene frame 0 (default 1)."
-    )
-    parser.add_argument(
-        "--blend-in", type=int, default=None,
-        help="Frames over which reactions blend in from the rigs' own animation "
-        "(default: the .blend's LDP setting, 4 in a new file).",
-    )  # fmt: skip
-    return parser.parse_args(argv)
 
 
 def load_addon():
@@ -86,221 +51,25 @@ def load_addon():
     return module
 
 
-def _read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BakeBlendError(f"scene file not found: {path}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BakeBlendError(f"scene file {path} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict) or not isinstance(data.get("people"), list):
-        raise BakeBlendError(f"scene file {path}: expected an object with a 'people' list")
-    return data
-
-
-def _apply_bone_map(addon, obj, spec, field: str, base_dir: Path) -> None:
-    """Store the bone map ``spec`` (a preset name or a JSON file) on ``obj``."""
-    from ldp_core.errors import SceneError
-
-    bone_maps = addon.bone_maps
-    if not isinstance(spec, str) or not spec:
-        raise SceneError(f"scene: {field}: expected a preset name or a JSON file path")
-    table = bone_maps.presets()
-    if spec in table:
-        chosen = table[spec]
-    elif spec.endswith(".json"):
-        path = Path(spec) if Path(spec).is_absolute() else base_dir / spec
-        chosen = bone_maps.load(path)
-    else:
-        raise SceneError(f"scene: {field}: unknown preset {spec!r}; presets: "
-                         f"{', '.join(table)}, or a .json file")  # fmt: skip
-    bones, missing = bone_maps.resolve(chosen, [b.name for b in obj.data.bones])
-    if missing:
-        raise SceneError(f"scene: {field}: armature {obj.name!r} lacks the bones of "
-                         f"{len(missing)} joints of map {chosen.name!r}: "
-                         f"{', '.join(missing)}")  # fmt: skip
-    addon.adapter.store_map(obj, chosen.name, bones)
-
-
-def _resolve_armatures(addon, data: dict, frame_start: int, base_dir: Path) -> dict:
-    """Replace ``"armature"`` people by a stand-in pose (a Motion, read at ``frame_start``;
-    the bake reads the pose again at its first frame) for validating the scene; returns
-    person name → armature object."""
-    from ldp_core.errors import SceneError
-
-    scene = bpy.context.scene
-    fps = data.get("fps", 60)
-    rigs = {}
-    for i, person in enumerate(data["people"]):
-        if not isinstance(person, dict) or "armature" not in person:
-            continue
-        extra = sorted(set(person) - _PERSON_ARMATURE_KEYS)
-        if extra:
-            raise SceneError(f"scene: people[{i}]: with 'armature' only name, mass_kg and "
-                             f"bone_map are allowed, found {extra[0]!r}")  # fmt: skip
-        obj = bpy.data.objects.get(str(person["armature"]))
-        if obj is None or obj.type != "ARMATURE":
-            what = "no object" if obj is None else "not an armature:"
-            raise SceneError(f"scene: people[{i}].armature: {what} {person['armature']!r} "
-                             f"in the .blend")  # fmt: skip
-        if "bone_map" in person:
-            _apply_bone_map(addon, obj, person["bone_map"], f"people[{i}].bone_map", base_dir)
-        rigs[person.get("name")] = obj
-    if rigs:
-        current = scene.frame_current
-        try:
-            with addon.adapter.pre_bake_state(list(rigs.values())):
-                scene.frame_set(frame_start)
-                poses = {n: addon.adapter.read_pose(o, 1.0 / fps) for n, o in rigs.items()}
-        finally:
-            scene.frame_set(current)
-        for person in data["people"]:
-            if isinstance(person, dict) and "armature" in person:
-                person.pop("armature")
-                person.pop("bone_map", None)
-                pose = poses[person.get("name")]
-                person["pose"] = pose
-                if "mass_kg" not in person:  # from the height (the bake does the same)
-                    height = addon.adapter.head_height(pose)
-                    person["mass_kg"] = addon.retarget.mass_from_height(height)
-                    person["_auto_mass"] = True
-    return rigs
-
-
-def _set_pushes(settings, ldp_scene, objects: dict, frame_start: int) -> None:
-    fps = float(ldp_scene.fps)
-    settings.pushes.clear()
-    for push in ldp_scene.pushes:
-        item = settings.pushes.add()
-        item.name = f"Push {len(settings.pushes)}"
-        item.target = objects[push.person]
-        item.start_frame = frame_start + push.start_frame
-        item.fps = fps
-        if push.generalized is not None:
-            item.kind = "GENERALIZED"
-            for row in push.generalized:
-                item.rows.add().value = [float(v) for v in row]
-            continue
-        item.duration_frames = push.duration_frames
-        item.height_m = push.height_m
-        if push.preset is not None:
-            item.kind, item.preset, item.direction_deg = "PRESET", push.preset, push.direction_deg
-        else:
-            item.kind, item.force_N = "VECTOR", [float(v) for v in push.force_N]
-
-
-def prepare_blend(addon, data: dict, base_dir: Path, frame_start: int, blend_in=None):
-    """Turn the scene file into Blender state (characters, pushes, rate, range)."""
-    from ldp_core.errors import SceneError
-    from ldp_core.scene import load_scene
-
-    rigs = _resolve_armatures(addon, data, frame_start, base_dir)
-    auto_mass = {p["name"] for p in data["people"] if p.pop("_auto_mass", False)}
-    ldp_scene = load_scene(data, base_dir=base_dir)
-    context, scene = bpy.context, bpy.context.scene
-    for person in ldp_scene.people:
-        if person.name not in rigs and person.name in bpy.data.objects:
-            raise SceneError(
-                f"scene: person {person.name!r}: the .blend already has an object of that name; "
-                "name the person differently or use 'armature'"
-            )
-    objects = dict(rigs)
-    for obj in addon.bake.characters(scene):
-        if obj not in rigs.values():
-            obj.ldp.is_character = False
-    for person in ldp_scene.people:
-        if person.name in rigs:
-            obj = rigs[person.name]
-            obj.ldp.is_character = True
-            obj.ldp.mass_kg = 0.0 if person.name in auto_mass else person.mass_kg
-        else:
-            obj = addon.rig.build_character(context, person.name, person.pose, person.mass_kg)
-            print(f"[bake_blend] created character '{obj.name}'", flush=True)
-        objects[person.name] = obj
-    scene.render.fps, scene.render.fps_base = ldp_scene.fps, 1.0
-    scene.frame_start, scene.frame_end = frame_start, frame_start + ldp_scene.frames - 1
-    settings = scene.ldp
-    settings.seed = ldp_scene.seed
-    settings.use_friction = ldp_scene.friction is not None
-    if ldp_scene.friction is not None:
-        settings.friction = ldp_scene.friction
-    _set_pushes(settings, ldp_scene, objects, frame_start)
-    if blend_in is not None:
-        settings.blend_in_frames = max(0, int(blend_in))
-
-
-def _progress():
-    state = {"last": -10, "t0": time.perf_counter()}
-
-    def report(done: int, total: int) -> bool:
-        percent = int(100 * done / max(total, 1))
-        if percent >= state["last"] + 10 or done == total:
-            state["last"] = percent
-            elapsed = time.perf_counter() - state["t0"]
-            print(f"[bake_blend] predicting {percent:3d}% ({elapsed:.1f} s)", flush=True)
-        return True
-
-    return report
-
-
-def save_atomic(out: Path) -> None:
-    """Save the open file to ``out`` via a temporary file in the same folder."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.{os.getpid()}.tmp.blend")
-    try:
-        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, check_existing=False)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def run(args: argparse.Namespace) -> Path:
-    """Do the whole job; raises ``BakeBlendError`` or ``LDPError``."""
-    scene_path, out = Path(args.scene), Path(args.out)
-    if out.suffix != ".blend":
-        raise BakeBlendError(f"--out must be a .blend file, got {out}")
-    if args.blend:
-        blend = Path(args.blend)
-        if not blend.is_file():
-            raise BakeBlendError(f"--blend file not found: {blend}")
-        if out.resolve() == blend.resolve():
-            raise BakeBlendError(f"--out {out} is the input file; write the result elsewhere")
-        # A .blend from elsewhere must not run code: no auto-run scripts, no UI.
-        bpy.ops.wm.open_mainfile(filepath=str(blend), load_ui=False, use_scripts=False)
-    else:
-        bpy.ops.wm.read_homefile(use_empty=True)
-    data = _read_json(scene_path)
-    addon = load_addon()
-    print(f"[bake_blend] add-on: {addon.__name__}; scene: {scene_path}", flush=True)
-    prepare_blend(addon, data, scene_path.resolve().parent, args.frame_start, args.blend_in)
-    context = bpy.context
-    summary = addon.bake.bake(context.scene, addon.runtime.predictor(context), _progress())
-    print(f"[bake_blend] {summary}", flush=True)
-    save_atomic(out)
-    print(f"[bake_blend] wrote {out}", flush=True)
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     if argv is None:
         argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
-    args = _arguments(argv)
-    try:
-        from ldp_core.errors import LDPError
-    except ImportError:
+    if importlib.util.find_spec("ldp_core") is None and not _have_extension():
         print(
             "bake_blend: error: ldp_core cannot be imported: install the LDP Push extension "
             "in this Blender, or run with the project's Python (.venv)",
             file=sys.stderr,
         )
         return 2
+    return load_addon().command.main(argv, prog="bake_blend")
 
-    try:
-        run(args)
-    except (BakeBlendError, LDPError) as exc:
-        print(f"bake_blend: error: {exc}", file=sys.stderr, flush=True)
-        return 2
-    return 0
+
+def _have_extension() -> bool:
+    return any(
+        (Path(repo.directory) / ADDON_NAME).is_dir()
+        for repo in bpy.context.preferences.extensions.repos
+        if repo.enabled
+    )
 
 
 if __name__ == "__main__":

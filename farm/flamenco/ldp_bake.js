@@ -3,14 +3,17 @@
 // Install: copy this file into the `scripts/` folder next to the `flamenco-manager`
 // executable and restart the Manager (the job type name comes from the file name).
 // Submit with `ldp farm submit --manager URL --job-type ldp-bake SCENES... --out DIR`
-// (see docs/FARM.md). Each task runs
-//   {blender} {blenderArgs} -b --python-exit-code 1 -P <ldp_root>/scripts/bake_blend.py --
+// (see docs/FARM.md). Each task runs the LDP Push extension's command line (the workers need
+// only Blender with the extension installed, no checkout):
+//   {blender} {blenderArgs} -b --command ldp_bake
 //       --scene <scene_dir>/<scene>.json --out <out_dir>/<scene>.blend [--blend IN] [--frame-start F]
-// or, with runner "python", the same script through a Python that has the `bpy` module.
+// or, with runner "blender-script", {blender} ... -b --python-exit-code 1 -P
+// <ldp_root>/scripts/bake_blend.py -- <the same arguments>, and with runner "python" that
+// script through a Python that has the `bpy` module.
 // A simulation is never split by frame range: every scene is one task with one bake command.
-// Tasks are idempotent because bake_blend.py writes its output atomically (temporary file,
-// then rename) and inference is deterministic, so a retry on another worker rewrites the
-// same file and a half-written .blend is never visible.
+// Tasks are idempotent because the bake writes its output atomically (temporary file, then
+// rename) and inference is deterministic, so a retry on another worker rewrites the same
+// motion and a half-written .blend is never visible.
 
 const JOB_TYPE = {
     label: "LDP Bake",
@@ -22,32 +25,38 @@ const JOB_TYPE = {
           description: "JSON list of scene files relative to scene_dir, e.g. [\"shot_010.json\", \"crowd/a.json\"]" },
         { key: "out_dir", type: "string", subtype: "dir_path", required: true,
           description: "Folder on shared storage for the baked .blend files (one per scene, same relative path)" },
-        { key: "ldp_root", type: "string", subtype: "dir_path", required: true,
+        { key: "ldp_root", type: "string", subtype: "dir_path", required: false,
           default: "{ldp_root}",
-          description: "The ldp-push checkout as the workers see it (holds scripts/bake_blend.py)" },
+          description: "With runner blender-script or python: the ldp-push checkout as the workers see it (holds scripts/bake_blend.py)" },
         { key: "blend", type: "string", subtype: "file_path", required: false, default: "",
           description: "Optional .blend that every bake starts from; empty for a new file" },
         { key: "frame_start", type: "int32", required: false,
           description: "Blender frame of scene frame 0; leave it out to keep bake_blend.py's default" },
         { key: "runner", type: "string", required: true, default: "blender",
-          choices: ["blender", "python"],
-          description: "blender: run Blender ({blender} variable); python: run python_exe with the bpy module" },
+          choices: ["blender", "blender-script", "python"],
+          description: "blender: {blender} -b --command ldp_bake (the installed extension); blender-script: {blender} runs ldp_root's scripts/bake_blend.py; python: python_exe with the bpy module runs it" },
         { key: "python_exe", type: "string", required: false, default: "{ldp_python}",
           description: "With runner python: the Python that has bpy and ldp_core installed" },
     ],
 };
+
+const RUNNERS = ["blender", "blender-script", "python"];
+// The command the LDP Push extension registers (bpy.utils.register_cli_command).
+const BAKE_COMMAND = "ldp_bake";
 
 function compileJob(job) {
     const settings = job.settings;
     const scenes = parseSceneList(settings.scenes);
     const sceneDir = requireSetting(settings, "scene_dir");
     const outDir = requireSetting(settings, "out_dir");
-    const bakeScript = path.join(requireSetting(settings, "ldp_root"), "scripts", "bake_blend.py");
     const blend = settings.blend || "";
     const runner = settings.runner || "blender";
-    if (runner !== "blender" && runner !== "python") {
-        throw `ldp-bake: runner must be "blender" or "python", got "${runner}"`;
+    if (RUNNERS.indexOf(runner) < 0) {
+        throw `ldp-bake: runner must be one of ${JSON.stringify(RUNNERS)}, got "${runner}"`;
     }
+    // Only the script runners need a checkout; the extension's command needs none.
+    const bakeScript = runner === "blender" ? "" :
+        path.join(requireSetting(settings, "ldp_root"), "scripts", "bake_blend.py");
 
     const seenOutputs = {};
     for (const relative of scenes) {
@@ -90,8 +99,18 @@ function bakeCommand(runner, pythonExe, bakeScript, bakeArgs) {
         }
         return author.Command("exec", { exe: pythonExe, args: [bakeScript].concat(bakeArgs) });
     }
-    // -b is repeated here so that a {blenderArgs} without it still runs headless;
-    // --python-exit-code turns a Python exception in the bake into a failed task.
+    // -b is repeated here so that a {blenderArgs} without it still runs headless. --command
+    // takes every argument after it and its return value is Blender's exit status.
+    if (runner === "blender") {
+        return author.Command("blender-render", {
+            exe: "{blender}",
+            exeArgs: "{blenderArgs}",
+            argsBefore: ["-b"],
+            blendfile: "",
+            args: ["--command", BAKE_COMMAND].concat(bakeArgs),
+        });
+    }
+    // --python-exit-code turns a Python exception in the script into a failed task.
     return author.Command("blender-render", {
         exe: "{blender}",
         exeArgs: "{blenderArgs}",

@@ -1,9 +1,12 @@
 """One bake task per scene file, and the shell command that runs it (any farm, or none).
 
-A batch bake turns scene JSON files into ``.blend`` files with ``scripts/bake_blend.py``:
+A batch bake turns scene JSON files into ``.blend`` files with the extension's command line
+(``blender_addon/command.py``); a worker needs only Blender with the extension installed:
 
-    blender -b --python-exit-code 1 -P ROOT/scripts/bake_blend.py -- --scene S.json --out O.blend
-        [--blend IN.blend] [--frame-start F]
+    blender -b --command ldp_bake --scene S.json --out O.blend [--blend IN.blend]
+        [--frame-start F]                                          (runner "blender")
+    blender -b --python-exit-code 1 -P ROOT/scripts/bake_blend.py -- --scene S.json ...
+                                                (runner "blender-script", a checkout)
     python ROOT/scripts/bake_blend.py --scene S.json --out O.blend ...   (runner "python", bpy)
 
 One scene is one task: a simulation runs in time order and is never split by frame range.
@@ -11,16 +14,17 @@ The output of ``SCENE_DIR/a/b.json`` is ``OUT_DIR/a/b.blend``, where ``SCENE_DIR
 deepest folder that holds every scene. The task name is ``bake-a/b``; the Flamenco job type
 ``farm/flamenco/ldp_bake.js`` derives the same paths and names from the same settings.
 
-Idempotency: a task may run again (a retry, on another worker). ``bake_blend.py`` writes
-its output atomically and never over its input, and inference is deterministic, so a rerun
-rewrites the same file; a crash leaves the previous file, never a partial one.
-``shell_command(..., skip_existing=True)`` also skips a scene whose output is newer than the
-scene (and the input ``.blend``), for resuming a plain ``xargs`` batch.
+Idempotency: a task may run again (a retry, on another worker). The bake writes its output
+atomically and never over its input, and inference is deterministic, so a rerun writes the
+same motion (not the same bytes: Blender's file writer does not reproduce them); a crash
+leaves the previous file, never a partial one. ``shell_command(..., skip_existing=True)``
+also skips a scene whose output is newer than the scene (and the input ``.blend``), for
+resuming a plain ``xargs`` batch.
 
 Safety: the input ``.blend`` is never given to Blender itself (that would open it with the
-worker's auto-run setting before the script starts); it goes after ``--`` to
-``bake_blend.py``, which opens it with auto-run scripts off (``use_scripts=False``), so a
-scene's embedded Python never runs on a worker.
+worker's auto-run setting before the bake starts); it goes to the bake as ``--blend``, which
+opens it with auto-run scripts off (``use_scripts=False``), so a scene's embedded Python
+never runs on a worker.
 
 Standard library only: this module runs on submit hosts without numpy.
 """
@@ -35,21 +39,27 @@ from pathlib import Path, PurePosixPath
 
 from ..errors import SceneError
 
-RUNNERS = ("blender", "python")
+RUNNERS = ("blender", "blender-script", "python")
+#: The runners that run ``scripts/bake_blend.py`` of a checkout (and so need ``ldp_root``).
+SCRIPT_RUNNERS = ("blender-script", "python")
 BAKE_SCRIPT = PurePosixPath("scripts") / "bake_blend.py"
+#: The extension's command: ``blender -b --command ldp_bake ARGS``.
+BAKE_COMMAND = "ldp_bake"
 
 
 @dataclass(frozen=True)
 class BakeOptions:
     """How each bake runs: the program, the checkout, and the optional bake arguments.
 
-    ``runner``: ``"blender"`` (``blender`` is the executable) or ``"python"`` (``python`` is
-    an interpreter with the ``bpy`` module). ``ldp_root``: the ldp-push checkout as the
-    machine running the bake sees it. ``blend``: a ``.blend`` every bake starts from.
-    ``frame_start``: the Blender frame of scene frame 0 (``None``: the script's default).
+    ``runner``: ``"blender"`` (``blender -b --command ldp_bake``: Blender with the extension
+    installed, no checkout), ``"blender-script"`` (``blender`` runs ``scripts/bake_blend.py``
+    of ``ldp_root``) or ``"python"`` (``python`` is an interpreter with the ``bpy`` module
+    that runs that script). ``ldp_root``: the ldp-push checkout as the machine running the
+    bake sees it (only for the script runners). ``blend``: a ``.blend`` every bake starts
+    from. ``frame_start``: the Blender frame of scene frame 0 (``None``: the bake's default).
     """
 
-    ldp_root: str
+    ldp_root: str = ""
     runner: str = "blender"
     blender: str = "blender"
     python: str = sys.executable
@@ -59,6 +69,8 @@ class BakeOptions:
     def __post_init__(self) -> None:
         if self.runner not in RUNNERS:
             raise SceneError(f"runner must be one of {RUNNERS}, got {self.runner!r}")
+        if self.runner in SCRIPT_RUNNERS and not self.ldp_root:
+            raise SceneError(f"runner {self.runner!r} needs ldp_root, the ldp-push checkout")
 
     @property
     def bake_script(self) -> str:
@@ -123,7 +135,7 @@ def plan_bake_tasks(
 
 
 def bake_arguments(task: BakeTask, options: BakeOptions) -> list[str]:
-    """The arguments of ``bake_blend.py`` itself (after Blender's ``--``)."""
+    """The arguments of the bake itself (after ``--command ldp_bake`` or the script)."""
     args = ["--scene", task.scene, "--out", task.out]
     if options.blend:
         args += ["--blend", options.blend]
@@ -136,6 +148,8 @@ def bake_argv(task: BakeTask, options: BakeOptions) -> list[str]:
     """The full command line of one bake, program first."""
     if options.runner == "python":
         return [options.python, options.bake_script, *bake_arguments(task, options)]
+    if options.runner == "blender":
+        return [options.blender, "-b", "--command", BAKE_COMMAND, *bake_arguments(task, options)]
     return [
         options.blender,
         "-b",

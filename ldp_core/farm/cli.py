@@ -8,6 +8,10 @@ the Manager cannot be reached or refuses the job.
 ``ldp farm commands SCENES... --out DIR`` prints one self-contained ``sh`` command per
 scene, for OpenCue ``cuecmd``, Tractor, Slurm job arrays or ``xargs -P`` (docs/FARM.md).
 
+Both bake with ``blender -b --command ldp_bake`` by default (runner ``blender``: the workers
+need only Blender with the extension installed); ``--runner blender-script`` or ``python``
+run ``scripts/bake_blend.py`` of the checkout ``--ldp-root`` instead.
+
 Both check the scene files first (``ldp_core.scene.check_scene_file``), so a broken scene is
 refused here instead of failing on the farm.
 """
@@ -20,7 +24,14 @@ import sys
 from pathlib import Path
 
 from ..errors import SceneError
-from .bake_tasks import RUNNERS, BakeOptions, BakePlan, plan_bake_tasks, shell_command
+from .bake_tasks import (
+    RUNNERS,
+    SCRIPT_RUNNERS,
+    BakeOptions,
+    BakePlan,
+    plan_bake_tasks,
+    shell_command,
+)
 from .errors import FarmError
 
 #: The checkout that holds this ``ldp_core`` (and ``scripts/bake_blend.py``).
@@ -62,11 +73,18 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
         verb.add_argument("--out", required=True, help="Folder for the baked .blend files.")
         verb.add_argument("--blend", help="A .blend that every bake starts from.")
         verb.add_argument("--frame-start", type=int, help="Blender frame of scene frame 0.")
-        verb.add_argument("--runner", choices=RUNNERS, default="blender", help="Bake program.")
+        verb.add_argument(
+            "--runner",
+            choices=RUNNERS,
+            default="blender",
+            help="blender (default): blender -b --command ldp_bake, Blender with the extension "
+            "installed; blender-script: blender -P LDP_ROOT/scripts/bake_blend.py; python: a "
+            "Python with bpy runs that script.",
+        )
         verb.add_argument(
             "--ldp-root",
-            default=str(LOCAL_ROOT),
-            help="The ldp-push checkout as the farm sees it (default: this one).",
+            help="With --runner blender-script or python: the ldp-push checkout as the farm "
+            "sees it (default: this one).",
         )
         verb.add_argument(
             "--no-check", action="store_true", help="Do not load the scenes before submitting."
@@ -75,7 +93,15 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
 
 def run_farm(args: argparse.Namespace) -> int:
     """Run ``ldp farm submit`` or ``ldp farm commands``; returns the exit status."""
-    if args.farm_command == "commands" and "{" in args.ldp_root + (args.blend or ""):
+    if args.ldp_root is not None and args.runner not in SCRIPT_RUNNERS:
+        raise FarmError(
+            f"--ldp-root is only for --runner blender-script or python; runner "
+            f"{args.runner!r} bakes with the installed extension (blender --command ldp_bake)"
+        )
+    ldp_root = ""
+    if args.runner in SCRIPT_RUNNERS:
+        ldp_root = args.ldp_root if args.ldp_root is not None else str(LOCAL_ROOT)
+    if args.farm_command == "commands" and "{" in ldp_root + (args.blend or ""):
         raise FarmError("Flamenco variables such as {ldp_root} only work with ldp farm submit")
     if args.farm_command == "submit" and (args.poll_interval < 0 or (args.timeout or 0) < 0):
         raise FarmError("--poll-interval and --timeout must be >= 0 seconds")
@@ -84,7 +110,7 @@ def run_farm(args: argparse.Namespace) -> int:
         raise SceneError(f"--blend file not found: {args.blend!r}")
     plan = plan_bake_tasks(args.scenes, args.out, blend=blend)
     options = BakeOptions(
-        ldp_root=_local_path(args.ldp_root),
+        ldp_root=_local_path(ldp_root) if ldp_root else "",
         runner=args.runner,
         blender=getattr(args, "blender", "blender"),
         python=getattr(args, "python", sys.executable),
@@ -128,8 +154,9 @@ def _local_path(path: str) -> str:
 
 
 def _check_bake_script(options: BakeOptions) -> None:
-    """The bake script must exist, unless the root is a Flamenco variable like {ldp_root}."""
-    if "{" in options.ldp_root:
+    """The bake script must exist, unless the root is a Flamenco variable like {ldp_root}
+    (only for the runners that run it)."""
+    if options.runner not in SCRIPT_RUNNERS or "{" in options.ldp_root:
         return
     if not os.path.isfile(options.bake_script):
         raise FarmError(

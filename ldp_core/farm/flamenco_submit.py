@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .bake_tasks import BakeOptions, BakePlan
+from .bake_tasks import SCRIPT_RUNNERS, BakeOptions, BakePlan
 from .errors import FarmError
 from .flamenco_api import ManagerClient, ManagerHTTPError
 
@@ -70,9 +70,10 @@ def job_settings(plan: BakePlan, options: BakeOptions, python_exe: str | None = 
         "scene_dir": plan.scene_dir,
         "scenes": json.dumps([task.relative for task in plan.tasks]),
         "out_dir": plan.out_dir,
-        "ldp_root": options.ldp_root,
         "runner": options.runner,
     }
+    if options.runner in SCRIPT_RUNNERS:
+        settings["ldp_root"] = options.ldp_root
     if options.blend:
         settings["blend"] = options.blend
     if options.frame_start is not None:

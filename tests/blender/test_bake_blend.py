@@ -1,4 +1,5 @@
-"""``scripts/bake_blend.py`` under plain Python with the bpy module (a subprocess)."""
+"""``scripts/bake_blend.py`` (the wrapper of the extension's ``ldp_bake`` command) under
+plain Python with the bpy module (a subprocess)."""
 
 from __future__ import annotations
 
@@ -202,16 +203,48 @@ def test_bake_blend_runs_no_scripts_of_the_blend(fresh, tmp_path):
     assert (tmp_path / "o.blend").is_file() and not marker.exists()
 
 
-def test_farm_commands_give_the_blend_only_to_bake_blend(tmp_path):
+def test_farm_commands_give_the_blend_only_to_the_bake(tmp_path):
     """Blender must not open the user's .blend itself (with the worker's auto-run setting):
-    it goes after ``--``, to bake_blend.py, which opens it with scripts off."""
+    it goes to the bake as ``--blend`` (after ``--command ldp_bake``, or after the script),
+    which opens it with scripts off."""
     from ldp_core.farm.bake_tasks import BakeOptions, bake_argv, plan_bake_tasks
 
     scene = tmp_path / "s.json"
     scene.write_text("{}")
     blend = str(tmp_path / "in.blend")
     (task,) = plan_bake_tasks([scene], tmp_path / "out", blend).tasks
-    for runner in ("blender", "python"):
-        argv = bake_argv(task, BakeOptions(ldp_root=str(REPO), runner=runner, blend=blend))
-        script = argv.index(str(REPO / "scripts" / "bake_blend.py"))
-        assert blend not in argv[:script] and argv[argv.index("--blend") + 1] == blend
+    for runner in ("blender", "blender-script", "python"):
+        root = "" if runner == "blender" else str(REPO)
+        argv = bake_argv(task, BakeOptions(root, runner=runner, blend=blend))
+        if runner == "blender":
+            bake = argv.index("--command") + 1
+            assert argv[bake] == "ldp_bake" and str(REPO) not in " ".join(argv)
+        else:
+            bake = argv.index(str(REPO / "scripts" / "bake_blend.py"))
+        assert blend not in argv[:bake] and argv[argv.index("--blend") + 1] == blend
+
+
+def test_a_rerun_bakes_the_same_motion_into_other_bytes(fresh, tmp_path):
+    """What a retried farm task gives: the same keys, bit for bit, in a file whose bytes
+    differ (zstd-compressed, and Blender writes run-specific data), so compare motion."""
+    from .helpers import _fcurves
+
+    (tmp_path / "scene.json").write_text(json.dumps({
+        "version": 1, "fps": 30, "frames": 20, "seed": 0,
+        "people": [{"name": "p", "mass_kg": 75, "pose": "default"}],
+        "pushes": [{"person": "p", "start_frame": 4, "duration_frames": 6, "preset": "strong",
+                    "direction_deg": 0}],
+    }))  # fmt: skip
+    keys, raw = [], []
+    for i in range(2):
+        out = tmp_path / f"run{i}.blend"
+        done = _run("--scene", "scene.json", "--out", out, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        raw.append(out.read_bytes())
+        bpy.ops.wm.open_mainfile(filepath=str(out), use_scripts=False)
+        curves = _fcurves(bpy.data.actions["p.LDP"])
+        keys.append({(c.data_path, c.array_index): [tuple(k.co) for k in c.keyframe_points]
+                     for c in curves})  # fmt: skip
+    assert keys[0] == keys[1] and len(keys[0]) > 20
+    assert raw[0][:4] == b"\x28\xb5\x2f\xfd", "zstd frame magic: Blender compresses by default"
+    assert raw[0] != raw[1]

@@ -1,4 +1,5 @@
-"""The extension package: zip contents, reversible registration, the panel's draw."""
+"""The extension package: zip contents, reversible registration, the panel's draw, the
+command line it registers (``blender -b --command ldp_bake``)."""
 
 from __future__ import annotations
 
@@ -160,3 +161,92 @@ def test_panel_names_a_missing_python_module(fresh, monkeypatch):
 def test_operators_register_undo(fresh, op):
     cls = getattr(bpy.types, f"LDP_OT_{op}")
     assert {"REGISTER", "UNDO"} <= set(cls.bl_options)
+
+
+def _register_recording(fresh, monkeypatch):
+    """Re-enable the extension with ``bpy.utils.(un)register_cli_command`` recorded (and
+    still done): returns the list of calls ``(what, args)``."""
+    import addon_utils
+
+    calls = []
+    real_register, real_unregister = (
+        bpy.utils.register_cli_command,
+        bpy.utils.unregister_cli_command,
+    )
+
+    def register(command_id, execute):
+        handle = real_register(command_id, execute)
+        calls.append(("register", (command_id, execute, handle)))
+        return handle
+
+    def unregister(handle):
+        calls.append(("unregister", (handle,)))
+        return real_unregister(handle)
+
+    monkeypatch.setattr(bpy.utils, "register_cli_command", register)
+    monkeypatch.setattr(bpy.utils, "unregister_cli_command", unregister)
+    addon_utils.disable(fresh.__name__, default_set=True)
+    assert addon_utils.enable(fresh.__name__, default_set=True) is not None
+    return calls
+
+
+def test_the_extension_registers_its_command_line(fresh, monkeypatch):
+    """``blender --command ldp_bake`` exists because register() registers it, and
+    unregister() removes exactly that handle."""
+    import addon_utils
+
+    calls = _register_recording(fresh, monkeypatch)
+    (registered,) = [args for what, args in calls if what == "register"]
+    command_id, execute, handle = registered
+    assert command_id == "ldp_bake" and command_id.isidentifier()
+    assert execute.__module__ == f"{fresh.__name__}.command" and callable(execute)
+    addon_utils.disable(fresh.__name__, default_set=True)
+    try:
+        assert ("unregister", (handle,)) in calls
+    finally:
+        assert addon_utils.enable(fresh.__name__, default_set=True) is not None
+
+
+def test_the_registered_command_bakes_a_scene(fresh, monkeypatch, tmp_path, capsys):
+    """The function Blender calls for ``blender -b --command ldp_bake ARGS``, called with
+    ARGS as a list (the bpy module has no ``--command``), end to end on a small scene."""
+    from .helpers import _fcurves
+
+    calls = _register_recording(fresh, monkeypatch)
+    (execute,) = [args[1] for what, args in calls if what == "register"]
+    scene = {
+        "version": 1, "fps": 30, "frames": 24, "seed": 1,
+        "people": [{"name": "runner", "mass_kg": 72, "pose": "default"}],
+        "pushes": [{"person": "runner", "start_frame": 4, "duration_frames": 6,
+                    "preset": "strong", "direction_deg": 90}],
+    }  # fmt: skip
+    (tmp_path / "s.json").write_text(json.dumps(scene))
+    out = tmp_path / "baked" / "s.blend"
+    argv = ["--scene", str(tmp_path / "s.json"), "--out", str(out), "--frame-start", "5"]
+    assert execute(argv) == 0
+    printed = capsys.readouterr().out
+    assert "[ldp_bake] predicting 100%" in printed and f"[ldp_bake] wrote {out}" in printed
+    assert sorted(p.name for p in out.parent.iterdir()) == ["s.blend"]  # no temporary left
+
+    bpy.ops.wm.open_mainfile(filepath=str(out), use_scripts=False)
+    runner = bpy.data.objects["runner"]
+    assert runner.ldp.baked and bpy.context.scene.frame_start == 5
+    action = bpy.data.actions["runner.LDP"]
+    keyed = {int(round(k.co[0])) for curve in _fcurves(action) for k in curve.keyframe_points}
+    assert keyed == set(range(9, 29)), "keys from the push (5 + 4) to the last frame (5 + 23)"
+    strips = [s.action for t in runner.animation_data.nla_tracks for s in t.strips]
+    assert action in strips
+
+
+def test_the_command_reports_bad_arguments_without_exiting(fresh, capsys, tmp_path):
+    """Inside Blender a SystemExit from argparse would end Blender: the command returns."""
+    execute = fresh.command.execute
+    assert execute(["--help"]) == 0
+    assert "--scene" in capsys.readouterr().out
+    assert execute(["--scene", "s.json"]) == 2
+    assert "the following arguments are required: --out" in capsys.readouterr().err
+    out = tmp_path / "o.blend"
+    assert execute(["--scene", str(tmp_path / "nope.json"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"ldp_bake: error: scene file not found: {tmp_path / 'nope.json'}"]
+    assert not out.exists()

@@ -1,10 +1,12 @@
 """Fixtures of the farm tests: scene files, a stand-in checkout and Blender, Node.
 
-``ldp_root`` is a folder with a stand-in ``scripts/bake_blend.py`` that parses the real
-script's arguments and writes ``--out`` atomically (temporary file, then rename); it fails
-(exit status 1) for scenes whose file name starts with ``broken``. ``fake_blender`` is an
-executable that accepts exactly ``-b --python-exit-code 1 -P SCRIPT -- ARGS`` and runs
-SCRIPT with ARGS, as Blender does; it appends its arguments to ``blender_calls.jsonl``.
+``BAKE_STAND_IN`` parses the real bake's arguments and writes ``--out`` atomically
+(temporary file, then rename); it fails (exit status 1) for scenes whose file name starts
+with ``broken``. ``ldp_root`` is a checkout with it as ``scripts/bake_blend.py``.
+``fake_blender`` is an executable with the extension "installed": it accepts exactly
+``-b --command ldp_bake ARGS`` (runs the stand-in bake with ARGS, as the extension's command)
+or ``-b --python-exit-code 1 -P SCRIPT -- ARGS`` (runs SCRIPT with ARGS, as Blender does);
+it appends its arguments to ``blender_calls.jsonl``.
 """
 
 from __future__ import annotations
@@ -42,11 +44,14 @@ import json, os, runpy, sys
 args = sys.argv[1:]
 with open(os.path.join({log_dir!r}, "blender_calls.jsonl"), "a") as log:
     log.write(json.dumps(args) + "\\n")
-if args[:4] != ["-b", "--python-exit-code", "1", "-P"] or args[5] != "--":
+if args[:3] == ["-b", "--command", "ldp_bake"]:
+    script, sys.argv = {extension!r}, [{extension!r}] + args[3:]
+elif args[:4] == ["-b", "--python-exit-code", "1", "-P"] and args[5] == "--":
+    script, sys.argv = args[4], [args[4]] + args[6:]
+else:
     sys.exit(f"unexpected blender arguments: {{args}}")
-sys.argv = [args[4]] + args[6:]
 try:
-    runpy.run_path(args[4], run_name="__main__")
+    runpy.run_path(script, run_name="__main__")
 except SystemExit as exc:
     sys.exit(1 if exc.code not in (0, None) else 0)
 """
@@ -109,7 +114,12 @@ def ldp_root(tmp_path) -> Path:
 def fake_blender(tmp_path) -> Path:
     path = tmp_path / "bin" / "blender"
     path.parent.mkdir()
-    path.write_text(BLENDER_STAND_IN.format(python=sys.executable, log_dir=str(tmp_path)))
+    extension = tmp_path / "bin" / "ldp_bake_command.py"  # the installed extension's command
+    extension.write_text(BAKE_STAND_IN)
+    code = BLENDER_STAND_IN.format(
+        python=sys.executable, log_dir=str(tmp_path), extension=str(extension)
+    )
+    path.write_text(code)
     path.chmod(path.stat().st_mode | stat.S_IXUSR)
     return path
 

@@ -34,7 +34,7 @@ LDP_BAKE_SETTINGS = [
     {"key": "scene_dir", "type": "string", "subtype": "dir_path", "required": True},
     {"key": "scenes", "type": "string", "required": True},
     {"key": "out_dir", "type": "string", "subtype": "dir_path", "required": True},
-    {"key": "ldp_root", "type": "string", "subtype": "dir_path", "required": True},
+    {"key": "ldp_root", "type": "string", "subtype": "dir_path", "required": False},
     {"key": "blend", "type": "string", "subtype": "file_path", "required": False},
     {"key": "frame_start", "type": "int32", "required": False},
     {"key": "runner", "type": "string", "required": True},

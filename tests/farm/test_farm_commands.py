@@ -1,5 +1,6 @@
 """``ldp farm commands``: one self-contained shell line per scene, run here by ``xargs -P``
-with a stand-in Blender (conftest.py) that runs the stand-in bake script."""
+with a stand-in Blender (conftest.py) whose "installed extension" (``--command ldp_bake``)
+or checkout script (``-P bake_blend.py``) is the stand-in bake."""
 
 from __future__ import annotations
 
@@ -19,8 +20,8 @@ from ldp_core.farm.bake_tasks import BakeOptions, bake_argv, plan_bake_tasks
 pytestmark = pytest.mark.skipif(shutil.which("xargs") is None, reason="needs xargs and sh")
 
 
-def command_lines(capsys, scenes, out, ldp_root, blender, *extra) -> list[str]:
-    argv = ["farm", "commands", *scenes, "--out", str(out), "--ldp-root", str(ldp_root)]
+def command_lines(capsys, scenes, out, blender, *extra) -> list[str]:
+    argv = ["farm", "commands", *scenes, "--out", str(out)]
     status = main([*argv, "--blender", str(blender), *extra])
     captured = capsys.readouterr()
     assert status == 0, captured.err
@@ -44,37 +45,57 @@ def blender_calls(tmp_path: Path) -> list[list[str]]:
     return [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
 
 
-def test_each_line_bakes_its_scene(write_scenes, ldp_root, fake_blender, tmp_path, capsys):
+@pytest.mark.parametrize("runner", ["blender", "blender-script"])
+def test_each_line_bakes_its_scene(write_scenes, ldp_root, fake_blender, tmp_path, capsys, runner):
     names = ["shot 1.json", "crowd/it's.json", "crowd/night/c.json"]
     scenes = write_scenes(names)
     out = tmp_path / "baked out"
-    lines = command_lines(capsys, scenes, out, ldp_root, fake_blender, "--frame-start", "7")
+    extra = ["--frame-start", "7"]
+    if runner == "blender-script":
+        extra += ["--runner", runner, "--ldp-root", str(ldp_root)]
+    lines = command_lines(capsys, scenes, out, fake_blender, *extra)
     assert len(lines) == 3
     assert run_with_xargs(lines) == 0
     for name, scene in zip(names, scenes, strict=True):
         baked = json.loads((out / name).with_suffix(".blend").read_text())
         assert baked == {"scene": scene, "blend": None, "frame_start": 7}
     plan = plan_bake_tasks(scenes, out)
-    options = BakeOptions(ldp_root=str(ldp_root), blender=str(fake_blender), frame_start=7)
+    root = str(ldp_root) if runner == "blender-script" else ""
+    options = BakeOptions(root, runner=runner, blender=str(fake_blender), frame_start=7)
     expected = sorted(bake_argv(task, options)[1:] for task in plan.tasks)
     assert sorted(blender_calls(tmp_path)) == expected
+    if runner == "blender":  # the extension's command: no checkout, no script
+        assert all(call[:3] == ["-b", "--command", "ldp_bake"] for call in expected)
+        assert str(ldp_root) not in "".join(lines) and "bake_blend" not in "".join(lines)
 
 
-def test_a_failing_bake_fails_the_batch(write_scenes, ldp_root, fake_blender, tmp_path, capsys):
+def test_the_default_line_is_the_extension_command(write_scenes, tmp_path, capsys):
+    (scene,) = write_scenes(["a.json"])
+    blend = tmp_path / "set.blend"
+    blend.write_bytes(b"BLENDER")
+    argv = ["farm", "commands", scene, "--out", str(tmp_path / "o"), "--blend", str(blend)]
+    assert main(argv) == 0
+    (line,) = capsys.readouterr().out.splitlines()
+    mkdir, bake = line.split(" && ")
+    assert shlex.split(bake) == [
+        "blender", "-b", "--command", "ldp_bake", "--scene", scene,
+        "--out", str(tmp_path / "o" / "a.blend"), "--blend", str(blend),
+    ]  # fmt: skip
+
+
+def test_a_failing_bake_fails_the_batch(write_scenes, fake_blender, tmp_path, capsys):
     scenes = write_scenes(["good.json", "broken.json"])
     out = tmp_path / "out"
-    lines = command_lines(capsys, scenes, out, ldp_root, fake_blender)
+    lines = command_lines(capsys, scenes, out, fake_blender)
     assert run_with_xargs(lines) != 0  # xargs reports 123 when any command failed
     assert (out / "good.blend").is_file()
     assert not list(out.glob("broken*"))  # no partial output of the failed bake
 
 
-def test_skip_existing_reruns_only_stale_scenes(
-    write_scenes, ldp_root, fake_blender, tmp_path, capsys
-):
+def test_skip_existing_reruns_only_stale_scenes(write_scenes, fake_blender, tmp_path, capsys):
     scenes = write_scenes(["a.json", "b.json"])
     out = tmp_path / "out"
-    lines = command_lines(capsys, scenes, out, ldp_root, fake_blender, "--skip-existing")
+    lines = command_lines(capsys, scenes, out, fake_blender, "--skip-existing")
     assert run_with_xargs(lines) == 0
     assert len(blender_calls(tmp_path)) == 2
     assert run_with_xargs(lines) == 0
@@ -123,17 +144,20 @@ def test_cli_refuses_bad_input_before_anything_runs(write_scenes, ldp_root, tmp_
     bad = tmp_path / "scenes" / "bad.json"
     bad.write_text(json.dumps({"version": 1, "fps": 60, "frames": 30, "people": []}))
     out = tmp_path / "out"
-    argv = ["farm", "commands", scene, str(bad), "--out", str(out), "--ldp-root", str(ldp_root)]
+    argv = ["farm", "commands", scene, str(bad), "--out", str(out)]
     assert main(argv) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
     assert captured.err.startswith(f"ldp: error: scene file {bad}: ")
     assert not out.exists()
-    assert main(["farm", "commands", scene, "--out", str(out), "--ldp-root", str(tmp_path)]) == 2
+    script = ["farm", "commands", scene, "--out", str(out), "--runner", "blender-script"]
+    assert main([*script, "--ldp-root", str(tmp_path)]) == 2
     assert "bake script not found" in capsys.readouterr().err
-    good = ["farm", "commands", scene, "--out", str(out), "--ldp-root", str(ldp_root)]
+    good = ["farm", "commands", scene, "--out", str(out)]
     assert main([*good, "--blend", str(tmp_path / "missing.blend")]) == 2
     assert "--blend file not found: " in capsys.readouterr().err
-    assert main([*good, "--ldp-root", "{ldp_root}"]) == 2
+    assert main([*script, "--ldp-root", "{ldp_root}"]) == 2
     assert "only work with ldp farm submit" in capsys.readouterr().err
+    assert main([*good, "--ldp-root", str(ldp_root)]) == 2
+    assert "--ldp-root is only for --runner blender-script or python" in capsys.readouterr().err
     assert not out.exists()

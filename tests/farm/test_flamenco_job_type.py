@@ -17,11 +17,11 @@ VISIBILITY = {"visible", "hidden", "submission", "web"}
 
 
 def settings_for(scenes: list[str], **extra) -> dict:
+    """Job settings as ``ldp farm submit`` sends them (runner blender: no ``ldp_root``)."""
     settings = {
         "scene_dir": "/mnt/farm/scenes",
         "scenes": json.dumps(scenes),
         "out_dir": "/mnt/farm/out",
-        "ldp_root": "/mnt/farm/ldp-push",
         "runner": "blender",
     }
     settings.update(extra)
@@ -73,12 +73,12 @@ def test_one_task_per_scene_without_frame_chunks(compile_job, count):
         assert bake["total_step_count"] == 0
         assert bake["parameters"]["exe"] == "{blender}"
         assert bake["parameters"]["exeArgs"] == "{blenderArgs}"
-        assert bake["parameters"]["argsBefore"] == ["-b", "--python-exit-code", "1"]
+        assert bake["parameters"]["argsBefore"] == ["-b"]
         assert bake["parameters"]["blendfile"] == ""
+        # The installed extension's command line: nothing of a checkout on the worker.
         assert bake["parameters"]["args"] == [
-            "-P",
-            "/mnt/farm/ldp-push/scripts/bake_blend.py",
-            "--",
+            "--command",
+            "ldp_bake",
             "--scene",
             f"/mnt/farm/scenes/shot_{i:03d}.json",
             "--out",
@@ -90,19 +90,15 @@ def test_one_task_per_scene_without_frame_chunks(compile_job, count):
 
 def test_subfolders_blend_frame_start_and_variables(compile_job):
     settings = settings_for(
-        ["crowd/night/a.json", "b.json"],
-        ldp_root="{ldp_root}",
-        blend="{shared}/set.blend",
-        frame_start=101,
+        ["crowd/night/a.json", "b.json"], blend="{shared}/set.blend", frame_start=101
     )
     tasks = compile_job(settings)["tasks"]
     assert [t["name"] for t in tasks] == ["bake-crowd/night/a", "bake-b"]
     first = tasks[0]["commands"]
     assert first[0]["parameters"]["path"] == "/mnt/farm/out/crowd/night"
     assert first[1]["parameters"]["args"] == [
-        "-P",
-        "{ldp_root}/scripts/bake_blend.py",
-        "--",
+        "--command",
+        "ldp_bake",
         "--scene",
         "/mnt/farm/scenes/crowd/night/a.json",
         "--out",
@@ -114,8 +110,27 @@ def test_subfolders_blend_frame_start_and_variables(compile_job):
     ]
 
 
+def test_blender_script_runner_runs_the_checkouts_script(compile_job):
+    settings = settings_for(["a.json"], runner="blender-script", ldp_root="{ldp_root}")
+    (task,) = compile_job(settings)["tasks"]
+    params = task["commands"][1]["parameters"]
+    assert task["commands"][1]["name"] == "blender-render"
+    assert params["argsBefore"] == ["-b", "--python-exit-code", "1"]
+    assert params["args"] == [
+        "-P",
+        "{ldp_root}/scripts/bake_blend.py",
+        "--",
+        "--scene",
+        "/mnt/farm/scenes/a.json",
+        "--out",
+        "/mnt/farm/out/a.blend",
+    ]
+
+
 def test_python_runner_uses_exec(compile_job):
-    settings = settings_for(["a.json"], runner="python", python_exe="{ldp_python}")
+    settings = settings_for(
+        ["a.json"], runner="python", python_exe="{ldp_python}", ldp_root="/mnt/farm/ldp-push"
+    )
     (task,) = compile_job(settings)["tasks"]
     assert task["commands"][1] == {
         "name": "exec",
@@ -133,11 +148,16 @@ def test_python_runner_uses_exec(compile_job):
     }
 
 
-def test_same_command_as_the_farm_neutral_generator(compile_job):
+@pytest.mark.parametrize("runner", ["blender", "blender-script"])
+def test_same_command_as_the_farm_neutral_generator(compile_job, runner):
     """Twin check: the worker's argv from the job type equals ``bake_argv`` in Python."""
-    settings = settings_for(["x/shot.json"], blend="/mnt/farm/set.blend", frame_start=0)
+    root = "/mnt/farm/ldp-push" if runner == "blender-script" else ""
+    extra = {"ldp_root": root} if root else {}
+    settings = settings_for(
+        ["x/shot.json"], blend="/mnt/farm/set.blend", frame_start=0, runner=runner, **extra
+    )
     (task,) = compile_job(settings)["tasks"]
-    options = BakeOptions(ldp_root="/mnt/farm/ldp-push", blend="/mnt/farm/set.blend", frame_start=0)
+    options = BakeOptions(root, runner=runner, blend="/mnt/farm/set.blend", frame_start=0)
     bake = BakeTask(
         name="bake-x/shot",
         relative="x/shot.json",
@@ -164,7 +184,13 @@ def test_same_command_as_the_farm_neutral_generator(compile_job):
         (json.dumps(["a.json"]), {"blend": "/mnt/farm/out/a.blend"}, "over its input blend"),
         (json.dumps(["a.json"]), {"out_dir": ""}, 'setting "out_dir"'),
         (json.dumps(["a.json"]), {"runner": "maya"}, "runner must be"),
-        (json.dumps(["a.json"]), {"runner": "python", "python_exe": ""}, "python_exe"),
+        (json.dumps(["a.json"]), {"runner": "python", "python_exe": ""}, 'setting "ldp_root"'),
+        (
+            json.dumps(["a.json"]),
+            {"runner": "python", "python_exe": "", "ldp_root": "/r"},
+            "python_exe",
+        ),
+        (json.dumps(["a.json"]), {"runner": "blender-script"}, 'setting "ldp_root"'),
     ],
 )
 def test_bad_settings_fail_the_compilation(compile_job, scenes, extra, expected):

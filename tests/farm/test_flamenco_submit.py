@@ -16,7 +16,8 @@ from farm_paths import JOB_SCRIPT, SANDBOX
 from ldp_core.cli import main
 
 
-def submit(manager_url: str, scenes: list[str], out: str, ldp_root, *extra: str) -> list[str]:
+def submit(manager_url: str, scenes: list[str], out: str, *extra: str) -> list[str]:
+    """``ldp farm submit`` arguments; the default runner needs no checkout (``--ldp-root``)."""
     return [
         "farm",
         "submit",
@@ -27,8 +28,6 @@ def submit(manager_url: str, scenes: list[str], out: str, ldp_root, *extra: str)
         *scenes,
         "--out",
         out,
-        "--ldp-root",
-        str(ldp_root),
         "--poll-interval",
         "0",
         "--timeout",  # a regression must fail, not hang; tests that time out override it
@@ -45,7 +44,7 @@ def submitted_body(manager: FakeManager) -> dict:
 def test_all_tasks_complete(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json", "crowd/b.json", "crowd/c.json"])
     with FakeManager() as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     out, err = capsys.readouterr()
     assert status == 0, err
     assert manager.submitted_statuses == ["queued"]
@@ -59,7 +58,6 @@ def test_all_tasks_complete(write_scenes, ldp_root, tmp_path, capsys):
         "scene_dir": str(tmp_path / "scenes"),
         "scenes": json.dumps(["a.json", "crowd/b.json", "crowd/c.json"]),
         "out_dir": str(tmp_path / "out"),
-        "ldp_root": str(ldp_root),
         "runner": "blender",
     }
     (job_id,) = manager.jobs
@@ -74,7 +72,7 @@ def test_all_tasks_complete(write_scenes, ldp_root, tmp_path, capsys):
 def test_failed_task_is_reported_by_name(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json", "b.json", "c.json"])
     with FakeManager(fail=frozenset({"bake-b"})) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     (job_id,) = manager.jobs
     assert status == 2
@@ -93,7 +91,7 @@ def test_few_failures_keep_the_job_active_but_the_submitter_stops(
     """Below 10 % failed tasks Flamenco leaves the job active; every task has ended."""
     scenes = write_scenes([f"s{i:02d}.json" for i in range(12)])
     with FakeManager(fail=frozenset({"bake-s04"})) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     (job_id,) = manager.jobs
     assert status == 2
@@ -106,7 +104,7 @@ def test_few_failures_keep_the_job_active_but_the_submitter_stops(
 def test_soft_failed_task_retried_elsewhere_completes(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json", "b.json"])
     with FakeManager(flaky=frozenset({"bake-a"})) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     assert status == 0, err
     assert "bake-a: soft-failed" in err and "bake-a: completed" in err
@@ -115,7 +113,7 @@ def test_soft_failed_task_retried_elsewhere_completes(write_scenes, ldp_root, tm
 def test_stale_type_etag_is_refused(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with FakeManager(stale_after_listing=True) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     assert status == 2
     assert manager.jobs == {}
@@ -126,7 +124,7 @@ def test_missing_job_type_names_the_scripts_folder(write_scenes, ldp_root, tmp_p
     scenes = write_scenes(["a.json"])
     other = [{"name": "simple-blender-render", "label": "Render", "settings": []}]
     with FakeManager(job_types=other) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     assert status == 2
     assert "has no job type 'ldp-bake' (it has: simple-blender-render)" in err
@@ -146,7 +144,7 @@ def test_job_type_with_other_settings_is_not_used(write_scenes, ldp_root, tmp_pa
         }
     ]
     with FakeManager(job_types=old) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     assert status == 2 and manager.jobs == {}
     assert "does not match this submitter" in err and "'scene'" in err
@@ -158,7 +156,7 @@ def test_job_the_manager_cannot_compile(write_scenes, ldp_root, tmp_path, capsys
 
     scenes = write_scenes(["a.json"])
     with FakeManager(compile_job=refuse) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     assert status == 2 and manager.jobs == {}
     assert f"POST {manager.url}/api/v3/jobs failed with HTTP 400: ldp-bake: setting" in err
@@ -170,7 +168,7 @@ def test_unreachable_manager(write_scenes, ldp_root, tmp_path, capsys):
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     url = f"http://127.0.0.1:{port}"
-    status = main(submit(url, scenes, str(tmp_path / "out"), ldp_root))
+    status = main(submit(url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     assert status == 2
     assert err.startswith(f"ldp: error: cannot reach the Flamenco Manager at {url}: ")
@@ -201,7 +199,7 @@ def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys, versio
     thread.start()
     try:
         url = f"http://127.0.0.1:{server.server_address[1]}"
-        status = main(submit(url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(url, scenes, str(tmp_path / "out")))
     finally:
         server.shutdown()
         server.server_close()
@@ -213,7 +211,7 @@ def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys, versio
 def test_busy_manager_is_asked_again(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with FakeManager(busy_polls=2) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     assert status == 0, capsys.readouterr().err
     assert manager.busy_polls == 0
 
@@ -222,7 +220,7 @@ def test_timeout_leaves_the_job_running(write_scenes, ldp_root, tmp_path, capsys
     scenes = write_scenes(["a.json", "b.json"])
     with FakeManager() as manager:
         extra = ("--timeout", "0", "--poll-interval", "0.01")
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root, *extra))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), *extra))
     err = capsys.readouterr().err
     assert status == 2
     assert "is still" in err and "keeps running on the farm" in err
@@ -231,7 +229,7 @@ def test_timeout_leaves_the_job_running(write_scenes, ldp_root, tmp_path, capsys
 def test_no_wait_prints_the_job(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with FakeManager() as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root, "--no-wait"))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out"), "--no-wait"))
     out = capsys.readouterr().out
     (job_id,) = manager.jobs
     assert status == 0
@@ -241,7 +239,7 @@ def test_no_wait_prints_the_job(write_scenes, ldp_root, tmp_path, capsys):
 
 def test_bad_manager_url(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
-    assert main(submit("manager:8080", scenes, str(tmp_path / "out"), ldp_root)) == 2
+    assert main(submit("manager:8080", scenes, str(tmp_path / "out"))) == 2
     assert "--manager must be an http(s) URL" in capsys.readouterr().err
 
 
@@ -265,7 +263,7 @@ def test_end_to_end_with_the_job_type_compiled_by_node(
 
     scenes = write_scenes(["x.json", "night/y.json"])
     with FakeManager(compile_job=compile_with_node, fail=frozenset({"bake-night/y"})) as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "out"), ldp_root))
+        status = main(submit(manager.url, scenes, str(tmp_path / "out")))
     err = capsys.readouterr().err
     assert status == 2
     assert f"bake-night/y (scene {tmp_path / 'scenes' / 'night' / 'y.json'})" in err
@@ -278,34 +276,47 @@ def test_blend_frame_start_and_variables_reach_the_settings(
     blend = tmp_path / "set.blend"
     blend.write_bytes(b"BLENDER")
     extra = ("--blend", str(blend), "--frame-start", "0", "--priority", "70")
+    extra += ("--runner", "blender-script", "--ldp-root", "{ldp_root}")
     with FakeManager() as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "o"), "{ldp_root}", *extra))
+        status = main(submit(manager.url, scenes, str(tmp_path / "o"), *extra))
     assert status == 0, capsys.readouterr().err
     body = submitted_body(manager)
     assert body["priority"] == 70
     settings = body["settings"]
     assert settings["blend"] == str(blend) and settings["frame_start"] == 0
-    assert settings["ldp_root"] == "{ldp_root}"
+    assert settings["ldp_root"] == "{ldp_root}" and settings["runner"] == "blender-script"
 
 
 def test_negative_poll_interval_is_refused(write_scenes, ldp_root, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     extra = ("--poll-interval", "-1")
-    assert main(submit("http://127.0.0.1:1", scenes, str(tmp_path / "o"), ldp_root, *extra)) == 2
+    assert main(submit("http://127.0.0.1:1", scenes, str(tmp_path / "o"), *extra)) == 2
     assert "--poll-interval and --timeout must be >= 0" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("runner_args", [(), ("--runner", "python")])
-def test_python_runner_sends_python_exe(write_scenes, ldp_root, tmp_path, capsys, runner_args):
+@pytest.mark.parametrize("runner", [None, "blender-script", "python"])
+def test_each_runner_sends_only_its_settings(write_scenes, ldp_root, tmp_path, capsys, runner):
     scenes = write_scenes(["a.json"])
+    runner_args = () if runner is None else ("--runner", runner, "--ldp-root", str(ldp_root))
     with FakeManager() as manager:
-        status = main(submit(manager.url, scenes, str(tmp_path / "o"), ldp_root, *runner_args))
+        status = main(submit(manager.url, scenes, str(tmp_path / "o"), *runner_args))
     assert status == 0, capsys.readouterr().err
     settings = submitted_body(manager)["settings"]
-    if runner_args:
-        assert settings["runner"] == "python" and settings["python_exe"] == "{ldp_python}"
+    assert settings["runner"] == (runner or "blender")
+    if runner is None:  # the extension's command: no checkout, no Python
+        assert "ldp_root" not in settings and "python_exe" not in settings
     else:
-        assert "python_exe" not in settings
+        assert settings["ldp_root"] == str(ldp_root)
+        assert ("python_exe" in settings) == (runner == "python")
+    if runner == "python":
+        assert settings["python_exe"] == "{ldp_python}"
+
+
+def test_ldp_root_only_with_a_script_runner(write_scenes, ldp_root, tmp_path, capsys):
+    scenes = write_scenes(["a.json"])
+    extra = ("--ldp-root", str(ldp_root))
+    assert main(submit("http://127.0.0.1:1", scenes, str(tmp_path / "o"), *extra)) == 2
+    assert "--ldp-root is only for --runner blender-script or python" in capsys.readouterr().err
 
 
 def test_submitter_needs_only_the_standard_library():

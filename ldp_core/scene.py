@@ -36,6 +36,8 @@ DEFAULT_PUSH_HEIGHT = 1.3  # m above the floor: upper back, as in the FZJ experi
 ASSETS = Path(__file__).resolve().parent / "assets"
 DEFAULT_BODY = ASSETS / "default_body.bvh"
 PRESETS_FILE = ASSETS / "presets.json"
+#: The shipped model set's manifest: its artist stage (if any) has the presets as force levels.
+DEFAULT_MANIFEST = Path(__file__).resolve().parent.parent / "models" / "ldp.json"
 SCHEMA = ASSETS / "scene_v1.schema.json"
 
 
@@ -497,11 +499,34 @@ def _check_push_heights(people: tuple[Person, ...], pushes: tuple[Push, ...]) ->
 def check_push_limits(scene: Scene, presets: dict | None = None, limits: Limits | None = None):
     """Refuse a scene whose pushes ask more than ``limits`` (default ``LIMITS``) allow, with
     the presets of the model that will predict it: ``{"impulse_Ns": {label: N·s}}`` (the
-    calibrated ``presets.json``, the default) or ``{"force_N": {label: N}}`` (force levels
-    held for the push's duration). ``load_scene`` checks with the default; a predictor
-    whose presets differ checks again before it runs. Raises ``SceneError``."""
+    calibrated ``presets.json``) or ``{"force_N": {label: N}}`` (force levels held for the
+    push's duration); default: the shipped model set's (``default_presets``). ``load_scene``
+    checks with the default; ``ldp predict`` checks again with the model it loads. Raises
+    ``SceneError``."""
     limits = LIMITS if limits is None else limits
     _check_push_totals(scene.people, scene.pushes, scene.fps, limits, presets)
+
+
+def default_presets() -> dict:
+    """The presets the shipped model set uses (``predict.model_presets`` of ``models/``):
+    ``{"force_N": …}`` from its artist stage, else ``read_presets()`` (also when the manifest
+    cannot be read). Cached until the manifest changes."""
+    try:
+        st = os.stat(DEFAULT_MANIFEST)
+        levels = _manifest_presets(str(DEFAULT_MANIFEST), st.st_mtime_ns, st.st_size)
+    except OSError:
+        levels = None
+    return {"force_N": levels} if levels else read_presets()
+
+
+@functools.lru_cache(maxsize=2)
+def _manifest_presets(path: str, mtime_ns: int, size: int) -> dict | None:
+    try:
+        artist = json.loads(Path(path).read_text(encoding="utf-8"))["ipm"].get("artist") or {}
+        levels = {str(k): float(v) for k, v in artist.get("presets_N", {}).items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    return levels if set(levels) >= set(PRESETS) else None
 
 
 def _check_push_totals(
@@ -517,7 +542,7 @@ def _check_push_totals(
     if not any(p.generalized is None for p in pushes):
         return
     if any(p.preset for p in pushes) and not presets:
-        presets = read_presets()
+        presets = default_presets()
     index = {p.name: n for n, p in enumerate(people)}
     impulse = np.zeros(len(people))
     first: dict[int, int] = {}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ldp_core.predict import Predictor
-from ldp_core.scene import LIMITS, SUPPORTED_FPS, load_scene, read_presets
+from ldp_core.scene import LIMITS, SUPPORTED_FPS, default_presets, load_scene
 from ldp_core.skeleton import BONES
 
 
@@ -51,7 +51,7 @@ def random_scene(rng: np.random.Generator) -> dict:
 def _within_limits(people, pushes, fps) -> list:
     """The pushes, each at most at its person's head height, without those that would take
     a person's summed impulse past the limits (``load_scene`` refuses those scenes)."""
-    strong = read_presets()["impulse_Ns"]
+    presets = default_presets()
     budget = {p["name"]: 0.95 * min(LIMITS.max_delta_v_m_s * p["mass_kg"], LIMITS.max_impulse_ns)
               for p in people}  # fmt: skip
     head = {p["name"]: p["pose"]["height_m"] for p in people}
@@ -59,8 +59,10 @@ def _within_limits(people, pushes, fps) -> list:
     for push in pushes:
         push["height_m"] = min(push["height_m"], 0.95 * head[push["person"]])
         seconds = push["duration_frames"] / fps
-        if "preset" in push:
-            impulse = strong[push["preset"]]
+        if "preset" in push and "force_N" in presets:
+            impulse = presets["force_N"][push["preset"]] * seconds
+        elif "preset" in push:
+            impulse = presets["impulse_Ns"][push["preset"]]
         else:
             impulse = float(np.linalg.norm(push["force_N"])) * seconds
         if impulse <= budget[push["person"]]:

@@ -13,7 +13,7 @@ import pytest
 
 from ldp_core.bvh import read_bvh, write_bvh
 from ldp_core.errors import DataError, SceneError
-from ldp_core.scene import LIMITS, default_pose, load_scene, read_presets
+from ldp_core.scene import LIMITS, default_pose, default_presets, load_scene, read_presets
 
 BASE = {
     "version": 1, "fps": 60, "frames": 30,
@@ -115,7 +115,11 @@ def test_people_too_close_for_the_physics():
 
 def test_stacked_presets_are_refused_by_their_summed_impulse():
     push = {"person": "a", "start_frame": 5, "duration_frames": 10, "preset": "strong"}
-    impulse = read_presets()["impulse_Ns"]["strong"]
+    presets = default_presets()  # the shipped models' presets: force levels or impulses
+    if "force_N" in presets:
+        impulse = presets["force_N"]["strong"] * 10 / 60
+    else:
+        impulse = presets["impulse_Ns"]["strong"]
     stack = int(min(LIMITS.max_delta_v_m_s * 80, LIMITS.max_impulse_ns) / impulse) + 1
     refused(scene(pushes=[push] * stack), "pushes[0]", "'a'", "m/s")
     load_scene(scene(pushes=[push] * (stack - 1)))

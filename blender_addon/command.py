@@ -24,7 +24,8 @@ replace those of the .blend, and only the scene's people take part. The .blend i
 with its auto-run scripts off (``use_scripts=False``, whatever ``-y`` or the preferences
 say), so a file from elsewhere runs no code. The result is written to ``--out`` atomically
 (never over ``--blend``). Progress lines go to stdout; a failure prints one line
-``ldp_bake: error: …`` on stderr, writes nothing and returns status 2.
+``ldp_bake: error: …`` on stderr, writes nothing and returns status 2; Blender exits with
+the command's return value, and with 1 after an unexpected exception (its traceback printed).
 """
 
 from __future__ import annotations
@@ -51,7 +52,9 @@ class BakeBlendError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """Raises instead of exiting: inside Blender a ``SystemExit`` would end the process."""
+    """Raises ``_ParserExit`` instead of ``SystemExit``, so that ``execute`` returns its status
+    to whoever calls it (Blender would turn a ``SystemExit`` into the exit status itself, a
+    pipeline calling ``execute`` directly would not)."""
 
     def exit(self, status=0, message=None):
         if message:

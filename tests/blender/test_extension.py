@@ -239,7 +239,8 @@ def test_the_registered_command_bakes_a_scene(fresh, monkeypatch, tmp_path, caps
 
 
 def test_the_command_reports_bad_arguments_without_exiting(fresh, capsys, tmp_path):
-    """Inside Blender a SystemExit from argparse would end Blender: the command returns."""
+    """Bad arguments and --help give a status, not a SystemExit (for callers other than
+    Blender); a bad file is one line naming it."""
     execute = fresh.command.execute
     assert execute(["--help"]) == 0
     assert "--scene" in capsys.readouterr().out

@@ -41,7 +41,7 @@ def submitted_body(manager: FakeManager) -> dict:
     return body
 
 
-def test_all_tasks_complete(write_scenes, ldp_root, tmp_path, capsys):
+def test_all_tasks_complete(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json", "crowd/b.json", "crowd/c.json"])
     with FakeManager() as manager:
         status = main(submit(manager.url, scenes, str(tmp_path / "out")))
@@ -69,7 +69,7 @@ def test_all_tasks_complete(write_scenes, ldp_root, tmp_path, capsys):
     assert paths[:3] == ["/api/v3/version", "/api/v3/jobs/types", "/api/v3/jobs"]
 
 
-def test_failed_task_is_reported_by_name(write_scenes, ldp_root, tmp_path, capsys):
+def test_failed_task_is_reported_by_name(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json", "b.json", "c.json"])
     with FakeManager(fail=frozenset({"bake-b"})) as manager:
         status = main(submit(manager.url, scenes, str(tmp_path / "out")))
@@ -85,9 +85,7 @@ def test_failed_task_is_reported_by_name(write_scenes, ldp_root, tmp_path, capsy
     assert f"{manager.url}/app/jobs/{job_id}" in last
 
 
-def test_few_failures_keep_the_job_active_but_the_submitter_stops(
-    write_scenes, ldp_root, tmp_path, capsys
-):
+def test_few_failures_keep_the_job_active_but_the_submitter_stops(write_scenes, tmp_path, capsys):
     """Below 10 % failed tasks Flamenco leaves the job active; every task has ended."""
     scenes = write_scenes([f"s{i:02d}.json" for i in range(12)])
     with FakeManager(fail=frozenset({"bake-s04"})) as manager:
@@ -101,7 +99,7 @@ def test_few_failures_keep_the_job_active_but_the_submitter_stops(
     assert "ended active: 1 of 12 bake tasks failed: bake-s04 (scene" in err
 
 
-def test_soft_failed_task_retried_elsewhere_completes(write_scenes, ldp_root, tmp_path, capsys):
+def test_soft_failed_task_retried_elsewhere_completes(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json", "b.json"])
     with FakeManager(flaky=frozenset({"bake-a"})) as manager:
         status = main(submit(manager.url, scenes, str(tmp_path / "out")))
@@ -110,7 +108,7 @@ def test_soft_failed_task_retried_elsewhere_completes(write_scenes, ldp_root, tm
     assert "bake-a: soft-failed" in err and "bake-a: completed" in err
 
 
-def test_stale_type_etag_is_refused(write_scenes, ldp_root, tmp_path, capsys):
+def test_stale_type_etag_is_refused(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with FakeManager(stale_after_listing=True) as manager:
         status = main(submit(manager.url, scenes, str(tmp_path / "out")))
@@ -120,7 +118,7 @@ def test_stale_type_etag_is_refused(write_scenes, ldp_root, tmp_path, capsys):
     assert "refused the job" in err and "stale type_etag" in err
 
 
-def test_missing_job_type_names_the_scripts_folder(write_scenes, ldp_root, tmp_path, capsys):
+def test_missing_job_type_names_the_scripts_folder(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     other = [{"name": "simple-blender-render", "label": "Render", "settings": []}]
     with FakeManager(job_types=other) as manager:
@@ -131,7 +129,7 @@ def test_missing_job_type_names_the_scripts_folder(write_scenes, ldp_root, tmp_p
     assert "scripts/ folder" in err
 
 
-def test_job_type_with_other_settings_is_not_used(write_scenes, ldp_root, tmp_path, capsys):
+def test_job_type_with_other_settings_is_not_used(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     old = [
         {
@@ -150,7 +148,7 @@ def test_job_type_with_other_settings_is_not_used(write_scenes, ldp_root, tmp_pa
     assert "does not match this submitter" in err and "'scene'" in err
 
 
-def test_job_the_manager_cannot_compile(write_scenes, ldp_root, tmp_path, capsys):
+def test_job_the_manager_cannot_compile(write_scenes, tmp_path, capsys):
     def refuse(settings: dict) -> list[str]:
         raise ValueError('ldp-bake: setting "scenes" must be a non-empty JSON list')
 
@@ -162,7 +160,7 @@ def test_job_the_manager_cannot_compile(write_scenes, ldp_root, tmp_path, capsys
     assert f"POST {manager.url}/api/v3/jobs failed with HTTP 400: ldp-bake: setting" in err
 
 
-def test_unreachable_manager(write_scenes, ldp_root, tmp_path, capsys):
+def test_unreachable_manager(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with socket.socket() as probe:  # a port that nothing listens on once it is closed
         probe.bind(("127.0.0.1", 0))
@@ -183,7 +181,7 @@ def test_unreachable_manager(write_scenes, ldp_root, tmp_path, capsys):
         ('{"hello": 1}', "does not look like a Flamenco Manager"),
     ],
 )
-def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys, version_file, expected):
+def test_not_a_flamenco_manager(write_scenes, tmp_path, capsys, version_file, expected):
     """A plain web server (serving files from a folder) in place of the Manager."""
     scenes = write_scenes(["a.json"])
     if version_file is not None:
@@ -208,7 +206,7 @@ def test_not_a_flamenco_manager(write_scenes, ldp_root, tmp_path, capsys, versio
     assert err.startswith("ldp: error: ") and expected in err
 
 
-def test_busy_manager_is_asked_again(write_scenes, ldp_root, tmp_path, capsys):
+def test_busy_manager_is_asked_again(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with FakeManager(busy_polls=2) as manager:
         status = main(submit(manager.url, scenes, str(tmp_path / "out")))
@@ -216,7 +214,7 @@ def test_busy_manager_is_asked_again(write_scenes, ldp_root, tmp_path, capsys):
     assert manager.busy_polls == 0
 
 
-def test_timeout_leaves_the_job_running(write_scenes, ldp_root, tmp_path, capsys):
+def test_timeout_leaves_the_job_running(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json", "b.json"])
     with FakeManager() as manager:
         extra = ("--timeout", "0", "--poll-interval", "0.01")
@@ -226,7 +224,7 @@ def test_timeout_leaves_the_job_running(write_scenes, ldp_root, tmp_path, capsys
     assert "is still" in err and "keeps running on the farm" in err
 
 
-def test_no_wait_prints_the_job(write_scenes, ldp_root, tmp_path, capsys):
+def test_no_wait_prints_the_job(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     with FakeManager() as manager:
         status = main(submit(manager.url, scenes, str(tmp_path / "out"), "--no-wait"))
@@ -237,15 +235,13 @@ def test_no_wait_prints_the_job(write_scenes, ldp_root, tmp_path, capsys):
     assert [path for _, path, _ in manager.requests][-1] == "/api/v3/jobs"
 
 
-def test_bad_manager_url(write_scenes, ldp_root, tmp_path, capsys):
+def test_bad_manager_url(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     assert main(submit("manager:8080", scenes, str(tmp_path / "out"))) == 2
     assert "--manager must be an http(s) URL" in capsys.readouterr().err
 
 
-def test_end_to_end_with_the_job_type_compiled_by_node(
-    node, write_scenes, ldp_root, tmp_path, capsys
-):
+def test_end_to_end_with_the_job_type_compiled_by_node(node, write_scenes, tmp_path, capsys):
     """The stand-in Manager compiles the submitted job with the real ldp_bake.js."""
 
     def compile_with_node(settings: dict) -> list[str]:
@@ -269,9 +265,7 @@ def test_end_to_end_with_the_job_type_compiled_by_node(
     assert f"bake-night/y (scene {tmp_path / 'scenes' / 'night' / 'y.json'})" in err
 
 
-def test_blend_frame_start_and_variables_reach_the_settings(
-    write_scenes, ldp_root, tmp_path, capsys
-):
+def test_blend_frame_start_and_variables_reach_the_settings(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     blend = tmp_path / "set.blend"
     blend.write_bytes(b"BLENDER")
@@ -287,7 +281,7 @@ def test_blend_frame_start_and_variables_reach_the_settings(
     assert settings["ldp_root"] == "{ldp_root}" and settings["runner"] == "blender-script"
 
 
-def test_negative_poll_interval_is_refused(write_scenes, ldp_root, tmp_path, capsys):
+def test_negative_poll_interval_is_refused(write_scenes, tmp_path, capsys):
     scenes = write_scenes(["a.json"])
     extra = ("--poll-interval", "-1")
     assert main(submit("http://127.0.0.1:1", scenes, str(tmp_path / "o"), *extra)) == 2

@@ -40,8 +40,9 @@ times, so that a slightly different push shifts a step a little instead of a who
   home_ramp_m) · c)`` of the way, ``c = smoothstep(margin / calm_ramp)`` of the settling
   or the reach condition (whichever holds more clearly just after the trigger), and its
   lift scales with its length, so a step grows from nothing (no threshold whose flip
-  changes the outcome); steps shorter than ``min_step_m`` are not taken (the other foot
-  is considered a moment later).
+  changes the outcome); steps shorter than ``min_step_m`` are not taken (the same foot
+  is considered again a moment later, the other one if it is more than ``switch_m``
+  farther from home).
 
 Units: m, s; world +z up; feet indices 0 = right leg (joints 14–17), 1 = left (18–21).
 """
@@ -78,6 +79,7 @@ class StepConfig:
     lift_m: float = 0.08  # m: highest lift of the foot (long steps)
     ramp_m: float = 0.04  # m: ξ excess over which a step grows from nothing to full
     min_step_m: float = 0.005  # m: shorter steps are not taken
+    switch_m: float = 0.03  # m: a foot this much farther from home settles first instead
     calm_speed: float = 0.10  # m/s: hip speed below which the feet settle home
     comfort_rate: float = 1.0  # m/s per m: a foot far from home settles at higher speeds
     calm_ramp: float = 0.03  # m/s (m): how clearly calm before a settling step is full
@@ -272,9 +274,14 @@ def plan_feet(
             )
         t1 = t0 + swing * FPS
         length = float(np.linalg.norm(target - start))
-        if length < cfg.min_step_m:  # too small to take: the other foot, a moment later
+        if length < cfg.min_step_m:  # too small to take: look again a moment later,
             t_free = t0 + cfg.double_support_s * FPS
-            last = foot
+            need = [
+                _home_gap(feet[f] - _at(xy, t0) - home[f], _at(travel, t0), _at(allow, t0))[0]
+                for f in (0, 1)
+            ]  # with the other foot if it is clearly farther from home (no deadlock)
+            if need[other] > need[foot] + cfg.switch_m:
+                last = foot
             continue
         last = foot
         lift = strength * min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))

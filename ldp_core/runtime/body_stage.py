@@ -15,17 +15,22 @@ Two regimes (``BodyInput.protocol``), each with the feet variant that measured b
   body, without settling).
 * **Artist scenes**, ``artist_feet = "steps"``: the body's local rotations are the restored
   ones blended (slerp per joint) with the first pose by the *activity envelope* ``a(t)``:
-  ``r(t) = smoothstep(max(hip speed / 0.15 m/s, rod turn rate / 0.3 rad/s))`` held as
+  ``r(t) = smoothstep(max(hip speed / 0.3 m/s, rod turn rate / 0.6 rad/s))`` held as
   ``a(t) = max_j r(t − j)·(1 − smoothstep(j / settle))`` — 1 while the pendulum moves, back
   to 0 over ``settle_s`` after it stops, so the body settles into the person's own
   standing pose (arms hanging, trunk upright) and stands still; a person whose pendulum
-  never moves keeps the first pose exactly. The root follows the pendulum's hip (its
-  height blended by ``a`` between the pendulum's and the standing height, and lowered where
-  a long step needs it); the feet are planned by ``steps.plan_feet`` (capture-point steps,
-  then a settling step that puts each foot under the hip at the person's own stance width)
-  and reached by analytic two-bone IK (``foot_contact.solve_leg``: bone lengths exact),
-  knees bending the way they bend in the first pose. ``"cleanup"`` is the former
-  behaviour (restored body with the activity blend, then ``clean_motion``).
+  never moves keeps the first pose exactly (the feet's reaction uses the same envelope at
+  half those speeds). The root follows the pendulum's hip (its height blended by ``a``
+  between the pendulum's and the standing height, and lowered where a long step needs it;
+  its yaw turned by as little as keeps the planned feet in their lateral order, so a long
+  stride never crosses the legs); the feet are planned by ``steps.plan_feet``
+  (capture-point and reach steps, then a settling step that puts each foot under the hip
+  at the person's own stance width) and reached by analytic two-bone IK
+  (``foot_contact.solve_leg``: bone lengths exact), knees bending the way they bend in the
+  first pose (plus the pelvis's forward axis) and, while the person moves, never snapped
+  straight (``_soft_reach``: a straight knee moves centimetres for a millimetre).
+  ``"cleanup"`` is the former behaviour (restored body with the activity blend, then
+  ``clean_motion``).
 
 Units: m, s, rad; world +z up; the model's frames are 60 Hz.
 """
@@ -53,6 +58,10 @@ from .steps import FootPlan, StepConfig, plan_feet, smoothstep
 #: Pendulum speeds at which the restored body moves fully: hip speed m/s, rod turn rate rad/s.
 ACTIVE_SPEED = 0.15
 ACTIVE_TURN_RATE = 0.3
+#: The body's blend with the restored motion saturates at this multiple of those speeds: a
+#: person nudged to a few cm/s takes little of the restoration's drift (the restored arms
+#: wander 5-15 cm even at rest), and a slightly different nudge changes the arms little.
+BODY_SPEED_SCALE = 2.0
 FEET = ("steps", "cleanup")
 
 
@@ -107,16 +116,19 @@ class BodyInput(NamedTuple):
     frames: int | None = None
 
 
-def activity(q: np.ndarray, rod: np.ndarray, cart_height: np.ndarray) -> np.ndarray:
+def activity(
+    q: np.ndarray, rod: np.ndarray, cart_height: np.ndarray, scale: float = 1.0
+) -> np.ndarray:
     """How much the pendulum moves, ``(N, T)`` in [0, 1] (0 on frame 0): ``smoothstep`` of
-    ``max(hip speed / 0.15 m/s, rod turn rate / 0.3 rad/s)`` (rotation invariant). q:
-    ``(N, T, 4)`` world, rod: ``(N, T)`` m, cart_height: ``(N,)`` m."""
+    ``max(hip speed / 0.15 m/s, rod turn rate / 0.3 rad/s)`` (both speeds × ``scale``;
+    rotation invariant). q: ``(N, T, 4)`` world, rod: ``(N, T)`` m, cart_height: ``(N,)``
+    m."""
     hip = pendulum_to_hip(q, rod, np.asarray(cart_height)[:, None])
     d = rod_direction(q[..., 2], q[..., 3])
     rate = np.zeros(q.shape[:2])
     if q.shape[1] > 1:
-        speed = np.linalg.norm(np.diff(hip, axis=1), axis=-1) * FPS / ACTIVE_SPEED
-        turn = np.linalg.norm(np.diff(d, axis=1), axis=-1) * FPS / ACTIVE_TURN_RATE
+        speed = np.linalg.norm(np.diff(hip, axis=1), axis=-1) * FPS / (scale * ACTIVE_SPEED)
+        turn = np.linalg.norm(np.diff(d, axis=1), axis=-1) * FPS / (scale * ACTIVE_TURN_RATE)
         rate[:, 1:] = np.maximum(speed, turn)
     return smoothstep(rate)
 
@@ -205,18 +217,19 @@ class BodyStage:
         height = np.array([float(p.cart_height) for p in group])
         restored = self.restorer.restore(first, q, rod, height, on_frame=lambda t: tick(len(group)))
         tick(len(group))  # frame 0
-        rate = activity(q, rod, height)
-        settle = envelope(rate, round(self.config.settle_s * FPS))
+        width = round(self.config.settle_s * FPS)
+        settle = envelope(activity(q, rod, height), width)  # the feet's reaction
+        blend = envelope(activity(q, rod, height, BODY_SPEED_SCALE), width)  # the body's
         result = []
         for j, (person, motion) in enumerate(zip(group, restored, strict=True)):
             steps = len(person.q)
             motion = _trim(motion, steps)
             result.append(self._person(person, motion, q[j, :steps], rod[j, :steps],
-                                       settle[j, :steps]))  # fmt: skip
+                                       settle[j, :steps], blend[j, :steps]))  # fmt: skip
             tick(_feet_units(frames))
         return result
 
-    def _person(self, person: BodyInput, restored: Motion, q, rod, settle) -> Motion:
+    def _person(self, person: BodyInput, restored: Motion, q, rod, settle, blend) -> Motion:
         cfg = self.config
         feet = cfg.protocol_feet if person.protocol else cfg.artist_feet
         if person.protocol:
@@ -228,7 +241,7 @@ class BodyStage:
                 motion = place_feet(restored, restored, q, rod, person.cart_height,
                                     np.ones(len(q)), cfg.steps, stand=False)  # fmt: skip
         else:
-            body = settle_body(person.first, restored, q, rod, person.cart_height, settle)
+            body = settle_body(person.first, restored, q, rod, person.cart_height, blend)
             if not cfg.feet:
                 motion = body
             elif feet == "cleanup":
@@ -297,13 +310,14 @@ def place_feet(
     pos = pos.copy()
     pos[..., 2] -= drop[:, None]
     turn = glob[:, HIP] @ glob[:1, HIP].swapaxes(-1, -2)  # the pelvis's turn since frame 0
+    unlock = _unlock(weight)
     for foot, leg in enumerate(LEGS):
         hip_j, knee_j, ankle_j, toe_j = leg
         ankle_t = _heel_rise(plan.ankles[:, foot], plan.toes[:, foot], pos[:, hip_j],
                              reach[foot], cfg.max_heel_m)  # fmt: skip
-        if stand:  # while moving (the activity weight), a leg is never snapped straight
+        if stand:  # while moving, a leg is never snapped straight (``_unlock``)
             soft = _soft_reach(ankle_t, pos[:, hip_j], legs[foot])
-            ankle_t = ankle_t + weight[:, None] * (soft - ankle_t)
+            ankle_t = ankle_t + unlock[:, None] * (soft - ankle_t)
         toe_t = plan.toes[:, foot]
         off = np.maximum(
             np.abs(pos[:, ankle_j] - ankle_t).max(-1), np.abs(pos[:, toe_j] - toe_t).max(-1)
@@ -321,6 +335,21 @@ def place_feet(
 
 #: Fraction of a leg's length from which its stretch saturates (``_soft_reach``).
 SOFT_REACH = 0.94
+
+
+#: s over which straight knees unlock once a person moves (``_unlock``).
+UNLOCK_S = 0.25
+
+
+def _unlock(weight: np.ndarray) -> np.ndarray:
+    """How much ``(T,)`` of ``_soft_reach`` applies: the activity ``weight`` ``(T,)``
+    averaged over the last ``UNLOCK_S`` (a knee unlocks over a quarter second, not at the
+    frame the motion starts), squared (a straight knee bends by √(shortening), so it then
+    bends in proportion to the weight)."""
+    width = max(round(UNLOCK_S * FPS), 1)
+    total = np.cumsum(np.concatenate([np.zeros(width), weight]))
+    mean = (total[width:] - total[:-width]) / width
+    return mean**2
 
 
 def _soft_reach(ankle: np.ndarray, hip: np.ndarray, leg: float) -> np.ndarray:

@@ -61,8 +61,10 @@ class ArtistTrainConfig:
     preset_lr: float = 2e-2
     final_lr_fraction: float = 0.1
     iterations: int = 210  # single-person trials only (the horizon curriculum runs here)
-    #: phase 2: single and group batches in turn, full horizon, from phase 1's best
-    group_iterations: int = 60
+    #: phase 2: single and group batches in turn, full horizon, from phase 1's best; off
+    #: in the shipped recipe: tried from the shipped phase 1 (lr ×0.3), its validation
+    #: score after 30 iterations was 0.208 against 0.181 at its start (docs/TRAINING.md)
+    group_iterations: int = 0
     group_lr_scale: float = 0.3
     extra_steps: int = 150  # 2.5 s past the longest recording
     horizons: tuple[int, ...] = (60, 140, 10_000)  # curriculum, capped by the batch length

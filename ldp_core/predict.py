@@ -46,7 +46,7 @@ from .physics.mapping import pendulum_to_hip, skeleton_to_pendulum
 from .physics.rollout import COMPONENTS, RolloutInput, rollout
 from .runtime.body_stage import BodyConfig, BodyInput, BodyStage
 from .runtime.predictor import LDPPredictor
-from .scene import Push, Scene
+from .scene import Push, Scene, check_push_limits
 from .skeleton import FPS
 
 REST_SPEED = 0.05  # m/s: below this hip speed a person is at rest
@@ -375,6 +375,8 @@ class Predictor:
         timings = dict.fromkeys(("build", "rollout", "body"), 0.0)
         clock = time.perf_counter()
         presets = self.presets()
+        for scene in scenes:  # the push limits with this model set's presets (scene.py)
+            check_push_limits(scene, presets)
         inputs = [build_inputs(scene, presets) for scene in scenes]
         timings["build"] += time.perf_counter() - clock
         batches: dict[tuple, list[int]] = {}

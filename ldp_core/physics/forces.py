@@ -145,7 +145,8 @@ def _labels(angle, positive_label):
     xp = namespace(angle)
     small = xp.abs(angle) < K.LABEL_THRESHOLD
     pos = angle > 0 if positive_label == 1 else angle < 0
-    return xp.where(small, 0 * angle, xp.where(pos, 0 * angle + 1, 0 * angle + 2))
+    zero = xp.zeros_like(angle)  # not 0·angle: a NaN angle must still give a valid label
+    return xp.where(small, zero, xp.where(pos, zero + 1, zero + 2))
 
 
 def _table_lookup(table, label_n, label_j, fore):

@@ -131,3 +131,18 @@ def test_group_physics_is_left_right_symmetric():
     a, b = rollout(inp, 100), rollout(mirrored, 100)
     assert np.abs(a.q[..., 3]).max() > 0.1  # the sideways lean matters in this scene
     np.testing.assert_allclose(b.q, a.q * flip, atol=1e-9)
+
+
+def test_interaction_torques_survive_a_nan_lean():
+    """A rollout that blew up (NaN lean) must not crash the sign-table lookup with an
+    IndexError (the label of NaN was NaN, cast to a huge negative index)."""
+    import numpy as np
+
+    from ldp_core.physics.forces import interaction_torques_pairs
+
+    q = np.zeros((1, 2, 4))
+    q[0, 1, 0] = 0.3
+    q[0, 0, 2] = np.nan
+    mask = np.array([[[0.0, 1.0], [1.0, 0.0]]])
+    tau = interaction_torques_pairs(q[:, :, None, :], q[:, None, :, :], mask)
+    assert tau.shape == (1, 2, 4)

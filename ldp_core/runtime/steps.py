@@ -18,7 +18,9 @@ times, so that a slightly different push shifts a step a little instead of a who
   before its stance leg is left behind); or when the hip is calm enough for how far a
   foot is from its *home* spot (its offset from the hip in the first pose: under the hip
   at the person's own stance width, at most ``max_stance_m``; up to ``ahead_m`` ahead
-  along the travel counts as home, so a long catch step is not taken back): slower than
+  along the travel counts as home, times cos² of the travel's angle to the facing axis,
+  so a long catch step is not taken back but a side-step is; less where the feet would
+  then stand more than ``max_stance_m`` apart): slower than
   ``calm_speed + comfort_rate · (distance − home_m)``. One trigger function (the largest
   of the three), so no ordering of rules can flip.
 * **Stepping foot**: the first step is taken by the foot on the side ξ moves to when it
@@ -208,7 +210,12 @@ def plan_feet(
         return FootPlan(ankles, toes, steps)
     disp = xy - xy[0]
     travel = disp / np.maximum(np.linalg.norm(disp, axis=-1), 1e-9)[:, None]
-    allow = cfg.ahead_m * smoothstep(np.linalg.norm(disp, axis=-1) / 0.1)
+    # Only along the facing axis (cos² of the travel's angle to it): a side-step is
+    # taken back to the person's own stance width.
+    facing = np.array([left[1], -left[0]])
+    # ... and never so far that the feet end farther apart than max_stance_m.
+    ahead = np.clip(cfg.max_stance_m - np.linalg.norm(home[1] - home[0]), 0.0, cfg.ahead_m)
+    allow = ahead * smoothstep(np.linalg.norm(disp, axis=-1) / 0.1) * (travel @ facing) ** 2
     feet = ankle0[:, :2].copy()
     t_free = react
     last: int | None = None

@@ -95,7 +95,7 @@ class StepConfig:
 class Step(NamedTuple):
     """One planned step: ``foot`` (0 right, 1 left), lift-off and landing times ``t0``,
     ``t1`` (s from frame 0), ankle xy ``start``/``end`` (m, world), lift (m), ``kind``
-    ('balance' or 'settle')."""
+    ('balance': catching the capture point or a leg's reach; 'settle')."""
 
     foot: int
     t0: float
@@ -292,7 +292,7 @@ def plan_feet(
             continue
         last = foot
         lift = strength * min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))
-        kind = "balance" if balance >= 0.5 else "settle"
+        kind = "balance" if max(balance, strained) >= 0.5 else "settle"
         steps.append(Step(foot, t0 / FPS, t1 / FPS, start, target, lift, kind))
         _swing(ankles, toes, foot, t0, t1, start, target, lift, ankle0[foot], foot_vec[foot])
         feet[foot] = target

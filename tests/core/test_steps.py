@@ -74,6 +74,30 @@ def test_the_planner_steps_along_the_push_with_the_right_foot_and_settles(direct
     assert np.all(across < cfg.home_m + 1e-9), "feet under the hips"
     ahead = cfg.ahead_m + cfg.home_m + cfg.home_ramp_m  # beyond it a settling step is full
     assert np.all((along > -cfg.home_m - 1e-9) & (along < ahead))
+    if abs(direction) == 90.0:  # a side-step is taken back to the own stance width
+        assert np.all(np.abs(along) < cfg.home_m + 1e-9), along
+
+
+def test_a_fast_stagger_takes_quick_strides_before_the_stance_leg_is_left_behind():
+    """0.8 m of travel at up to 1.4 m/s (a strong push of the learned reaction): the swing
+    shortens with the speed, so that no planted foot is left out of reach (the former
+    0.5 s swings left it 1.1 m from its hip joint: the IK dragged it off the floor)."""
+    hip, act = _push_path(0.0, travel=0.8)
+    first = _first_pose()
+    plan = plan_feet(hip, np.full(len(hip), 0.9), first, np.array([0.83, 0.83]), act)
+    balance = [s for s in plan.steps if s.kind == "balance"]
+    assert len(balance) >= 2, "a multi-stride stagger"
+    assert all(0.2 <= s.t1 - s.t0 <= 0.35 for s in balance), [s.t1 - s.t0 for s in balance]
+    assert np.median([np.linalg.norm(s.end - s.start) for s in balance]) > 0.5
+    frames = np.arange(len(hip)) / FPS
+    for foot, hip_joint in ((0, 14), (1, 18)):
+        planted = np.ones(len(hip), bool)
+        for s in plan.steps:
+            if s.foot == foot:
+                planted &= ~((frames > s.t0) & (frames < s.t1))
+        joint = hip + (first[hip_joint] - first[0])
+        reach = np.linalg.norm(plan.ankles[:, foot] - joint, axis=-1)[planted]
+        assert reach.max() < 0.95, "a planted foot within reach (leg 0.83 m, hip drop, heel)"
 
 
 def test_a_wide_first_stance_settles_at_most_030_m_wide():

@@ -99,7 +99,8 @@ def _instrument(predictor, clock: _Clock) -> None:
     for forces in predictor.core.forces.values():
         for part in IPM_NETWORKS:
             model = getattr(forces, {"rod_length": "rod_model"}.get(part, f"{part}_model"))
-            model.run = clock.wrap(part, model.run)
+            if model is not None:  # the artist stage has its self-force alone
+                model.run = clock.wrap(part, model.run)
     for role, model in predictor.core.restorer.models.items():
         model.run = clock.wrap(role, model.run)
     predict_module.rollout = clock.wrap("rollout", predict_module.rollout)

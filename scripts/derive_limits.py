@@ -148,7 +148,9 @@ def main(argv=None) -> int:
     parser.add_argument("--models", default=None, help="model folder (default: models/)")
     parser.add_argument("--json", help="also write the limits and the corner checks here")
     parser.add_argument("--resume", help="the --json of an earlier run: take its limits for")
-    parser.add_argument("--from-step", type=int, default=1, help="the steps before this one")
+    parser.add_argument("--from-step", type=int, default=1,
+                        help="first step to measure; earlier ones come from --resume "
+                        "(default: %(default)s)")  # fmt: skip
     args = parser.parse_args(argv)
     known = json.loads(Path(args.resume).read_text())["limits"] if args.resume else {}
     if args.from_step > 1 and not known:

@@ -61,11 +61,15 @@ def _edit_sidecar(path: Path, edit) -> None:
     path.write_text(json.dumps(sidecar, indent=1))
 
 
-@pytest.mark.parametrize("folder", [MODELS, MODELS_25], ids=["models", "fraction_25"])
-def test_shipped_sets_verify_and_list_every_file(folder):
+#: networks per shipped set: ten, plus the artist stage's self-force in models/
+SHIPPED = [(MODELS, 11), (MODELS_25, 10)]
+
+
+@pytest.mark.parametrize(("folder", "count"), SHIPPED, ids=["models", "fraction_25"])
+def test_shipped_sets_verify_and_list_every_file(folder, count):
     manifest = read_manifest(folder)
     networks = set_networks(manifest["ipm"])
-    assert len(networks) == 10
+    assert len(networks) == count
     expected = sorted([*networks, *(n.replace(".onnx", ".json") for n in networks)])
     assert sorted(manifest["files"]) == expected
     sidecar = json.loads((folder / "restore_lower_decoder.json").read_text())
@@ -73,14 +77,14 @@ def test_shipped_sets_verify_and_list_every_file(folder):
     assert manifest["data_hash"] == sidecar["meta"]["data_hash"]
 
 
-@pytest.mark.parametrize("folder", [MODELS, MODELS_25], ids=["models", "fraction_25"])
+@pytest.mark.parametrize(("folder", "count"), SHIPPED, ids=["models", "fraction_25"])
 def test_committed_manifest_is_the_output_of_write_manifest(
-    folder, tmp_path, write_manifest_script, capsys
+    folder, count, tmp_path, write_manifest_script, capsys
 ):
     copy = _copy_set(folder, tmp_path / "set")
     assert write_manifest_script.main([str(copy)]) == 0
     assert (copy / MANIFEST).read_text() == (folder / MANIFEST).read_text()
-    assert "20 files of run" in capsys.readouterr().out
+    assert f"{2 * count} files of run" in capsys.readouterr().out
 
 
 def test_edited_friction_is_refused(models):

@@ -141,7 +141,9 @@ def test_forces_add_up_to_the_net_force_and_the_push_is_j_transpose_f(predictor)
     assert push[active, 0] == pytest.approx(400.0) and push[active, 1] == pytest.approx(30.0)
     s = 1.3 - pred.cart_height[0]
     assert push[active[0], 2] == pytest.approx(s * 400 * np.cos(pred.q[0, 10, 2]), rel=0.05)
-    assert np.all(f["self_nn"] == 0)
+    # the learned reaction (artist stage): nothing before the push, acting after it
+    assert np.all(f["self_nn"][:, :10] == 0)
+    assert np.abs(f["self_nn"][0, 10:]).max() > 1.0
 
 
 def test_prediction_is_deterministic(predictor):

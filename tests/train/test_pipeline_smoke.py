@@ -46,7 +46,7 @@ def test_smoke_training_runs_every_stage_and_exports(smoke_models, data_dir):
     assert manifest == json.loads((out / "ldp.json").read_text())
     restoration = json.loads((out / "restore_lower_decoder.json").read_text())["meta"]
     assert manifest["run_id"] == restoration["run_id"]
-    assert len(manifest["files"]) == 20
+    assert len(manifest["files"]) == 22  # ten networks + the artist stage, with sidecars
     for scenario in ("single", "group"):
         mu = manifest["ipm"][scenario]["friction_mu"]
         assert mu > 0

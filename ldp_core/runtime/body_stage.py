@@ -15,12 +15,12 @@ Two regimes (``BodyInput.protocol``), each with the feet variant that measured b
   body, without settling).
 * **Artist scenes**, ``artist_feet = "steps"``: the body's local rotations are the restored
   ones blended (slerp per joint) with the first pose by the *activity envelope* ``a(t)``:
-  ``r(t) = smoothstep(max(hip speed / 0.3 m/s, rod turn rate / 0.6 rad/s))`` held as
+  ``r(t) = smoothstep(max(hip speed / 0.45 m/s, rod turn rate / 0.9 rad/s))`` held as
   ``a(t) = max_j r(t − j)·(1 − smoothstep(j / settle))`` — 1 while the pendulum moves, back
   to 0 over ``settle_s`` after it stops, so the body settles into the person's own
   standing pose (arms hanging, trunk upright) and stands still; a person whose pendulum
   never moves keeps the first pose exactly (the feet's reaction uses the same envelope at
-  half those speeds). The root follows the pendulum's hip (its height blended by ``a``
+  a third of those speeds). The root follows the pendulum's hip (its height blended by ``a``
   between the pendulum's and the standing height, and lowered where a long step needs it;
   its yaw turned by as little as keeps the planned feet in their lateral order, so a long
   stride never crosses the legs); the feet are planned by ``steps.plan_feet``
@@ -61,7 +61,7 @@ ACTIVE_TURN_RATE = 0.3
 #: The body's blend with the restored motion saturates at this multiple of those speeds: a
 #: person nudged to a few cm/s takes little of the restoration's drift (the restored arms
 #: wander 5-15 cm even at rest), and a slightly different nudge changes the arms little.
-BODY_SPEED_SCALE = 2.0
+BODY_SPEED_SCALE = 3.0
 FEET = ("steps", "cleanup")
 
 

@@ -310,7 +310,7 @@ def place_feet(
     pos = pos.copy()
     pos[..., 2] -= drop[:, None]
     turn = glob[:, HIP] @ glob[:1, HIP].swapaxes(-1, -2)  # the pelvis's turn since frame 0
-    unlock = _unlock(weight)
+    unlock = _unlock(weight) if stand else None
     for foot, leg in enumerate(LEGS):
         hip_j, knee_j, ankle_j, toe_j = leg
         ankle_t = _heel_rise(plan.ankles[:, foot], plan.toes[:, foot], pos[:, hip_j],

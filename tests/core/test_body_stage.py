@@ -85,3 +85,31 @@ def test_bad_settings_are_refused_by_name(field, value):
 def test_threads_must_be_positive(predictor):
     with pytest.raises(LDPError, match="threads"):
         BodyStage(predictor.core.restorer, threads=0)
+
+
+def test_the_pelvis_is_turned_only_as_far_as_keeps_the_feet_uncrossed():
+    """A restored pelvis turned 20° clockwise against a 0.8 m stride would put the left
+    foot right of the right one (seen from the pelvis): the yaw is clamped to keep 5 cm
+    between them; a frame whose feet are in order keeps its rotation bit for bit."""
+    from ldp_core.runtime.body_stage import _square_pelvis
+    from ldp_core.runtime.steps import FootPlan
+
+    frames = 2
+    yaw = np.radians(-20.0)
+    rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    rot = np.broadcast_to(np.eye(3), (frames, 22, 3, 3)).copy()
+    rot[0, 0] = rz
+    pos = np.zeros((frames, 22, 3))
+    pos[0, 14, :2], pos[0, 18, :2] = rz[:2, :2] @ [0, -0.09], rz[:2, :2] @ [0, 0.09]
+    pos[1, 14, :2], pos[1, 18, :2] = [0, -0.09], [0, 0.09]
+    ankles = np.zeros((frames, 2, 3))
+    ankles[:, 0, :2] = [0.4, -0.07]  # right foot ahead
+    ankles[:, 1, :2] = [-0.4, 0.07]  # left foot behind
+    plan = FootPlan(ankles, ankles.copy(), [])
+    before = rot.copy()
+    assert _square_pelvis(rot, pos, plan, 0.05)
+    np.testing.assert_array_equal(rot[1], before[1])
+    left = rot[0, 0] @ [0.0, 1.0, 0.0]
+    gap = (ankles[0, 1, :2] - ankles[0, 0, :2]) @ left[:2]
+    assert gap == pytest.approx(0.05, abs=1e-9)
+    assert not _square_pelvis(rot, pos[1:].repeat(2, 0), plan, 0.05)

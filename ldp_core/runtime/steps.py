@@ -86,7 +86,7 @@ class StepConfig:
     comfort_rate: float = 1.0  # m/s per m: a foot far from home settles at higher speeds
     calm_ramp: float = 0.03  # m/s (m): how clearly calm before a settling step is full
     home_m: float = 0.04  # m: a foot nearer its home spot than this stays
-    ahead_m: float = 0.08  # m: a foot this far ahead of home (along the travel) is home
+    ahead_m: float = 0.05  # m: a foot this far ahead of home (along the travel) is home
     max_stance_m: float = 0.30  # m: widest stance a foot settles into (ankles apart)
     home_ramp_m: float = 0.08  # m: settling steps grow from nothing to full over this
     max_steps: int = 40  # per person and shot

@@ -52,8 +52,9 @@ def from_rollout(ids, inp: RolloutInput, params: RolloutParams, state: RolloutSt
         "push_force": inp.push_force[0],
         "push_distance": inp.push_distance[0],
     }
-    if params.rest_rod is not None:
+    if params.rest_self is not None:  # the dataset LSTM's rest twin (not the artist stage's)
         table["rest_self"] = params.rest_self[0]
+    if params.rest_rod is not None:
         table["rest_rod"] = params.rest_rod[0]
     if state.hidden is not None:
         table["h"], table["c"] = (_per_person(x, len(table["id"])) for x in state.hidden)
@@ -61,8 +62,9 @@ def from_rollout(ids, inp: RolloutInput, params: RolloutParams, state: RolloutSt
 
 
 def _per_person(rows: np.ndarray, m: int) -> np.ndarray:
-    """LSTM rows (2·M, H) in (2, 1, M) order → (M, 2, H)."""
-    return rows.reshape(2, m, -1).transpose(1, 0, 2)
+    """LSTM rows (k·M, H) in (k, 1, M) order → (M, k, H): k = 2 streams (the dataset LSTM
+    and its rest twin) or 4 (the artist stage's, with their mirror images)."""
+    return rows.reshape(rows.shape[0] // m, m, -1).transpose(1, 0, 2)
 
 
 def _rows(per_person: np.ndarray) -> np.ndarray:
@@ -122,8 +124,7 @@ def tile_inputs(owned: dict, ghosts: dict, t: int, mu, with_hidden: bool):
     if "rest_self" in owned:
         stand_in["rest_self"] = self_features(gq, 0 * gq, stand_in["mass"])
     names = ["q", "qd", "rod", "s_prev", "rod0", "mass", "heading", "target"]
-    if "rest_rod" in owned:
-        names += ["rest_self", "rest_rod"]
+    names += [k for k in ("rest_self", "rest_rod") if k in owned]
     field = {k: merged(owned[k], g[k] if k in GHOST_FIELDS else stand_in[k]) for k in names}
     params = RolloutParams(
         field["rod0"], field["mass"], np.ones((1, ids.size)), field["heading"], None,
@@ -150,5 +151,5 @@ def update_state(owned: dict, state: RolloutState, rows: np.ndarray) -> dict:
         new[name] = getattr(state, name)[0][rows]
     if state.hidden is not None:
         for name, value in zip(("h", "c"), state.hidden, strict=True):
-            new[name] = _per_person(value, value.shape[0] // 2)[rows]
+            new[name] = _per_person(value, state.q.shape[1])[rows]
     return new

@@ -22,9 +22,9 @@ def predictor():
 
 def _run_both(predictor, scene, tiles):
     reference, heading, _, protocol = predictor.simulate(scene)
-    inp, *_ = build_inputs(scene)
+    inp, *_ = build_inputs(scene, predictor.presets())
     config = predictor.physics("group", protocol, None if protocol else scene.friction)
-    learned = predictor.core.forces["group"]
+    learned = predictor.regime("group", protocol)[0]
     tiled, tiling, stats = simulate_tiles(inp, inp.push.shape[2], learned, config, tiles)
     return reference, tiled, tiling, stats, heading
 

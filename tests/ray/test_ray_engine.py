@@ -142,7 +142,8 @@ def test_a_model_an_actor_cannot_load_is_one_error(ray_cluster, tmp_path, capsys
     argv = ["predict", str(SMALL), "--out", str(out), "--engine", "ray", "--model", str(models)]
     assert main(argv) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("[")]
-    assert len(err) == 1 and err[0].startswith("ldp: error: ray engine: tile 0: ")
+    # the driver checks the set (it reads its push presets) before any actor starts
+    assert len(err) == 1 and err[0].startswith("ldp: error: ")
     assert "restore_lower_decoder.onnx does not belong to this model set" in err[0]
     assert not out.exists()
     with pytest.raises(LDPError, match="--tiles 9: 3 tiles along"):

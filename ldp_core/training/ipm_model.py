@@ -120,13 +120,15 @@ class TorchLearnedForces:
 
     def initial_hidden(self, like, batch):
         rows = math.prod(batch)
-        z = like.new_zeros((rows, self.nets.config.lstm_hidden))
+        z = like.new_zeros((rows, self.nets.self_force.hidden))
         return (z, z)
 
     def self_force(self, features, hidden):
+        """features (..., k) → (the LSTM's outputs (..., m), hidden): k, m = 7, 4 for the
+        dataset LSTM, 9, 6 for the artist stage's."""
         shape = features.shape[:-1]
-        f, h, c = self.nets.self_force(features.reshape(-1, 7), *hidden)
-        return f.reshape(*shape, 4), (h, c)
+        f, h, c = self.nets.self_force(features.reshape(-1, features.shape[-1]), *hidden)
+        return f.reshape(*shape, f.shape[-1]), (h, c)
 
     def rod_delta(self, features):
         return self.nets.rod(features.reshape(-1, 13)).reshape(features.shape[:-1])
@@ -188,27 +190,13 @@ class ArtistNets(nn.Module):
         return dict(zip(PRESET_LABELS, values, strict=True))
 
 
-class TorchArtistForces:
-    """``LearnedForces`` of ``ArtistNets`` (physics with ``balance_frame=True``)."""
-
-    def __init__(self, nets: ArtistNets):
-        self.nets = nets
-
-    def initial_hidden(self, like, batch):
-        rows = math.prod(batch)
-        z = like.new_zeros((rows, self.nets.self_force.hidden))
-        return (z, z)
-
-    def self_force(self, features, hidden):
-        shape = features.shape[:-1]
-        out, h, c = self.nets.self_force(features.reshape(-1, 9), *hidden)
-        return out.reshape(*shape, 6), (h, c)
+class TorchArtistForces(TorchLearnedForces):
+    """``LearnedForces`` of ``ArtistNets`` (physics with ``balance_frame=True``): the
+    self-force alone (it gives the rod change too; artist scenes have no learned
+    interaction)."""
 
     def rod_delta(self, features):
         raise NotImplementedError("the artist network gives the rod change with the force")
 
     def interaction(self, features):
         raise NotImplementedError("artist scenes use no learned interaction")
-
-    def friction_coefficient(self):
-        return self.nets.mu()

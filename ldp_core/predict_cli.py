@@ -78,7 +78,7 @@ class _Progress:
 def _predict(args: argparse.Namespace) -> int:
     from .predict import Predictor
     from .predict_io import reserve_output, write_outputs
-    from .scene import check_push_limits, load_scene
+    from .scene import load_scene
 
     out = Path(args.out)
     ray_only = [f"--{k.replace('_', '-')}" for k in ("address", "tiles", "ray_cpus")
@@ -102,10 +102,7 @@ def _predict(args: argparse.Namespace) -> int:
             predictor = Predictor(
                 args.model, foot_contact=not args.no_foot_contact, threads=args.threads
             )
-            presets = getattr(predictor, "presets", None)  # the model set's own presets
-            if callable(presets):
-                check_push_limits(scene, presets())
-            try:
+            try:  # predict checks the push limits with the model set's own presets first
                 prediction = predictor.predict(scene, progress=_Progress())
             except SceneError as exc:
                 if str(exc).startswith("scene: "):  # a field of the scene, named

@@ -262,8 +262,9 @@ class RolloutParams(NamedTuple):
     rod0, mass, present, heading, group: as in ``RolloutInput``; target: (B, N, 4) the PD
     target ``[0, 0, θ₀, φ₀]``; rest_self: (B, N, 7) LSTM features of each person at rest in
     the initial pose, rest_rod: (B, N) m the rod MLP's Δl there (both None without
-    ``learned``); mu: friction coefficient (N·s/m, a scalar); dense: pair terms on dense
-    (B, N, N) arrays with pair_present (B, N, N), else on neighbour lists (pair_present None).
+    ``learned`` and with the artist stage's ``balance_frame``); mu: friction coefficient
+    (N·s/m, a scalar); dense: pair terms on dense (B, N, N) arrays with pair_present
+    (B, N, N), else on neighbour lists (pair_present None).
     """
 
     rod0: Any
@@ -333,7 +334,6 @@ def rollout_init(
     use_lstm = learned is not None and config.learned_self_force
     rest_self = rest_rod = hidden = None
     if learned is not None and config.balance_frame:
-        rest_rod = 0 * inp.rod0
         # four LSTM streams: the state, the rest twin, and their mirror images
         hidden = learned.initial_hidden(q, (4, *q.shape[:-1])) if use_lstm else None
     elif learned is not None:

@@ -129,7 +129,7 @@ def add_artist_stage(model_dir: Path, nets: ArtistNets, config: dict, physics: P
     manifest path."""
     import json
 
-    from ..runtime.model_set import MANIFEST, read_model_set
+    from ..runtime.model_set import read_model_set
 
     model_dir = Path(model_dir)
     manifest = read_model_set(model_dir)
@@ -145,7 +145,4 @@ def add_artist_stage(model_dir: Path, nets: ArtistNets, config: dict, physics: P
     }
     export_artist(nets, model_dir, meta, prefix)
     ipm["artist"] = {"prefix": prefix, "friction_mu": None, "physics": asdict(physics)}
-    path = write_manifest(model_dir, ipm)
-    read_model_set(model_dir)
-    assert path.name == MANIFEST
-    return path
+    return write_manifest(model_dir, ipm)

@@ -33,7 +33,7 @@ import torch
 
 from ..physics.inputs import batch_trials
 from ..physics.mapping import pendulum_to_hip
-from ..physics.rollout import PhysicsConfig, rollout
+from ..physics.rollout import PhysicsConfig, RolloutInput, rollout
 from ..physics.self_frame import rod_kinematics
 from .ipm_model import PRESET_LABELS, ArtistNets, TorchArtistForces
 
@@ -103,7 +103,6 @@ class ArtistBatch:
         def conv(a):
             return torch.as_tensor(np.asarray(a), dtype=torch.float32)
 
-        self.inputs = tb.inputs
         self.present = conv(tb.inputs.present)
         self.q0 = conv(tb.inputs.q0)
         self.rod0 = conv(tb.inputs.rod0)
@@ -126,8 +125,6 @@ class ArtistBatch:
 
 def artist_rollout(nets: ArtistNets, batch: ArtistBatch, steps: int, physics: PhysicsConfig):
     """Roll the batch's artist scenes ``steps`` steps with the presets of ``nets``."""
-    from ..physics.rollout import RolloutInput
-
     force = torch.exp(nets.log_preset)[batch.label]  # (B,)
     active = batch.active[..., :steps]
     push_force = torch.zeros((*active.shape, 3))

@@ -6,7 +6,9 @@ predictor on FZJ Push (metrics in m, FSE in cm; see ``ldp_core.metrics``). Resul
 stdout as a table, progress to stderr. Errors a user can cause (``LDPError``) are printed
 without traceback and exit with status 2; Ctrl-C prints one line and exits with 130, and
 SIGTERM is handled the same way (every command cleans up as on Ctrl-C) and exits with 143.
-``ldp --version`` prints the package version.
+``ldp --version`` prints the package version. The other commands live next to their code:
+``ldp predict`` / ``ldp scene-from-trial`` (``predict_cli``), ``ldp train`` (``train_cli``),
+``ldp models check|manifest`` (``models_cli``), ``ldp farm submit|commands`` (``farm.cli``).
 """
 
 from __future__ import annotations
@@ -25,7 +27,9 @@ from .errors import DataError, LDPError, ModelError
 from .evaluate import FrozenPredictor, Predictor, evaluate
 from .farm.cli import add_farm_parser
 from .fileio import write_atomic
+from .models_cli import add_parser as add_models_parser
 from .predict_cli import add_parsers as add_predict_parsers
+from .train_cli import add_parser as add_train_parser
 
 BASELINES = {"frozen": FrozenPredictor}
 _COLUMNS = (
@@ -44,8 +48,18 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     ev = commands.add_parser("evaluate", help="Evaluate a predictor on FZJ Push (spec section 7).")
     ev.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
-    ev.add_argument("--scenario", required=True, choices=("single", "group"))
-    ev.add_argument("--split", default="eval", choices=("train", "eval", "all"))
+    ev.add_argument(
+        "--scenario",
+        required=True,
+        choices=("single", "group"),
+        help="Which FZJ Push trials: single people or groups.",
+    )
+    ev.add_argument(
+        "--split",
+        default="eval",
+        choices=("train", "eval", "all"),
+        help="Trials of this split of the paper (default: %(default)s).",
+    )
     which = ev.add_mutually_exclusive_group(required=True)
     which.add_argument("--baseline", choices=sorted(BASELINES), help="A built-in baseline.")
     which.add_argument("--model", help="Model folder, loaded by ldp_core.runtime.predictor.")
@@ -59,6 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_farm_parser(commands)
     add_predict_parsers(commands)
+    add_train_parser(commands)
+    add_models_parser(commands)
     return parser
 
 
@@ -152,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         with _sigterm_as_interrupt():
             if args.command == "evaluate":
                 return _evaluate_command(args)
-            if args.command in ("predict", "scene-from-trial"):
+            if args.command in ("predict", "scene-from-trial", "train", "models"):
                 return args.run(args)
             if args.command == "farm":
                 return args.farm_run(args)

@@ -43,7 +43,8 @@ def add_parsers(commands) -> None:
         "--engine",
         choices=("local", "ray"),
         default="local",
-        help="local: this process; ray: spatial tiles on a Ray cluster (docs/SCALING.md).",
+        help="local: this process; ray: spatial tiles on a Ray cluster (docs/SCALING.md; "
+        "default: %(default)s).",
     )
     pr.add_argument("--address", help="Ray: join this cluster (host:port); default: a local one.")
     pr.add_argument("--tiles", type=int, help="Ray: number of tiles (default: one per CPU).")

@@ -255,7 +255,7 @@ def efficiency_section(results: dict) -> list[str]:
         "",
         *_table(header, rows),
         "",
-        "The 25 % model is trained with `scripts/train.py --fraction 0.25` (validation trials "
+        "The 25 % model is trained with `ldp train --fraction 0.25` (validation trials "
         "unchanged; its settings: docs/TRAINING.md).",
         "",
         *quarter_vs_frozen(results),

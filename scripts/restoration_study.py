@@ -13,7 +13,7 @@
 
 ``train`` trains the four restoration networks (``ldp_core.training.train_restoration``)
 with the settings of ``--variant`` and ``--seed`` on the fit trials of ``carve_validation``
-(both scenarios, as ``scripts/train.py`` does), into ``<runs>/<variant>/seed_<k>/``
+(both scenarios, as ``ldp train`` does), into ``<runs>/<variant>/seed_<k>/``
 (git-ignored), without the wall-clock guard (so a busy machine cannot change the result).
 Variants that train on IPM rollouts get them from the IPM networks of ``--models`` (the
 shipped physics, trained on the same fit trials). Each run is then scored on the

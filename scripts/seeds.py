@@ -5,7 +5,7 @@
 
 Trains the single-person IPM stage (``ldp_core.training.train_ipm``, the settings of
 ``TrainConfig().single`` unless overridden) once per seed on the fit trials of
-``carve_validation`` (``--fraction`` as in ``scripts/train.py``), and records each seed's
+``carve_validation`` (``--fraction`` as in ``ldp train``), and records each seed's
 validation hipADE / hipFDE (m, IPM rollout, at the checkpoint its rule chooses) with the
 whole validation history. ``--group`` also fine-tunes the group copy (stage 2) per seed.
 

@@ -131,8 +131,8 @@ def _artist_variants(models, trials) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None)
-    parser.add_argument("--models", default="models/")
+    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     parser.add_argument("--restoration", help="folder of other restoration networks to use")
     parser.add_argument("--enter-speed", type=float, nargs="+", help="cm/frame, strict contact")
     parser.add_argument("--replant-distance", type=float, nargs="+", help="cm; inf = never")
@@ -143,7 +143,7 @@ def main(argv=None) -> int:
         nargs="+",
         default=[0],
         choices=[0, 1],
-        help="0/1: lift the foot while it blends in and out of a contact",
+        help="0/1: lift the foot while it blends in and out of a contact (default: %(default)s)",
     )
     parser.add_argument("--steps", action="store_true",
                         help="also score the body stage's capture-point steps")  # fmt: skip

@@ -46,21 +46,30 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
 
     submit = verbs.add_parser("submit", help="Submit one Flamenco job, one task per scene.")
     submit.add_argument("--manager", required=True, help="Flamenco Manager URL, http://host:8080.")
-    submit.add_argument("--job-type", default="ldp-bake", help="Job type name (ldp_bake.js).")
+    submit.add_argument(
+        "--job-type", default="ldp-bake", help="Job type name (ldp_bake.js; default: %(default)s)."
+    )
     submit.add_argument("--name", help="Job name (default: ldp-bake of N scenes).")
     submit.add_argument("--priority", type=int, default=50, help="Job priority (default 50).")
     submit.add_argument(
         "--python-exe",
         help="With --runner python: the workers' Python with bpy (default {ldp_python}).",
     )
-    submit.add_argument("--poll-interval", type=float, default=5.0, help="Seconds between polls.")
+    submit.add_argument(
+        "--poll-interval",
+        type=float,
+        default=5.0,
+        help="Seconds between polls (default: %(default)s).",
+    )
     submit.add_argument("--timeout", type=float, help="Stop following after this many seconds.")
     submit.add_argument("--no-wait", action="store_true", help="Submit and return at once.")
 
     lines = verbs.add_parser("commands", help="Print one shell command per scene (any farm).")
     lines.add_argument("--blender", default="blender", help="Blender executable (default blender).")
     lines.add_argument(
-        "--python", default=sys.executable, help="With --runner python: Python with bpy."
+        "--python",
+        default=sys.executable,
+        help="With --runner python: Python with bpy (default: this Python, %(default)s).",
     )
     lines.add_argument(
         "--skip-existing",

@@ -22,7 +22,7 @@ set that is missing, not listed or whose bytes differ from the listed SHA-256, a
 from another training run (``run_id``), other data (``data_hash``) or another training
 configuration, and physics settings or friction μ in the manifest that differ from what
 the IPM sidecars record. ``write_manifest`` (re)writes ``ldp.json`` from the sidecars
-after the same checks; training calls it, ``scripts/write_manifest.py`` runs it on an
+after the same checks; training calls it, ``ldp models manifest`` runs it on an
 existing folder. numpy-free; no torch.
 """
 
@@ -54,7 +54,7 @@ IPM_PARTS = (SELF_FORCE, ROD_LENGTH, INTERACTION)
 SCENARIO_PARTS = {"single": IPM_PARTS, "group": IPM_PARTS, "artist": (SELF_FORCE,)}
 PRESET_LABELS = ("weak", "medium", "strong")
 _KEYS = ("run_id", "git_commit", "data_hash", "initial_velocity", "ipm", "files")
-_REWRITE = "rewrite it with `python scripts/write_manifest.py {folder}` if the set is right"
+_REWRITE = "rewrite it with `ldp models manifest {folder}` if the set is right"
 
 
 def manifest_digest(manifest: Mapping) -> str:
@@ -94,7 +94,7 @@ def model_dir_problem(model_dir: str | os.PathLike) -> str | None:
     if not (path / MANIFEST).is_file():
         return (
             f"{path} is not an LDP model folder: it has no {MANIFEST} "
-            f"(train one with scripts/train.py or copy models/)"
+            f"(train one with `ldp train` or copy models/)"
         )
     return None
 
@@ -354,7 +354,7 @@ def build_manifest(model_dir: str | os.PathLike, ipm: Mapping) -> dict:
         if mu is None:
             raise ModelError(
                 f"{folder}: the {scenario} friction_mu is recorded in no sidecar; give it "
-                f"(scripts/write_manifest.py takes it from an existing {MANIFEST})"
+                f"(`ldp models manifest` takes it from an existing {MANIFEST})"
             )
         settings[scenario] = {
             "prefix": entry["prefix"],

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from ldp_core.cli import main as ldp
 from ldp_core.errors import ModelError
 from ldp_core.runtime.model_set import (
     MANIFEST,
@@ -19,16 +20,19 @@ from ldp_core.runtime.model_set import (
 )
 from ldp_core.runtime.predictor import load_predictor, read_manifest
 
-from ._synthetic import load_script
-
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MODELS = REPO_ROOT / "models"
 MODELS_25 = MODELS / "fraction_25"
 
 
-@pytest.fixture(scope="module")
-def write_manifest_script():
-    return load_script("write_manifest")
+def manifest_command(folder) -> int:
+    """``ldp models manifest FOLDER``: its exit status."""
+    return ldp(["models", "manifest", str(folder)])
+
+
+def check_command(folder) -> int:
+    """``ldp models check FOLDER``: its exit status."""
+    return ldp(["models", "check", str(folder)])
 
 
 def _copy_set(source: Path, target: Path) -> Path:
@@ -78,11 +82,9 @@ def test_shipped_sets_verify_and_list_every_file(folder, count):
 
 
 @pytest.mark.parametrize(("folder", "count"), SHIPPED, ids=["models", "fraction_25"])
-def test_committed_manifest_is_the_output_of_write_manifest(
-    folder, count, tmp_path, write_manifest_script, capsys
-):
+def test_committed_manifest_is_the_output_of_write_manifest(folder, count, tmp_path, capsys):
     copy = _copy_set(folder, tmp_path / "set")
-    assert write_manifest_script.main([str(copy)]) == 0
+    assert manifest_command(copy) == 0
     assert (copy / MANIFEST).read_text() == (folder / MANIFEST).read_text()
     assert f"{2 * count} files of run" in capsys.readouterr().out
 
@@ -127,25 +129,25 @@ def test_resealed_physics_edit_is_refused(models):
         read_model_set(models)
 
 
-def test_network_from_another_run_is_refused(models, write_manifest_script, capsys):
+def test_network_from_another_run_is_refused(models, capsys):
     for suffix in (".onnx", ".json"):
         shutil.copy2(MODELS_25 / f"ipm_group_self_force{suffix}", models)
     with pytest.raises(ModelError, match=r"ipm_group_self_force\.json does not belong"):
         read_model_set(models)
     # Rewriting the manifest does not launder the mixed set.
-    assert write_manifest_script.main([str(models)]) == 2
+    assert manifest_command(models) == 2
     err = capsys.readouterr().err
-    assert err.startswith("write_manifest: error:") and "ipm_group_self_force.onnx" in err
+    assert err.startswith("ldp: error:") and "ipm_group_self_force.onnx" in err
     # the 25 % set is another run and another configuration; either difference is named
     assert "config.fraction: 1.0 vs 0.25" in err or "(run_id) than the rest of the set" in err
 
 
-def test_restoration_network_from_another_run_is_refused(models, write_manifest_script, capsys):
+def test_restoration_network_from_another_run_is_refused(models, capsys):
     for suffix in (".onnx", ".json"):
         shutil.copy2(MODELS_25 / f"restore_upper_sampler{suffix}", models)
     with pytest.raises(ModelError, match=r"restore_upper_sampler\.json does not belong"):
         load_predictor(models)
-    assert write_manifest_script.main([str(models)]) == 2
+    assert manifest_command(models) == 2
     err = capsys.readouterr().err
     assert "restore_upper_sampler.onnx comes from another training run (run_id)" in err
 
@@ -162,11 +164,11 @@ def test_file_missing_from_the_list_or_from_disk(models):
         read_model_set(models)
 
 
-def test_edited_sidecar_is_refused(models, write_manifest_script, capsys):
+def test_edited_sidecar_is_refused(models, capsys):
     _edit_sidecar(models / "ipm_single_interaction.json", lambda m: m.update(data_hash="0" * 64))
     with pytest.raises(ModelError, match=r"ipm_single_interaction\.json does not belong"):
         read_model_set(models)
-    assert write_manifest_script.main([str(models)]) == 2
+    assert manifest_command(models) == 2
     assert "ipm_single_interaction.onnx comes from another data (data_hash)" in (
         capsys.readouterr().err
     )
@@ -183,18 +185,18 @@ def test_folder_problems_are_named_precisely(models, tmp_path):
     manifest = _manifest(models)
     manifest["format_version"] = 2
     _save(models, manifest, reseal=False)
-    with pytest.raises(ModelError, match=r"format_version 3, found 2.*write_manifest\.py"):
+    with pytest.raises(ModelError, match=r"format_version 3, found 2.*ldp models manifest"):
         read_model_set(models)
     (models / MANIFEST).write_text("{not json")
     with pytest.raises(ModelError, match="not valid JSON"):
         read_model_set(models)
 
 
-def test_check_mode_reports_without_writing(models, write_manifest_script, capsys):
+def test_check_mode_reports_without_writing(models, capsys):
     before = (models / MANIFEST).read_bytes()
-    assert write_manifest_script.main(["--check", str(models)]) == 0
+    assert check_command(models) == 0
     assert "belong together" in capsys.readouterr().out
     assert (models / MANIFEST).read_bytes() == before
     (models / MANIFEST).unlink()
-    assert write_manifest_script.main(["--check", str(models)]) == 2
+    assert check_command(models) == 2
     assert "has no ldp.json" in capsys.readouterr().err

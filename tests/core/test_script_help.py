@@ -19,13 +19,6 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 SCRIPTS = REPO / "scripts"
 
-#: Scripts owned by others whose options still lack help (asked for in notes/requests.md);
-#: strict: once fixed, the entry must go.
-NOT_YET = {
-    "train.py": "--seed lacks help; --fraction, --threads do not show their default",
-    "validate_foot_contact.py": "--data, --models lack help; --lift-blends no default",
-}
-
 #: Optional packages: a script that needs a missing one is skipped, not failed.
 OPTIONAL = {"bpy", "torch", "ray", "matplotlib", "onnxruntime"}
 
@@ -110,15 +103,7 @@ def report():
     return json.loads(done.stdout)
 
 
-def _params():
-    for path in _commands():
-        marks = ()
-        if path.name in NOT_YET:
-            marks = pytest.mark.xfail(strict=True, reason=f"not ours yet: {NOT_YET[path.name]}")
-        yield pytest.param(path.name, marks=marks, id=path.name)
-
-
-@pytest.mark.parametrize("name", list(_params()))
+@pytest.mark.parametrize("name", [p.name for p in _commands()])
 def test_every_option_has_help_and_shows_its_default(report, name):
     entry = report[name]
     if entry["missing"] in OPTIONAL:
@@ -157,11 +142,6 @@ def test_shell_scripts_print_their_usage(name):
     assert "[setup]" not in done.stdout  # help only: nothing installed or run
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ldp_core/cli.py, farm/cli.py, predict_cli.py are others' files: the help texts "
-    "are asked for in notes/requests.md (remove this mark once they are in)",
-)
 def test_ldp_subcommands_have_help_and_show_their_defaults(tmp_path):
     entry_point = tmp_path / "ldp_help.py"
     entry_point.write_text(

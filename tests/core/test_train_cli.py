@@ -1,0 +1,104 @@
+"""``ldp train`` never writes into the shipped ``models/`` by default and never
+replaces an existing model folder unless asked (issue 16). The training pipeline is a
+stand-in here: these tests check the arguments only, and can never train into models/."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from ldp_core.cli import main as ldp
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@dataclasses.dataclass
+class _Single:
+    select_fde_weight: float = 0.0
+
+
+@dataclasses.dataclass
+class _Config:
+    fraction: float = 1.0
+    seed: int = 0
+    threads: int = 1
+    single: _Single = dataclasses.field(default_factory=_Single)
+
+    @classmethod
+    def smoke(cls):
+        return cls()
+
+
+@pytest.fixture
+def train(monkeypatch):
+    """``ldp train ARGS`` (a function) with a stand-in pipeline; ``train.calls`` holds each
+    train_all's out and config."""
+    calls: list = []
+    fake = types.ModuleType("ldp_core.training.pipeline")
+    fake.TrainConfig = _Config
+    fake.train_all = lambda data, out, config, log=None: calls.append((str(out), config))
+    monkeypatch.setitem(sys.modules, "ldp_core.training.pipeline", fake)
+
+    def train(*argv) -> int:
+        return ldp(["train", *argv])
+
+    train.calls = calls
+    return train
+
+
+def refused(train, capsys, *argv) -> str:
+    """The stderr of ``ldp train ARGS``, which must exit 2 and train nothing."""
+    try:
+        status = train(*argv)
+    except SystemExit as exit_:  # argparse's own errors
+        status = exit_.code
+    assert status == 2 and train.calls == []
+    return capsys.readouterr().err
+
+
+def test_out_is_required(train, capsys):
+    assert "--out" in refused(train, capsys, "--smoke")
+
+
+def test_the_shipped_models_are_not_replaced_without_overwrite(train, capsys):
+    err = refused(train, capsys, "--smoke", "--out", str(REPO / "models"))
+    assert "the shipped model set" in err and "--overwrite" in err
+
+
+def test_an_existing_model_folder_is_not_replaced_without_overwrite(train, capsys, tmp_path):
+    (tmp_path / "ldp.json").write_text("{}")
+    assert "not empty" in refused(train, capsys, "--smoke", "--out", str(tmp_path))
+
+
+def test_overwrite_or_a_new_folder_trains(train, tmp_path):
+    (tmp_path / "ldp.json").write_text("{}")
+    assert train("--smoke", "--out", str(tmp_path), "--overwrite") == 0
+    assert train("--smoke", "--out", str(tmp_path / "new")) == 0
+    assert [out for out, _ in train.calls] == [str(tmp_path), str(tmp_path / "new")]
+
+
+def test_options_reach_the_configuration(train, tmp_path):
+    argv = ("--out", str(tmp_path / "a"), "--fraction", "0.25", "--seed", "3", "--threads", "4")
+    assert train(*argv, "--select-fde-weight", "1") == 0
+    config = train.calls[0][1]
+    assert (config.fraction, config.seed, config.threads) == (0.25, 3, 4)
+    assert config.single.select_fde_weight == 1.0
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [(("--fraction", "0"), "--fraction"), (("--fraction", "1.5"), "--fraction"),
+     (("--threads", "0"), "--threads")],
+)  # fmt: skip
+def test_bad_values_are_refused_with_one_line(train, capsys, tmp_path, argv, named):
+    err = refused(train, capsys, "--out", str(tmp_path / "a"), *argv)
+    assert err.startswith("ldp: error:") and named in err and err.count("\n") == 1
+
+
+def test_a_file_as_out_is_refused(train, capsys, tmp_path):
+    (tmp_path / "f").write_text("x")
+    assert "is not a folder" in refused(train, capsys, "--out", str(tmp_path / "f"))

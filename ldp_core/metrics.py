@@ -70,6 +70,18 @@ def foot_skate(positions: np.ndarray) -> float:
     return float(foot_skate_terms(positions).mean())
 
 
+def around_hip_errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """Mean error (m) of the joints around the hip, one per predicted person-frame (frame 0
+    excluded): positions ``(N, T, 22, 3)`` → ``(N * (T - 1),)``. The part of the error that
+    the restoration alone decides (the hip's own path taken out)."""
+    pred, true = np.asarray(pred), np.asarray(true)
+    if pred.shape != true.shape:
+        raise SceneError(f"predicted positions {pred.shape} and true {true.shape} differ in shape")
+    pred = pred - pred[:, :, HIP : HIP + 1]
+    true = true - true[:, :, HIP : HIP + 1]
+    return np.linalg.norm(pred[:, 1:] - true[:, 1:], axis=-1).mean(-1).ravel()
+
+
 class MetricAccumulator:
     """Pools the §7 metrics over trials: call ``add`` per trial, then ``result``."""
 

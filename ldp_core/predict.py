@@ -75,7 +75,7 @@ def default_model_dir() -> Path:
 
 
 def load_presets() -> dict:
-    """The calibrated push presets (``scripts/calibrate_presets.py``): label → impulse N·s.
+    """The calibrated push presets (``scripts/studies/calibrate_presets.py``): label → impulse N·s.
     Read once and kept until the file changes (``scene.read_presets``); returns a copy."""
     from .scene import read_presets
 

@@ -45,7 +45,7 @@ SCHEMA = ASSETS / "scene_v1.schema.json"
 class Limits:
     """What a scene may ask of the physics (``docs/SCENES.md``, "Limits").
 
-    The physics limits are *derived*, not chosen: ``scripts/derive_limits.py`` predicts
+    The physics limits are *derived*, not chosen: ``scripts/studies/derive_limits.py`` predicts
     sweeps of each quantity with the shipped model and reports the last value at which the
     motion stays bounded (finite, no joint more than 1 cm under the floor, hip speed at most
     10 m/s); rerun it after retraining and paste its output into ``LIMITS`` below. The
@@ -84,7 +84,7 @@ class Limits:
 
     @classmethod
     def unbounded(cls) -> Limits:
-        """No physics limits (``scripts/derive_limits.py`` sweeps beyond them)."""
+        """No physics limits (``scripts/studies/derive_limits.py`` sweeps beyond them)."""
         inf = math.inf
         return cls(min_mass_kg=1e-3, max_mass_kg=inf, max_delta_v_m_s=inf, max_impulse_ns=inf,
                    max_force_n=inf, min_hip_distance_m=0.15, min_height_m=0.0,
@@ -92,7 +92,7 @@ class Limits:
                    max_torque_nm=inf)  # fmt: skip
 
 
-#: The limits ``load_scene`` enforces (rederive with ``scripts/derive_limits.py``).
+#: The limits ``load_scene`` enforces (rederive with ``scripts/studies/derive_limits.py``).
 LIMITS = Limits()
 #: Two people closer than this at frame 0 overlap (m); an alias of ``LIMITS``.
 MIN_HIP_DISTANCE = LIMITS.min_hip_distance_m
@@ -275,7 +275,7 @@ def default_pose(height_m: float | None = None) -> Motion:
     """The built-in standing body (one frame): faces +x, hip at x = y = 0, feet on the floor.
 
     ``height_m`` scales it so that the head joint (joint_5) is that high above the floor
-    (the shipped body: 1.58 m; see ``scripts/make_default_body.py``).
+    (the shipped body: 1.58 m; see ``scripts/studies/make_default_body.py``).
     """
     motion = _default_body()
     if height_m is None:
@@ -457,7 +457,7 @@ def _load_push(obj, i: int, names: dict, frames: int, limits: Limits) -> Push:
 
 
 def read_presets(path: Path = PRESETS_FILE) -> dict:
-    """The calibrated push presets (``scripts/calibrate_presets.py``), read once and kept
+    """The calibrated push presets (``scripts/studies/calibrate_presets.py``), read once and kept
     until the file changes. Do not modify the returned dict. ``SceneError`` if unreadable."""
     try:
         st = os.stat(path)

@@ -47,12 +47,19 @@ def synthetic_trial(rng: np.random.Generator, people: int = 2, frames: int = 5, 
 
 
 def load_script(name: str):
-    """Import ``scripts/<name>.py`` as a module (the scripts are not a package)."""
+    """Import ``scripts/<name>.py`` (``name`` with its room, e.g. ``"bench/bench"``) as a
+    module, as ``python scripts/<name>.py`` would run it: its own folder first on
+    ``sys.path`` while it is imported (a script may import its room's one shared module)."""
     import importlib.util
+    import sys
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[2] / "scripts" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
+    spec = importlib.util.spec_from_file_location(path.stem, path)
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    sys.path.insert(0, str(path.parent))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(path.parent))
     return module

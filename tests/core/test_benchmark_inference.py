@@ -1,4 +1,4 @@
-"""scripts/benchmark_inference.py: the synthetic line scene it times (no timing here)."""
+"""scripts/bench/benchmark_inference.py: the synthetic line scene it times (no timing here)."""
 
 import dataclasses
 from pathlib import Path
@@ -13,12 +13,12 @@ from ldp_core.skeleton import ANKLES
 
 from ._synthetic import load_script, synthetic_trial
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "benchmark_inference.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "bench" / "benchmark_inference.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
-    return load_script("benchmark_inference")
+    return load_script("bench/benchmark_inference")
 
 
 def _feet(positions):

@@ -165,7 +165,7 @@ def test_scene_examples_in_the_docs_load(doc):
 
 def test_the_crowd_scene_of_scaling_md_can_be_written(tmp_path):
     out = tmp_path / "crowd.json"
-    assert load_script("bench").main(["--people", "60", "--frames", "30", "--write-scene",
+    assert load_script("bench/bench").main(["--people", "60", "--frames", "30", "--write-scene",
                                        str(out)]) == 0  # fmt: skip
     scene = load_scene(out)
     assert len(scene.people) == 60 and scene.frames == 30 and scene.pushes

@@ -1,7 +1,7 @@
-"""A few hundred mutated scenes (``scripts/fuzz_scenes.py``, seeded): each is refused at load
-with one ``scene: `` line or predicted with finite, bounded motion; some also run through
+"""A few hundred mutated scenes (``scripts/studies/fuzz_scenes.py``, seeded): each is refused
+at load with one ``scene: `` line or predicted with finite, bounded motion; some also run through
 ``ldp predict``, which exits 0 with a complete folder or 2 with one line and no leftovers.
-The full set: ``.venv/bin/python scripts/fuzz_scenes.py`` (2200 cases)."""
+The full set: ``.venv/bin/python scripts/studies/fuzz_scenes.py`` (2200 cases)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from ._synthetic import load_script
 
 @pytest.fixture(scope="module")
 def fuzz():
-    return load_script("fuzz_scenes")
+    return load_script("studies/fuzz_scenes")
 
 
 @pytest.mark.parametrize("seed", [101, 202])

@@ -1,4 +1,5 @@
-"""scripts/make_results.py: the RESULTS.md page from in-process evaluations (frozen only)."""
+"""scripts/reports/make_results.py: the RESULTS.md page from in-process evaluations (frozen
+only)."""
 
 import json
 import re
@@ -9,15 +10,17 @@ from pathlib import Path
 
 import pytest
 
+from ldp_core.provenance import display_path
+
 from ._synthetic import load_script
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = REPO_ROOT / "scripts" / "make_results.py"
+SCRIPT = REPO_ROOT / "scripts" / "reports" / "make_results.py"
 
 
 @pytest.fixture(scope="module")
 def make_results():
-    return load_script("make_results")
+    return load_script("reports/make_results")
 
 
 def _row(text: str, section: str, label: str) -> list[str]:
@@ -72,7 +75,8 @@ def test_frozen_only_page(make_results, data_dir, tmp_path, capsys):
     ).stdout.strip()
     assert f"* git commit: {commit}" in text
     assert re.search(r"^\* date: \d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00$", text, re.M)
-    assert f"* command: `python scripts/make_results.py --data {shlex.quote(str(data_dir))}" in text
+    command = ".venv/bin/python scripts/reports/make_results.py --data"
+    assert f"* command: `{command} {shlex.quote(str(data_dir))}" in text
 
     assert "| wall time | 125 s (2.1 min) |" in text
     assert "| machine | test machine |" in text
@@ -91,7 +95,7 @@ def test_frozen_only_page(make_results, data_dir, tmp_path, capsys):
         evals = document["results"][scenario]
         block = make_results.scenario_section(scenario, evals, document["names"])
         assert "\n".join(block) in text
-    assert document["data_dir"] == make_results.display_path(data_dir)
+    assert document["data_dir"] == display_path(data_dir)
 
 
 def test_training_section_tolerates_any_shape(make_results):
@@ -137,7 +141,7 @@ def test_figures_are_embedded_with_relative_links_and_captions(make_results, tmp
     index = {
         "model": "models/",
         "commit": "abc123",
-        "command": "python scripts/plot_results.py --models models/ --out docs/img/",
+        "command": "python scripts/reports/plot_results.py --models models/ --out docs/img/",
         "figures": [
             {"file": "trajectories.png", "caption": "Hip x(t): predicted vs recorded."},
             {"file": "forces_group_row_1_1.png", "caption": "group/row_1/1: net force."},
@@ -170,16 +174,6 @@ def test_no_figures_means_no_figures_section(make_results, tmp_path):
         make_results.figures_section(make_results.find_figures(tmp_path / "img", tmp_path))
     )
     assert "no index.json with captions" in text and "![a.png](img/a.png)" in text
-
-
-def test_display_path_hides_the_machine_prefix(make_results, tmp_path):
-    root = make_results.REPO_ROOT
-    assert make_results.display_path(root.parent / "shared" / "data") == "../shared/data"
-    assert make_results.display_path(root / "models") == "models"
-    outside = Path("/") / "opt" / "fzj"
-    if outside.resolve().is_relative_to(root.parent):
-        pytest.skip("the repository lies at the file system root")
-    assert make_results.display_path(outside) == str(outside.resolve())
 
 
 def _fold(subject, mpjpe, frozen_mpjpe, eval_trials=None):

@@ -1,4 +1,4 @@
-"""scripts/plot_results.py: trial choice and the pictures, from stand-in predictions.
+"""scripts/reports/plot_results.py: trial choice and the pictures, from stand-in predictions.
 
 The drawing tests need matplotlib (the ``plots`` extra) and skip without it; no model is
 needed: the "prediction" is the recording moved 10 cm forward, with a made-up force.
@@ -14,12 +14,12 @@ from ldp_core.physics.mapping import skeleton_to_pendulum
 
 from ._synthetic import load_script, synthetic_trial
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "plot_results.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "reports" / "plot_results.py"
 
 
 @pytest.fixture(scope="module")
 def plots():
-    return load_script("plot_results")
+    return load_script("reports/plot_results")
 
 
 def _stand_in_prediction(trial):

@@ -1,6 +1,6 @@
 """ldp_core/plots.py: the pictures of ``ldp predict --plot`` (forces.png, preview.png).
 
-Stand-in predictions (``scripts/bench_plots.py``, no model): default bodies, the pushed ones
+Stand-in predictions (``scripts/bench/bench_plots.py``, no model): default bodies, the pushed ones
 moving 0.8 m along the push. Needs matplotlib (the ``plots`` extra); skips without it.
 """
 
@@ -22,7 +22,7 @@ from ldp_core import plots  # noqa: E402
 
 @pytest.fixture(scope="module")
 def bench():
-    return load_script("bench_plots")
+    return load_script("bench/bench_plots")
 
 
 def _close(fig):

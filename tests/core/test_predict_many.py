@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from ldp_core.crowd import crowd_scene
 from ldp_core.errors import LDPError
 from ldp_core.predict import Predictor
 from ldp_core.scene import load_scene
@@ -16,8 +17,7 @@ from ._synthetic import load_script
 
 
 def _scene(people: int, fps: int = 60, frames: int = 40, seed: int = 0, **extra) -> dict:
-    bench = load_script("bench")
-    scene = bench.crowd_scene(people, frames, seed=seed)
+    scene = crowd_scene(people, frames, seed=seed)
     scene["fps"] = fps
     if fps != 60:  # the pushes count scene frames
         for push in scene["pushes"]:
@@ -98,7 +98,7 @@ def test_predict_many_of_nothing_is_empty():
 
 def test_bench_smoke_writes_its_report_and_keeps_the_bake_section(tmp_path):
     pytest.importorskip("matplotlib")  # the plot (extra ``plots``)
-    bench = load_script("bench")
+    bench = load_script("bench/bench")
     (tmp_path / "PERFORMANCE.md").write_text(
         "# Performance\n\nold text\n\n## Blender bake\n\nbake numbers 1.23 s\n"
     )

@@ -1,4 +1,5 @@
-"""ldp_core/provenance.py: the one git-state helper (commit, uncommitted changes)."""
+"""ldp_core/provenance.py: the one git-state helper (commit, uncommitted changes), the paths
+and command lines that reports print."""
 
 from __future__ import annotations
 
@@ -10,7 +11,13 @@ from pathlib import Path
 import pytest
 
 from ldp_core import provenance
-from ldp_core.provenance import NOT_A_CHECKOUT, git_commit, git_state
+from ldp_core.provenance import (
+    NOT_A_CHECKOUT,
+    display_path,
+    git_commit,
+    git_state,
+    script_command,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -75,10 +82,26 @@ def test_the_default_is_this_package_s_checkout_only(monkeypatch, tmp_path):
 def test_no_other_copy_of_the_git_helper():
     """Scripts and the package ask git only through ldp_core/provenance.py."""
     calls = re.compile(r"""\[\s*["']git["']\s*,""")
-    where = [*REPO.glob("scripts/*.py"), *REPO.glob("ldp_core/**/*.py")]
+    where = [*REPO.glob("scripts/**/*.py"), *REPO.glob("ldp_core/**/*.py")]
     copies = [
         str(p.relative_to(REPO))
         for p in where
         if p.name != "provenance.py" and calls.search(p.read_text(encoding="utf-8"))
     ]
     assert copies == []
+
+
+def test_display_path_hides_the_machine_prefix():
+    assert display_path(REPO.parent / "shared" / "data") == "../shared/data"
+    assert display_path(REPO / "models") == "models"
+    outside = Path("/") / "opt" / "fzj"
+    if outside.resolve().is_relative_to(REPO.parent):
+        pytest.skip("the repository lies at the file system root")
+    assert display_path(outside) == str(outside.resolve())
+
+
+def test_script_command_names_the_room_and_quotes_the_arguments():
+    script = REPO / "scripts" / "reports" / "make_results.py"
+    assert script_command(script, ["--out", "a b.md"]) == (
+        ".venv/bin/python scripts/reports/make_results.py --out 'a b.md'"
+    )

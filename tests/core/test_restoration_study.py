@@ -1,4 +1,4 @@
-"""scripts/restoration_study.py report: the table and the rule, on made-up run results."""
+"""scripts/studies/restoration_study.py report: the table and the rule, on made-up run results."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def _result(variant: str, seed: int, single: float, group: float, fse: float = 0
         prediction[f"{scenario}_body_frozen"] = {"mpjpe": 0.05}
     return {
         "variant": variant, "seed": seed, "settings": {}, "ipm_from": "models/",
-        "train_seconds": 60.0, "command": "python scripts/restoration_study.py train",
+        "train_seconds": 60.0, "command": "python scripts/studies/restoration_study.py train",
         "recorded_ipm": {"mpjpe_all": 0.03, "mpjpe_lower": 0.03, "mpjpe_upper": 0.03},
         "prediction": prediction,
     }  # fmt: skip
@@ -38,7 +38,7 @@ def _write_runs(root, results):
 
 
 def _report(tmp_path, results):
-    study = load_script("restoration_study")
+    study = load_script("studies/restoration_study")
     runs = tmp_path / "runs"
     _write_runs(runs, results)
     doc = tmp_path / "doc.md"

@@ -1,5 +1,5 @@
-"""Every command under scripts/ answers ``--help``, and every option says what it does and
-its default (argparse's ``ArgumentDefaultsHelpFormatter`` or an explicit "default").
+"""Every command under scripts/ and its rooms answers ``--help``, and every option says what
+it does and its default (argparse's ``ArgumentDefaultsHelpFormatter`` or an explicit "default").
 
 Each Python script is run up to its argument parsing, all in one child process (the
 parser is captured where it would parse ``--help``; nothing else of the script runs), so
@@ -82,14 +82,14 @@ for path in sys.argv[1:]:
             entry["problems"] += problems(p)
     except Exception as exc:
         entry["error"] = f"help text: {type(exc).__name__}: {exc}"
-    report[os.path.basename(path)] = entry
+    report[path] = entry
 sys.stdout.write(json.dumps(report))
 """
 
 
 def _commands() -> list[Path]:
-    """Python scripts that are commands (have a ``__main__`` block)."""
-    return sorted(p for p in SCRIPTS.glob("*.py") if "__main__" in p.read_text(encoding="utf-8"))
+    """Python scripts that are commands (have a ``__main__`` block), in scripts/ and its rooms."""
+    return sorted(p for p in SCRIPTS.rglob("*.py") if "__main__" in p.read_text(encoding="utf-8"))
 
 
 @pytest.fixture(scope="module")
@@ -103,9 +103,9 @@ def report():
     return json.loads(done.stdout)
 
 
-@pytest.mark.parametrize("name", [p.name for p in _commands()])
+@pytest.mark.parametrize("name", [p.relative_to(SCRIPTS).as_posix() for p in _commands()])
 def test_every_option_has_help_and_shows_its_default(report, name):
-    entry = report[name]
+    entry = report[str(SCRIPTS / name)]
     if entry["missing"] in OPTIONAL:
         pytest.skip(f"needs {entry['missing']}")
     assert entry["error"] is None and entry["missing"] is None, entry
@@ -126,7 +126,7 @@ def test_the_check_catches_an_option_without_help(tmp_path):
     )
     done = subprocess.run([sys.executable, "-c", HARNESS, str(bad)], capture_output=True,
                           text=True, timeout=60, check=True)  # fmt: skip
-    entry = json.loads(done.stdout)["bad.py"]
+    entry = json.loads(done.stdout)[str(bad)]
     assert entry["problems"] == [
         "bad.py --quiet-default: default 3 not shown",
         "bad.py --bare: no help",
@@ -149,6 +149,6 @@ def test_ldp_subcommands_have_help_and_show_their_defaults(tmp_path):
     )
     done = subprocess.run([sys.executable, "-c", HARNESS, str(entry_point)], cwd=REPO,
                           capture_output=True, text=True, timeout=120, check=True)  # fmt: skip
-    entry = json.loads(done.stdout)["ldp_help.py"]
+    entry = json.loads(done.stdout)[str(entry_point)]
     assert entry["error"] is None and entry["parsers"] >= 5  # ldp and its subcommands
     assert entry["problems"] == []

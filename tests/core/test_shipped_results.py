@@ -1,6 +1,6 @@
 """The shipped models reproduce the committed docs/RESULTS.md numbers (eval split).
 
-``scripts/make_results.py`` writes ``docs/results.json`` together with the page. Here
+``scripts/reports/make_results.py`` writes ``docs/results.json`` together with the page. Here
 (1) the page's result tables must be exactly the ones rendered from ``results.json``, and
 (2) evaluating ``models/`` and ``models/fraction_25/`` now, with the same predictors and
 the same evaluation code as the script, must give the same numbers at the page's finest
@@ -32,7 +32,7 @@ pytestmark = pytest.mark.data
 
 @pytest.fixture(scope="module")
 def make_results():
-    return load_script("make_results")
+    return load_script("reports/make_results")
 
 
 @pytest.fixture(scope="module")

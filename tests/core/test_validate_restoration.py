@@ -1,4 +1,5 @@
-"""scripts/validate_restoration.py reproduces the restoration table of docs/restoration.md."""
+"""scripts/studies/validate_restoration.py reproduces the restoration table of
+docs/restoration.md."""
 
 import re
 from pathlib import Path
@@ -12,7 +13,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.mark.data
 def test_shipped_restoration_reproduces_the_documented_table(data_dir, capsys):
-    script = load_script("validate_restoration")
+    script = load_script("studies/validate_restoration")
     assert script.main(["--data", str(data_dir), "--models", str(REPO_ROOT / "models")]) == 0
     out = capsys.readouterr().out
     assert out.startswith("20 validation trials, 63 people, 5411 person-frames (GT IPM)")

@@ -78,7 +78,9 @@ def test_mean_std_is_the_sample_statistic():
 
 
 def _load_seeds_script():
-    spec = importlib.util.spec_from_file_location("seeds", REPO_ROOT / "scripts" / "seeds.py")
+    spec = importlib.util.spec_from_file_location(
+        "seeds", REPO_ROOT / "scripts" / "studies" / "seeds.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

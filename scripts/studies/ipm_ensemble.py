@@ -1,9 +1,9 @@
 """Would an ensemble of IPM seeds help? Validation hip errors of each seed and of their mean.
 
-    .venv/bin/python scripts/ipm_ensemble.py --data ../shared/data/fzj_push \
+    .venv/bin/python scripts/studies/ipm_ensemble.py --data ../shared/data/fzj_push \
         runs/seeds/full/seed_0 runs/seeds/full/seed_1 runs/seeds/full/seed_2
 
-Each argument is a model set (e.g. the seed sets of ``scripts/seeds.py``). For the
+Each argument is a model set (e.g. the seed sets of ``scripts/studies/seeds.py``). For the
 single-person validation trials carved from the training split (never the eval split),
 prints hipADE and hipFDE (m) of every set's IPM rollout and of the ensemble that averages
 the sets' hip trajectories frame by frame. A study, not a shipped mode: the runtime

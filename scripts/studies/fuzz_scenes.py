@@ -1,6 +1,6 @@
 """Fuzz the scene loader, the predictor and ``ldp predict`` with mutated scenes.
 
-    .venv/bin/python scripts/fuzz_scenes.py [--count 2200] [--seed 0] [--cli-every 5]
+    .venv/bin/python scripts/studies/fuzz_scenes.py [--count 2200] [--seed 0] [--cli-every 5]
 
 Every case is a small valid scene (1-4 people, 2-30 frames) with one to three mutations:
 numbers at and beyond the limits (masses, positions, forces, frictions, frame counts,

@@ -1,6 +1,6 @@
 """Leave-one-subject-out on the single-person data: train four folds, evaluate, write JSON.
 
-    .venv/bin/python scripts/loso.py --data ../shared/data/fzj_push --runs runs/loso \
+    .venv/bin/python scripts/studies/loso.py --data ../shared/data/fzj_push --runs runs/loso \
         --threads 1 --json docs/loso.json
 
 Each fold (``ldp_core.training.subject_folds``) trains on every single-person trial of
@@ -11,7 +11,7 @@ trials) is evaluated too: the same trials by a model that knows the person and o
 does not. A fold's model folder goes to ``<runs>/fold_<subject>/`` (git-ignored);
 ``--reuse`` evaluates folders that already hold a model instead of training them again.
 The JSON (metrics in m, FSE in cm) feeds the leave-one-subject-out section of
-``docs/RESULTS.md`` (``scripts/make_results.py --loso``).
+``docs/RESULTS.md`` (``scripts/reports/make_results.py --loso``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import shlex
 import sys
 import time
 from dataclasses import asdict, replace
@@ -29,12 +28,10 @@ from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.errors import LDPError
 from ldp_core.evaluate import FrozenPredictor, evaluate
 from ldp_core.fileio import write_atomic
-from ldp_core.provenance import git_state
+from ldp_core.provenance import display_path, git_state, script_command
 from ldp_core.runtime.predictor import load_predictor
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO_ROOT / "scripts"))
-from make_results import display_path  # noqa: E402
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -129,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         "format_version": 1,
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "commit": git_state(REPO_ROOT),
-        "command": shlex.join(["python", "scripts/loso.py", *argv]),
+        "command": script_command(__file__, argv),
         "data_dir": display_path(data_dir),
         "models": display_path(Path(args.models)),
         "config": json.loads(json.dumps(asdict(config), default=str)),

@@ -1,11 +1,11 @@
 """Time LDP inference (numpy + onnxruntime only) and print medians over repeats.
 
-    python scripts/benchmark_inference.py --models models/ [--data ../shared/data/fzj_push] \
+    python scripts/bench/benchmark_inference.py --models models/ [--data ../shared/data/fzj_push] \
         [--repeats 5] [--people 13] [--spacing 0.35] [--json out/benchmark.json]
 
-``docs/benchmark_inference.json``, which ``scripts/make_results.py --benchmark`` turns into
+``docs/benchmark_inference.json``, which ``scripts/reports/make_results.py --benchmark`` turns into
 the speed section of docs/RESULTS.md, is refreshed with
-``python scripts/benchmark_inference.py --models models/ --repeats 5 --json
+``python scripts/bench/benchmark_inference.py --models models/ --repeats 5 --json
 docs/benchmark_inference.json`` (on an otherwise idle machine).
 
 Three workloads, each run once untimed (warm-up) and then ``--repeats`` times:

@@ -1,4 +1,4 @@
-"""Benchmark of a background bake onto retargeted rigs: ``python scripts/bench_retarget.py``.
+"""Benchmark of a background bake onto retargeted rigs: ``python scripts/bench/bench_retarget.py``.
 
 Builds 13 characters of other conventions (the rigs of the add-on tests,
 ``tests/blender/rigs.py``: Mixamo from FBX, UE5, SMPL-X in turn, heights 1.60–1.85 m, each
@@ -25,7 +25,7 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="ldp_ben
 
 import bpy  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _load(name: str, path: Path):

@@ -1,6 +1,6 @@
 """Derive the scene limits that the current physics can honour (``ldp_core/scene.py``).
 
-    .venv/bin/python scripts/derive_limits.py [--models models/] [--json out/limits.json]
+    .venv/bin/python scripts/studies/derive_limits.py [--models models/] [--json out/limits.json]
 
 Sweeps one quantity at a time on small scenes (120 frames at 60 fps) and predicts each with
 the model (``Predictor.predict``: the IPM rollout of ``Predictor.simulate`` plus the body,

@@ -1,6 +1,6 @@
 """IPM-stage runs over several seeds: validation statistics of one training variant.
 
-    .venv/bin/python scripts/seeds.py --data ../shared/data/fzj_push --name full_single \
+    .venv/bin/python scripts/studies/seeds.py --data ../shared/data/fzj_push --name full_single \
         --seeds 0 1 2 --threads 1 --restoration-from models/ --json docs/seeds.json
 
 Trains the single-person IPM stage (``ldp_core.training.train_ipm``, the settings of
@@ -28,7 +28,6 @@ import argparse
 import copy
 import datetime as dt
 import json
-import shlex
 import shutil
 import statistics
 import sys
@@ -39,8 +38,9 @@ from pathlib import Path
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.errors import LDPError
 from ldp_core.fileio import write_atomic
+from ldp_core.provenance import script_command
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "mble", "fse")
 
 
@@ -257,7 +257,7 @@ def rescore(args, argv: list[str], log) -> int:
     variant["restoration_from"] = args.restoration_from
     variant["rescored"] = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "command": shlex.join(["python", "scripts/seeds.py", *argv]),
+        "command": script_command(__file__, argv),
     }
     document["frozen"] = frozen_reference(data_dir)
     write_atomic(path, json.dumps(document, indent=1) + "\n", what="the seeds JSON")
@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     document["frozen"] = frozen_reference(data_dir)
     document.setdefault("variants", {})[args.name] = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "command": shlex.join(["python", "scripts/seeds.py", *argv]),
+        "command": script_command(__file__, argv),
         "fraction": args.fraction,
         "group": args.group,
         "restoration_from": args.restoration_from,

@@ -1,7 +1,8 @@
 """Validation numbers of the foot-contact cleanup (never touches the eval split).
 
-    python scripts/validate_foot_contact.py --data ../shared/data/fzj_push --models models/
-    python scripts/validate_foot_contact.py --data ../shared/data/fzj_push --models models/ \
+    python scripts/studies/validate_foot_contact.py --data ../shared/data/fzj_push --models models/
+    python scripts/studies/validate_foot_contact.py --data ../shared/data/fzj_push \
+        --models models/ \
         --replant-distance inf 8 12 16 24 --step-frames 4 6 8 \
         --json docs/foot_contact_search.json --doc docs/restoration.md
 
@@ -23,7 +24,6 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-import shlex
 import sys
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -35,6 +35,7 @@ from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import ReplayPredictor, evaluate
 from ldp_core.fileio import write_atomic
 from ldp_core.predict import Predictor
+from ldp_core.provenance import script_command
 from ldp_core.runtime.body_stage import BodyConfig, BodyStage, place_feet
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.predictor import load_predictor
@@ -202,9 +203,7 @@ def main(argv=None) -> int:
         r["chosen"] = r is best
     if best is not None:
         print(f"lowest pooled MPJPE with FSE <= 2x ground truth: {best['label']}")
-    command = "python scripts/validate_foot_contact.py " + shlex.join(
-        sys.argv[1:] if argv is None else argv
-    )
+    command = script_command(__file__, sys.argv[1:] if argv is None else argv)
     if args.json:
         record = {"command": command, "rows": rows}
         if args.artist:

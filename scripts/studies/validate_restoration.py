@@ -1,6 +1,6 @@
 """Validation numbers of the restoration networks alone (never touches the eval split).
 
-    python scripts/validate_restoration.py --data ../shared/data/fzj_push --models models/
+    python scripts/studies/validate_restoration.py --data ../shared/data/fzj_push --models models/
 
 For the validation trials carved from the training split (both scenarios), restores every
 person from frame 0 with ``ldp_core.runtime.restoration.Restorer`` (onnxruntime), driven

@@ -1,13 +1,14 @@
 """The Ray engine on this machine: per-tile step time, halo traffic, speed-up, cost model.
 
-    .venv/bin/python scripts/bench_ray.py --people 10000 --frames 120 \
+    .venv/bin/python scripts/bench/bench_ray.py --people 10000 --frames 120 \
         --json docs/scaling.json --docs
-    .venv/bin/python scripts/bench_ray.py --smoke          # 300 people, 20 frames, no files
-    .venv/bin/python scripts/bench_ray.py --address HEAD:6379 --people 100000 --tiles 64  # cluster
-    .venv/bin/python scripts/bench_ray.py --report docs/scaling.json --docs   # tables of a past run
+    .venv/bin/python scripts/bench/bench_ray.py --smoke          # 300 people, 20 frames, no files
+    .venv/bin/python scripts/bench/bench_ray.py --address HEAD:6379 --people 100000 \
+        --tiles 64                                           # a cluster
+    .venv/bin/python scripts/bench/bench_ray.py --report docs/scaling.json --docs  # a past run
 
-One process: the crowd of ``bench.crowd_scene`` (rows 0.4 m × 0.55 m, one person in 40
-pushed), a local Ray cluster on 127.0.0.1 with ``--cpus`` CPUs (its start-up timed), then,
+One process: the crowd of ``ldp_core.crowd.crowd_scene`` (rows 0.4 m × 0.55 m, one person
+in 40 pushed), a local Ray cluster on 127.0.0.1 with ``--cpus`` CPUs (its start-up timed), then,
 ``--repeats`` times each and in this order: the IPM rollout in this process
 (``Predictor.simulate``), on Ray with 1 and with ``--tiles`` tiles (``simulate_ray``), and
 with ``--whole`` the whole prediction locally and on Ray (``Predictor.predict``,
@@ -35,14 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
+from ldp_core.crowd import crowd_scene
+from ldp_core.distributed.tiles import HALO
+from ldp_core.provenance import git_state, script_command
 
-from bench import crowd_scene  # noqa: E402
-
-from ldp_core.distributed.tiles import HALO  # noqa: E402
-from ldp_core.provenance import git_state  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 DOC = ROOT / "docs" / "SCALING.md"
 BEGIN, END = "<!-- bench_ray:begin -->", "<!-- bench_ray:end -->"
@@ -275,7 +273,7 @@ def markdown(result: dict, model: dict) -> str:
         f"* date: {result['date']}, git commit {result['commit']}",
         f"* machine: {result['machine']}; load average before / after: "
         f"{load.get('before')} / {load.get('after')} (a shared machine: other jobs ran)",
-        f"* scene: `bench.crowd_scene({result['people']}, {result['frames']})`, "
+        f"* scene: `ldp_core.crowd.crowd_scene({result['people']}, {result['frames']})`, "
         f"{result['steps']} steps at 60 Hz; local Ray cluster with {result['cpus']} CPUs, "
         f"started in {result['cluster_start_s']:.1f} s; medians over {result['repeats']} "
         "run(s) and, inside a run, over the steps",
@@ -409,7 +407,7 @@ def main() -> int:
     commit = git_state(ROOT, short=True)
     result.update({
         "date": datetime.date.today().isoformat(), "commit": commit,
-        "command": ".venv/bin/python scripts/bench_ray.py " + " ".join(sys.argv[1:]),
+        "command": script_command(__file__, sys.argv[1:]),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
                    f"Python {platform.python_version()}, {platform.platform()}",
     })  # fmt: skip

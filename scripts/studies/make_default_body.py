@@ -2,7 +2,7 @@
 
 The body is frame 0 of the first training-split single-person trial (split.json order),
 turned so that it faces exactly +x (heading from the hips, ``physics.frames``) and moved so
-that the hip is at x = y = 0. Usage: ``python scripts/make_default_body.py [--data DIR]``.
+that the hip is at x = y = 0. Usage: ``python scripts/studies/make_default_body.py [--data DIR]``.
 """
 
 from __future__ import annotations

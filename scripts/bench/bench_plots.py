@@ -6,7 +6,7 @@ one pushed and walking 0.8 m along the push, forces as a box along the push — 
 cost depends only on the numbers of people, frames and pushes. ``--scene`` plots a real
 prediction of a scene file instead (that prediction itself is not timed).
 
-    OMP_NUM_THREADS=1 .venv/bin/python scripts/bench_plots.py --people 1000
+    OMP_NUM_THREADS=1 .venv/bin/python scripts/bench/bench_plots.py --people 1000
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Where the restoration error lives, on the validation trials (never the eval split).
 
-    python scripts/restoration_gap.py --data ../shared/data/fzj_push --models models/
+    python scripts/studies/restoration_gap.py --data ../shared/data/fzj_push --models models/
 
 Per scenario, over every predicted person-frame of the validation trials carved from the
 training split, in cm: MPJPE and hipADE of the whole prediction; the body around the hip
@@ -16,6 +16,7 @@ import numpy as np
 
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import prediction_positions
+from ldp_core.metrics import around_hip_errors
 from ldp_core.physics.inputs import trial_pendulum
 from ldp_core.runtime.predictor import _first_frame, load_predictor
 from ldp_core.runtime.restoration import Restorer
@@ -25,16 +26,6 @@ from ldp_core.training.splits import carve_validation
 def _errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
     """Mean joint error (m) per predicted person-frame (frame 0 excluded)."""
     return np.linalg.norm(pred[:, 1:] - true[:, 1:], axis=-1).mean(-1).ravel()
-
-
-def _around_hip(positions: np.ndarray) -> np.ndarray:
-    return positions - positions[:, :, :1]
-
-
-def around_hip_errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
-    """Mean error (m) of the joints around the hip per predicted person-frame, positions
-    ``(N, T, 22, 3)``: the part of the error that restoration alone decides."""
-    return _errors(_around_hip(pred), _around_hip(true))
 
 
 def main(argv=None) -> int:

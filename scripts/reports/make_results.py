@@ -1,7 +1,8 @@
 """Write docs/RESULTS.md (and docs/results.json) from evaluations run now, never from typed
 numbers.
 
-    .venv/bin/python scripts/make_results.py --data ../shared/data/fzj_push --models models/ \
+    .venv/bin/python scripts/reports/make_results.py --data ../shared/data/fzj_push \
+        --models models/ \
         [--models-25 models/fraction_25/] [--training-log models/training_summary.json] \
         [--benchmark docs/benchmark_inference.json] --out docs/RESULTS.md
 
@@ -14,10 +15,10 @@ paper's reference rows of spec §7, labelled as such. Metrics in m, FSE in cm.
 Beside the page it writes ``results.json`` (``--json`` to put it elsewhere): the same
 evaluation results at full precision with the page's provenance, which
 ``tests/core/test_shipped_results.py`` reproduces from the shipped models. The speed
-section needs ``--benchmark``, the JSON written by ``scripts/benchmark_inference.py --json``.
+section needs ``--benchmark``, the JSON written by ``scripts/bench/benchmark_inference.py --json``.
 
 When the figures folder (``--figures``, default ``img/`` beside ``--out``) holds PNG files,
-written by ``scripts/plot_results.py``, the page embeds them with relative links, with the
+written by ``scripts/reports/plot_results.py``, the page embeds them with relative links, with the
 captions and provenance from that folder's ``index.json``.
 """
 
@@ -29,7 +30,6 @@ import hashlib
 import json
 import os
 import platform
-import shlex
 import sys
 import time
 from collections.abc import Sequence
@@ -39,9 +39,9 @@ from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.errors import LDPError, ModelError
 from ldp_core.evaluate import FrozenPredictor, Predictor, evaluate
 from ldp_core.fileio import write_atomic
-from ldp_core.provenance import git_state
+from ldp_core.provenance import display_path, git_state, script_command
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ("single", "group")
 TITLES = {"single": "Single person", "group": "Group"}
 MANIFEST = "ldp.json"
@@ -80,10 +80,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--models-25", help="Model folder trained on 25 %% of the training data.")
     parser.add_argument("--training-log", help="training_summary.json written by training.")
     parser.add_argument("--out", required=True, help="Markdown file to write.")
-    parser.add_argument("--benchmark", help="JSON of scripts/benchmark_inference.py --json.")
-    parser.add_argument("--seeds", help="JSON of scripts/seeds.py (seed statistics).")
+    parser.add_argument("--benchmark", help="JSON of scripts/bench/benchmark_inference.py --json.")
+    parser.add_argument("--seeds", help="JSON of scripts/studies/seeds.py (seed statistics).")
     parser.add_argument(
-        "--loso", nargs="+", help="JSON files of scripts/loso.py (leave-one-subject-out)."
+        "--loso", nargs="+", help="JSON files of scripts/studies/loso.py (leave-one-subject-out)."
     )
     parser.add_argument("--save-json", metavar="DIR", help="Also write each evaluation's JSON.")
     parser.add_argument(
@@ -298,8 +298,8 @@ LOSO_KEYS = ("mpjpe", "hip_ade", "hip_fde", "fse")
 
 
 def loso_section(loso: dict | None, source: str | None, heading: bool = True) -> list[str]:
-    """Leave-one-subject-out folds of ``scripts/loso.py`` (single person), per fold and mean;
-    ``heading=False`` for a second variant under the same heading."""
+    """Leave-one-subject-out folds of ``scripts/studies/loso.py`` (single person), per fold
+    and mean; ``heading=False`` for a second variant under the same heading."""
     if not loso:
         return []
     folds = loso["folds"]
@@ -385,7 +385,8 @@ def seeds_headline_row(scenario: str, seeds: dict | None) -> list[list[str]]:
 
 
 def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
-    """Every variant of ``scripts/seeds.py``: validation (and eval) mean ± std over seeds."""
+    """Every variant of ``scripts/studies/seeds.py``: validation (and eval) mean ± std over
+    seeds."""
     variants = (seeds or {}).get("variants")
     if not variants:
         return []
@@ -410,7 +411,8 @@ def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
     lines = [
         "## Seeds (single person)",
         "",
-        f"From `{source}`, written by `scripts/seeds.py` (one command per variant, below). Each "
+        f"From `{source}`, written by `scripts/studies/seeds.py` (one command per variant, "
+        "below). Each "
         "seed retrains the single-person IPM stage and is scored with the restoration of the "
         "model folder named in its command; validation = the trials carved from the training "
         "split (`ldp_core/training/splits.py`), where every choice is made; the eval columns "
@@ -456,7 +458,7 @@ def targets_section(results: dict) -> list[str]:
 
 
 def speed_section(bench: dict | None, source: str | None) -> list[str]:
-    """Inference speed from ``scripts/benchmark_inference.py --json``, medians."""
+    """Inference speed from ``scripts/bench/benchmark_inference.py --json``, medians."""
     if not bench:
         return []
     rows = []
@@ -469,7 +471,8 @@ def speed_section(bench: dict | None, source: str | None) -> list[str]:
     return [
         "## Inference speed",
         "",
-        f"From `{source}` (written by `scripts/benchmark_inference.py --json`): median seconds "
+        f"From `{source}` (written by `scripts/bench/benchmark_inference.py --json`): median "
+        "seconds "
         f"per predicted frame over {bench.get('repeats')} runs, numpy + onnxruntime "
         f"{machine.get('onnxruntime')} on {machine.get('cpu')} ({machine.get('cores')} cores, "
         "1 onnxruntime thread). Paper: 0.19 s per frame for 13 people on a GPU.",
@@ -592,7 +595,7 @@ def figures_section(figures: dict | None) -> list[str]:
     source = figures["source"]
     if source:
         lines += [
-            f"Drawn by `{source.get('command', 'scripts/plot_results.py')}` with the model "
+            f"Drawn by `{source.get('command', 'scripts/reports/plot_results.py')}` with the model "
             f"`{source.get('model', '?')}` at commit {source.get('commit', '?')}.",
             "",
         ]
@@ -618,7 +621,7 @@ def render(results: dict, context: dict) -> str:
     lines = [
         "# Results",
         "",
-        "Generated by `scripts/make_results.py`; do not edit by hand.",
+        "Generated by `scripts/reports/make_results.py`; do not edit by hand.",
         "",
         f"* date: {context['date']}",
         f"* git commit: {context['commit']}",
@@ -676,17 +679,6 @@ def render(results: dict, context: dict) -> str:
 # ----------------------------------------------------------------------------- entry point
 
 
-def display_path(path: Path, base: Path = REPO_ROOT) -> str:
-    """``path`` relative to the repository when it lies next to it (no machine-specific
-    prefix in committed pages), else absolute."""
-    path = Path(path).resolve()
-    try:
-        path.relative_to(base.parent)
-    except ValueError:
-        return str(path)
-    return Path(os.path.relpath(path, base)).as_posix()
-
-
 def results_document(results: dict, context: dict) -> dict:
     """What ``results.json`` holds: provenance and the full-precision evaluation results
     ``{scenario: {predictor: evaluate(...) result + "seconds", "predictor"}}``."""
@@ -729,7 +721,7 @@ def main(argv: list[str] | None = None) -> int:
     context = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "commit": git_state(REPO_ROOT),
-        "command": shlex.join(["python", "scripts/make_results.py", *argv]),
+        "command": script_command(__file__, argv),
         "data_dir": display_path(data_dir),
         "data_hash": data_fingerprint(data_dir),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.system()}, "

@@ -1,6 +1,7 @@
 """Validation ablations behind the IPM design choices (never touches the eval split).
 
-    .venv/bin/python scripts/ablate_ipm.py --data ../shared/data/fzj_push --out out/ablation.json
+    .venv/bin/python scripts/studies/ablate_ipm.py --data ../shared/data/fzj_push \
+        --out out/ablation.json
 
 Runs on the validation trials carved from the training split:
   single stage: default vs. left–right mirror augmentation;

@@ -1,7 +1,7 @@
 """Speed and crowd scale of artist-scene prediction: ms per frame against the number of people.
 
-    python scripts/bench.py --models models/ --json docs/performance.json --docs
-    python scripts/bench.py --smoke --out-dir /tmp/bench   # tiny N, a few frames (the test)
+    python scripts/bench/bench.py --models models/ --json docs/performance.json --docs
+    python scripts/bench/bench.py --smoke --out-dir /tmp/bench   # tiny N, a few frames (the test)
 
 For each N (default 1, 13, 100, 1000, 10000) one child process builds a crowd — rows along
 +x, people 0.4 m apart, rows 0.55 m apart, ±3 cm and ±10° jitter, 60–90 kg, one person in
@@ -27,7 +27,6 @@ import argparse
 import datetime
 import hashlib
 import json
-import math
 import os
 import platform
 import resource
@@ -39,40 +38,17 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_report import render_markdown, render_plot, table  # this room's page writer
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
+from ldp_core.crowd import crowd_scene
+from ldp_core.errors import LDPError
+from ldp_core.provenance import git_state, script_command
 
-from ldp_core.errors import LDPError  # noqa: E402
-from ldp_core.provenance import git_state  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 PAPER_MS_13 = 190.0  # spec §7: 0.19 s per frame for 13 people on a GPU
 NETWORKS = ("rod_length", "lower_sampler", "lower_decoder", "upper_sampler", "upper_decoder")
 IPM_NETWORKS = ("self_force", "rod_length", "interaction")
-
-
-def crowd_scene(people: int, frames: int, seed: int = 0) -> dict:
-    """The benchmark formation as a scene dict (see the module docstring)."""
-    rng = np.random.default_rng(seed)
-    cols = max(1, math.ceil(math.sqrt(people * 0.55 / 0.4)))
-    rows = []
-    for k in range(people):
-        r, c = divmod(k, cols)
-        rows.append({
-            "name": f"p{k:05d}", "mass_kg": round(float(rng.uniform(60, 90)), 2),
-            "pose": "default", "heading_deg": round(float(rng.uniform(-10, 10)), 3),
-            "position_m": [round(c * 0.4 + float(rng.uniform(-0.03, 0.03)), 4),
-                           round(r * 0.55 + float(rng.uniform(-0.03, 0.03)), 4)],
-        })  # fmt: skip
-    pushed = [k for k in range(0, people, cols)][: max(1, people // 40)]
-    pushes = [
-        {"person": f"p{k:05d}", "start_frame": min(10 + (i * 7) % 40, max(0, frames - 11)),
-         "duration_frames": min(10, frames - 1), "preset": ("medium", "strong")[i % 2],
-         "direction_deg": 0.0}
-        for i, k in enumerate(pushed)
-    ]  # fmt: skip
-    return {"version": 1, "fps": 60, "frames": frames, "people": rows, "pushes": pushes}
 
 
 class _Clock:
@@ -346,13 +322,12 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"bench.py: the run with {n} people failed:\n{done.stderr[-2000:]}")
         results.append(json.loads(done.stdout.strip().splitlines()[-1]))
     report = {"date": datetime.date.today().isoformat(), "commit": git_state(ROOT, short=True),
-              "command": "python scripts/bench.py " + " ".join(argv or sys.argv[1:]),
+              "command": script_command(__file__, argv or sys.argv[1:]),
               "machine": machine(), "frames": args.frames, "results": results,
               "summary": {str(r["people"]): summarise(r) for r in results},
               "process": {"people": proc_people, "seconds": proc},
               "neighbour_search": search,
               "load_average": [round(x, 2) for x in (*load_before, *os.getloadavg())]}  # fmt: skip
-    from bench_report import render_markdown, render_plot, table
 
     print(table(report))
     if args.json:

@@ -1,6 +1,6 @@
 """Render the same push on three rigs of other conventions and proportions, side by side.
 
-    python scripts/render_rigs.py [--out docs/img] [--frames 20 40 70]
+    python scripts/reports/render_rigs.py [--out docs/img] [--frames 20 40 70]
 
 Builds the rigs of the add-on tests (``tests/blender/rigs.py``): a Mixamo rig as FBX
 imports it (Y-up centimetres, object turned 90° about X and scaled 0.01), 1.85 m in a
@@ -29,7 +29,7 @@ import bpy  # noqa: E402
 import mathutils  # noqa: E402
 import numpy as np  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RIGS = (  # preset, label, height m, legs, arms, arm lift deg, spot x m
     ("mixamo", "Mixamo (FBX) 1.85 m", 1.85, 1.0, 1.0, 80.0, -4.0),
     ("ue5", "UE5 mannequin 1.70 m", 1.70, 1.08, 0.95, 35.0, 0.0),

@@ -1,10 +1,10 @@
-"""Benchmark of the Blender bake in background mode: ``python scripts/bench_bake.py``.
+"""Benchmark of the Blender bake in background mode: ``python scripts/bench/bench_bake.py``.
 
 Builds 13 characters (the add-on's rig, a 4-3-3-3 block 0.7 m apart, the back one pushed)
 over 300 frames at 60 fps, then bakes ``--repeats`` times through ``bake.bake`` (the code
 of the Bake button): prediction (``Predictor.predict``) plus keyframe writing. Prints the
 median of each part and of the whole, in seconds, and the machine. Needs the bpy module
-(or run under ``blender -b -P scripts/bench_bake.py --``).
+(or run under ``blender -b -P scripts/bench/bench_bake.py --``).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import bpy  # noqa: E402
 
 def load_addon():
     """The add-on module, found as ``scripts/bake_blend.py`` finds it."""
-    path = Path(__file__).resolve().parent / "bake_blend.py"
+    path = Path(__file__).resolve().parents[1] / "bake_blend.py"
     spec = importlib.util.spec_from_file_location("bake_blend", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

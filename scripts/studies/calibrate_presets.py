@@ -8,7 +8,7 @@ masses of all training-split single trials, each pushed from behind (along its o
 at 1.3 m over 12 frames at 60 fps from frame 0, simulated with the artist dynamics of
 ``ldp_core.predict`` — equals the target. Writes ``ldp_core/assets/presets.json``.
 
-Usage: ``python scripts/calibrate_presets.py [--data DIR] [--models models/]``
+Usage: ``python scripts/studies/calibrate_presets.py [--data DIR] [--models models/]``
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from ldp_core.kinematics import motion_positions
 from ldp_core.physics.frames import heading_from_pose, state_in_frame
 from ldp_core.physics.mapping import pendulum_to_hip
 from ldp_core.predict import PRESETS_FILE, Predictor
+from ldp_core.provenance import script_command
 from ldp_core.scene import PRESETS, load_scene
 
 FRAME = 39  # 0.65 s at 60 Hz
@@ -114,7 +116,7 @@ def main() -> None:
                     "poses": len(trials),
                     "split": "train",
                     "model": predictor.model_id,
-                    "command": "python scripts/calibrate_presets.py",
+                    "command": script_command(__file__, sys.argv[1:]),
                 },
             },
             indent=1,

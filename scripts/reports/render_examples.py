@@ -3,7 +3,7 @@
 For each ``examples/<name>.json``: ``<name>_preview.png`` (stick figures from above and
 across the push) and ``<name>_forces.png`` (net force along and across the push, hip travel), plus
 ``docs/img/scenes/summary.json`` with every prediction's summary. Needs matplotlib (the
-``plots`` extra). Usage: ``.venv/bin/python scripts/render_examples.py [--models models/]``
+``plots`` extra). Usage: ``.venv/bin/python scripts/reports/render_examples.py [--models models/]``
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from ldp_core.plots import plot_forces, plot_preview
 from ldp_core.predict import Predictor
 from ldp_core.scene import load_scene
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """Draw the results as PNG pictures: trajectories, stick figures and learned forces.
 
-    python scripts/plot_results.py --data ../shared/data/fzj_push --models models/ \
+    python scripts/reports/plot_results.py --data ../shared/data/fzj_push --models models/ \
         --out docs/img/ [--trials NAME ...] [--every 20]
 
 Needs the ``plots`` extra (matplotlib; ``pip install -e '.[plots]'``). For a few eval
@@ -15,7 +15,7 @@ and the first group row trial) it predicts with the model in ``--models`` and wr
   person's IPM over time (x component in N, θ component in N·m), as simulated by the
   rollout (spec §8, explainability);
 * ``index.json``: every picture with its caption, the model, the git commit and this
-  command, which ``scripts/make_results.py`` reads to embed the pictures in RESULTS.md.
+  command, which ``scripts/reports/make_results.py`` reads to embed the pictures in RESULTS.md.
 
 Time in s at 60 Hz; the shaded band is the dataset's push window (rows that act on
 person 0).
@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 from pathlib import Path
 
@@ -37,10 +36,10 @@ from ldp_core.kinematics import motion_positions
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.mapping import skeleton_to_pendulum
 from ldp_core.physics.rollout import rollout
-from ldp_core.provenance import git_state
+from ldp_core.provenance import git_state, script_command
 from ldp_core.skeleton import BONES, FPS, HIP
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 INDEX = "index.json"
 LABELS = ("weak", "medium", "strong")
 TRUTH, PREDICTED, FROZEN = "#222222", "#1f77b4", "#999999"
@@ -377,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
     index = {
         "model": str(args.models),
         "commit": git_state(REPO_ROOT),
-        "command": shlex.join(["python", "scripts/plot_results.py", *argv]),
+        "command": script_command(__file__, argv),
         "trials": [t.name for t in trials],
         "figures": figures,
     }

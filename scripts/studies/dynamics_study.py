@@ -6,7 +6,8 @@ behind or from the side at 1.3 m for 0.2 s with impulses ×1.5 apart and (2) ten
 0.4 m apart pushed at the back. Prints tables and writes ``docs/dynamics_study.json``; the
 numbers in docs/SCENES.md ("Dynamics") come from here.
 
-Usage: ``python scripts/dynamics_study.py [--models models/] [--out docs/dynamics_study.json]``
+Usage: ``.venv/bin/python scripts/studies/dynamics_study.py [--models models/]
+[--out docs/dynamics_study.json]``
 """
 
 from __future__ import annotations

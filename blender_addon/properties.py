@@ -143,6 +143,14 @@ class LDP_PG_saved_bone(bpy.types.PropertyGroup):
     scale: FloatVectorProperty(size=3, description="The bone's scale before the bake.")
 
 
+class LDP_PG_saved_switch(bpy.types.PropertyGroup):
+    """A custom property of a pose bone (its name is the bone's) set by the bake, e.g. a
+    Rigify IK/FK switch, and its value before the bake."""
+
+    prop: StringProperty(description="The custom property's name.")
+    value: FloatProperty(description="The property's value before the bake.")
+
+
 class LDP_PG_object(bpy.types.PropertyGroup):
     """Per-object LDP settings: character flag, mass, and what a bake replaced."""
 
@@ -188,6 +196,9 @@ class LDP_PG_object(bpy.types.PropertyGroup):
     saved_bones: CollectionProperty(
         type=LDP_PG_saved_bone, description="Pose bone values before the bake."
     )
+    saved_switches: CollectionProperty(
+        type=LDP_PG_saved_switch, description="Switch properties set by the bake, as before."
+    )
 
 
 class LDP_PG_scene(bpy.types.PropertyGroup):
@@ -212,7 +223,10 @@ class LDP_PG_scene(bpy.types.PropertyGroup):
         name="Seed",
         default=0,
         min=0,
-        description="Seed of the model's samplers; the same seed gives the same bake.",
+        description=(
+            "0: the model's own motion; any other value: a sampled variation of the bodies "
+            "(arms and trunk; the same seed gives the same bake)"
+        ),
     )
     blend_in_frames: IntProperty(
         name="Blend In",
@@ -234,6 +248,7 @@ classes = (
     LDP_PG_push,
     LDP_PG_bone_entry,
     LDP_PG_saved_bone,
+    LDP_PG_saved_switch,
     LDP_PG_object,
     LDP_PG_scene,
 )

@@ -1,6 +1,6 @@
 """Predict an artist scene: IPM rollout in each person's own frame, restoration, resampling.
 
-``Predictor(model_dir).predict(scene, progress=None) -> Prediction`` (numpy + onnxruntime).
+``ScenePredictor(model_dir).predict(scene, progress=None) -> Prediction`` (numpy + onnxruntime).
 
 Two regimes, chosen per scene:
 
@@ -45,7 +45,7 @@ from .physics.frames import heading_from_pose, rotate_xy, state_in_frame
 from .physics.mapping import pendulum_to_hip, skeleton_to_pendulum
 from .physics.rollout import COMPONENTS, RolloutInput, rollout
 from .runtime.body_stage import BodyConfig, BodyInput, BodyStage
-from .runtime.predictor import LDPPredictor
+from .runtime.predictor import LDPTrialPredictor
 from .scene import Push, Scene, check_push_limits
 from .skeleton import FPS
 
@@ -115,7 +115,7 @@ def model_presets(manifest: dict) -> dict:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Prediction:
-    """What ``Predictor.predict`` returns.
+    """What ``ScenePredictor.predict`` returns.
 
     motions: name → Motion (``scene.frames`` frames at 1/fps s, frame 0 = the placed pose);
     heading: (N,) rad, each person's own frame; q, qd: (N, S+1, 4) IPM states per 60 Hz step
@@ -288,7 +288,7 @@ def build_inputs(scene: Scene, presets: dict | None = None):
     return inp, heading, height, protocol
 
 
-class Predictor:
+class ScenePredictor:
     """Loads a model set once and predicts scenes (see the module docstring).
 
     model_dir: a folder with ``ldp.json`` (None = the shipped ``models/``); foot_contact:
@@ -305,7 +305,7 @@ class Predictor:
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise LDPError(f"threads must be an integer >= 1, got {threads!r}")
         self.model_dir = Path(model_dir) if model_dir is not None else default_model_dir()
-        self.core = LDPPredictor(self.model_dir, foot_contact=foot_contact)
+        self.core = LDPTrialPredictor(self.model_dir, foot_contact=foot_contact)
         self.foot_contact = bool(foot_contact)
         self.threads = threads
         self.body = BodyStage(self.core.restorer, BodyConfig(feet=self.foot_contact), threads)
@@ -444,7 +444,14 @@ class Predictor:
         [0, frames − 1] as it goes (every restored frame of a group)."""
         people = [
             BodyInput(
-                person.pose, out[4][k], out[2][k], built[2][k], built[3], scene.fps, scene.frames
+                person.pose,
+                out[4][k],
+                out[2][k],
+                built[2][k],
+                built[3],
+                scene.fps,
+                scene.frames,
+                (scene.seed, person.name) if scene.seed and not built[3] else None,
             )
             for scene, built, out in zip(scenes, inputs, outs, strict=True)
             for k, person in enumerate(scene.people)
@@ -493,3 +500,8 @@ def _scene_output(out, a: int, b: int, steps: int, heading: np.ndarray):
     for name in COMPONENTS:
         forces.setdefault(name, np.zeros((n, 0, 4)))
     return q_local, qd_local, out.rod[0, a:b, : steps + 1], forces, q, qd
+
+
+#: The former name of ``ScenePredictor``, kept only while scripts/realism_report.py (in use
+#: elsewhere right now) still imports it; it goes when that script moves to scripts/reports/.
+Predictor = ScenePredictor

@@ -52,7 +52,7 @@ from ..physics.mapping import pendulum_to_hip, rod_direction
 from ..rotations import interpolate_rotations
 from ..skeleton import FPS, HIP
 from .foot_contact import LEGS, FootContactConfig, clean_motion, solve_leg
-from .restoration import Restorer
+from .restoration import Restorer, latent_variation
 from .steps import FootPlan, StepConfig, plan_feet, smoothstep
 
 #: Pendulum speeds at which the restored body moves fully: hip speed m/s, rod turn rate rad/s.
@@ -114,6 +114,25 @@ class BodyInput(NamedTuple):
     protocol: bool
     fps: int = FPS
     frames: int | None = None
+    #: A sampled variation of the body (``restoration.latent_variation``): ``(seed, key)``
+    #: with the scene's seed ≠ 0 and the person's name; None = the samplers' own codes.
+    variation: tuple[int, str] | None = None
+
+
+#: Standard deviation of a variation's latent offsets (the prior's N(0, I) units).
+VARIATION_SCALE = 0.5
+#: A pendulum counts as moved once a coordinate leaves its first value by this much (m, rad).
+STILL_TOLERANCE = 1e-9
+
+
+def first_move(q: np.ndarray, rod: np.ndarray) -> int:
+    """The last step before the pendulum first moves: ``(T, 4)`` q, ``(T,)`` rod → s with
+    q[:s+1] == q[0] (within ``STILL_TOLERANCE``); T − 1 if it never moves."""
+    moved = (np.abs(q - q[:1]).max(axis=1) > STILL_TOLERANCE) | (
+        np.abs(rod - rod[:1]) > STILL_TOLERANCE
+    )
+    hits = np.flatnonzero(moved)
+    return int(hits[0]) - 1 if len(hits) else len(q) - 1
 
 
 def activity(
@@ -211,12 +230,10 @@ class BodyStage:
         return out  # type: ignore[return-value]
 
     def _group(self, group: list[BodyInput], frames: int, tick) -> list[Motion]:
-        first = [p.first for p in group]
         q = np.stack([_hold(p.q, frames) for p in group])
         rod = np.stack([_hold(p.rod, frames) for p in group])
         height = np.array([float(p.cart_height) for p in group])
-        restored = self.restorer.restore(first, q, rod, height, on_frame=lambda t: tick(len(group)))
-        tick(len(group))  # frame 0
+        restored = self._restore(group, q, rod, height, tick)
         width = round(self.config.settle_s * FPS)
         settle = envelope(activity(q, rod, height), width)  # the feet's reaction
         blend = envelope(activity(q, rod, height, BODY_SPEED_SCALE), width)  # the body's
@@ -228,6 +245,43 @@ class BodyStage:
                                        settle[j, :steps], blend[j, :steps]))  # fmt: skip
             tick(_feet_units(frames))
         return result
+
+    def _restore(self, group: list[BodyInput], q, rod, height, tick) -> list[Motion]:
+        """The restoration of a group. In artist scenes each person's restoration starts at
+        the step before their pendulum first moves (frames before: the first pose): a shot
+        that starts earlier, with people standing still first, gives the same bodies, and
+        a bystander whose pendulum never moves costs nothing."""
+        frames = q.shape[1]
+        first = [p.first for p in group]
+        start = np.array([0 if p.protocol else first_move(q[j], rod[j])
+                          for j, p in enumerate(group)])  # fmt: skip
+        span = frames - int(start.min())  # frames the batch restores
+        idx = np.minimum(start[:, None] + np.arange(span)[None], frames - 1)
+        rows = np.arange(len(group))[:, None]
+        offsets = None
+        if any(p.variation is not None for p in group):
+            sizes = self.restorer.latent_sizes
+            offsets = [np.zeros((len(group), max(span - 1, 0), z)) for z in sizes]
+            for j, p in enumerate(group):
+                if p.variation is not None:
+                    seed, key = p.variation
+                    low, up = latent_variation(seed, [key], span - 1, sizes, VARIATION_SCALE)
+                    offsets[0][j], offsets[1][j] = low[0], up[0]
+        motions = self.restorer.restore(first, q[rows, idx], rod[rows, idx], height,
+                                        on_frame=lambda t: tick(len(group)),
+                                        latent_offsets=offsets)  # fmt: skip
+        tick(len(group) * (frames - span + 1))  # frame 0 and the frames nobody restores
+        out = []
+        for j, motion in enumerate(motions):
+            s = int(start[j])
+            if s == 0 and span == frames:
+                out.append(motion)
+                continue
+            # Frame t of the shot is restored frame t − s (frames before: the first pose).
+            pick = np.clip(np.arange(frames) - s, 0, span - 1)
+            out.append(Motion(motion.offsets, motion.root_positions[pick],
+                              motion.rotations[pick], frame_time=motion.frame_time))  # fmt: skip
+        return out
 
     def _person(self, person: BodyInput, restored: Motion, q, rod, settle, blend) -> Motion:
         cfg = self.config

@@ -5,7 +5,8 @@ networks (lower/upper decoder and latent sampler, see ``MODEL_FILES``), checks t
 belong together, and ``Restorer.restore`` rebuilds every person's motion frame by frame:
 frame 0 is the given first frame exactly; each later frame puts the hip at the IPM hip
 point ``c + l·d(θ, φ)`` and takes its local joint rotations from the networks (lower body
-first, then upper body), deterministic (the samplers' latent codes, no random draws).
+first, then upper body), deterministic: the samplers' latent codes, plus, only where the
+caller asks for a variation, given offsets (``latent_offsets``, see ``latent_variation``).
 Joint positions are forward kinematics of the person's own bone offsets, so bone lengths
 are exact. Units: metres, radians; +z up; 60 Hz.
 """
@@ -13,6 +14,7 @@ are exact. Units: metres, radians; +z up; 60 Hz.
 from __future__ import annotations
 
 import os
+import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -95,6 +97,29 @@ class Restorer:
     def _run(self, role: str, output: str, **inputs: np.ndarray) -> np.ndarray:
         return self.models[role].run(inputs)[output].astype(np.float64)
 
+    @property
+    def latent_sizes(self) -> tuple[int, int]:
+        """Widths of the lower and upper latent codes (the decoders' ``z`` input)."""
+        sizes = []
+        for role in ("lower_decoder", "upper_decoder"):
+            spec = [s for s in self.models[role].sidecar["inputs"] if s["name"] == "z"]
+            sizes.append(int(spec[0]["shape"][1]))
+        return sizes[0], sizes[1]
+
+    def _networks(self, offsets, step: list[int]) -> rf.Networks:
+        """The networks with ``offsets = (lower (N, T, Zl), upper (N, T, Zu))`` added to the
+        samplers' codes at step ``step[0]`` (None: the networks as they are)."""
+        if offsets is None:
+            return self.networks
+        low_off, up_off = offsets
+        base = self.networks
+        return base._replace(
+            lower_latent=lambda low, ipm: base.lower_latent(low, ipm) + low_off[:, step[0]],
+            upper_latent=lambda up, low_next, ipm: (
+                base.upper_latent(up, low_next, ipm) + up_off[:, step[0]]
+            ),
+        )
+
     def restore(
         self,
         first_frames: Sequence[Motion],
@@ -102,13 +127,16 @@ class Restorer:
         rod: np.ndarray,
         cart_height: np.ndarray,
         on_frame: Callable[[int], object] | None = None,
+        latent_offsets: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> list[Motion]:
         """Full-body motions of N people from their first frames and IPM trajectories.
 
         first_frames: N motions, frame 0 of each is used (pose, bone offsets, frame time);
         q: (N, T, 4) ``[x, y, θ, φ]`` (m, rad); rod: (N, T) rod lengths (m); cart_height:
         (N,) cart heights (m); on_frame: called with t after frame t is restored (progress;
-        an exception it raises stops the restoration). Returns N motions of T frames
+        an exception it raises stops the restoration); latent_offsets: None (the samplers'
+        codes) or ``(lower (N, T − 1, Zl), upper (N, T − 1, Zu))`` added to the codes of step
+        t → t+1 (a sampled variation, ``latent_variation``). Returns N motions of T frames
         (frame 0 = the given frame).
         Raises ``SceneError`` for inconsistent shapes or non-finite values.
         """
@@ -126,6 +154,14 @@ class Restorer:
         for name, arr in (("q", q), ("rod", rod), ("cart_height", height)):
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"restore: {name} contains NaN or inf")
+        if latent_offsets is not None:
+            widths = self.latent_sizes
+            for part, arr, width in zip(("lower", "upper"), latent_offsets, widths, strict=True):
+                if arr.shape != (n, q.shape[1] - 1, width) or not np.all(np.isfinite(arr)):
+                    raise SceneError(
+                        f"restore: {part} latent offsets must be finite "
+                        f"{(n, q.shape[1] - 1, width)}, got {arr.shape}"
+                    )
         if n == 0:
             return []
         offsets = np.stack([m.offsets for m in first_frames])
@@ -137,9 +173,12 @@ class Restorer:
         rot_seq = np.empty((n, frames, *rotations.shape[1:]))  # (N, T, 22, 3, 3)
         root_seq = np.empty((n, frames, 3))
         rot_seq[:, 0], root_seq[:, 0] = rotations, roots
+        step = [0]
+        networks = self._networks(latent_offsets, step)
         for t in range(frames - 1):
+            step[0] = t
             new = rf.restoration_step(
-                state, q[:, t], rod[:, t], q[:, t + 1], rod[:, t + 1], self.networks
+                state, q[:, t], rod[:, t], q[:, t + 1], rod[:, t + 1], networks
             )
             state = new
             rot_seq[:, t + 1] = state.rotations
@@ -150,3 +189,40 @@ class Restorer:
             Motion(m.offsets, root_seq[i], rot_seq[i], frame_time=m.frame_time)
             for i, m in enumerate(first_frames)
         ]
+
+
+#: Correlation time of a sampled variation's latent offsets (s): the codes wander smoothly,
+#: about as fast as a step, so the body varies without jitter.
+VARIATION_TIME_S = 0.5
+
+
+def latent_variation(
+    seed: int,
+    keys: Sequence[str],
+    steps: int,
+    sizes: tuple[int, int],
+    scale: float,
+    fps: int = 60,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Latent offsets of N people's sampled variation: ``(lower (N, steps, Zl), upper (N,
+    steps, Zu))``. Per code dimension a stationary, smooth Gaussian process: white noise
+    through two first-order low-pass stages of time constant ``VARIATION_TIME_S`` (started
+    ``12·VARIATION_TIME_S`` early, so frame 0 is already stationary), standard deviation
+    ``scale`` in the prior's N(0, I) units. Person k's draws come from ``seed`` and
+    ``keys[k]`` (their name) alone: the same seed gives the same variation whatever else is
+    in the scene or how people are batched."""
+    width, burn = sum(sizes), int(round(12 * VARIATION_TIME_S * fps))
+    noise = np.empty((len(keys), burn + max(steps, 1), width))
+    for k, key in enumerate(keys):
+        tag = zlib.crc32(key.encode("utf-8", "surrogatepass"))
+        noise[k] = np.random.default_rng([int(seed), tag]).standard_normal(noise.shape[1:])
+    keep = float(np.exp(-1.0 / (VARIATION_TIME_S * fps)))
+    kick = 1.0 - keep
+    for _ in range(2):  # in place: x[t] = keep·x[t−1] + (1 − keep)·x[t]
+        for t in range(1, noise.shape[1]):
+            noise[:, t] = keep * noise[:, t - 1] + kick * noise[:, t]
+    # Stage 1 leaves the variance (1 − a)/(1 + a); stage 2 multiplies it by
+    # (1 − a)²·Σ_ij a^(i+j+|i−j|) = (1 − a)²·(1 + a²)/(1 − a²)².
+    gain = kick / (1.0 + keep) * kick * kick * (1.0 + keep * keep) / (1.0 - keep * keep) ** 2
+    noise = (scale / np.sqrt(gain)) * noise[:, burn : burn + steps]
+    return noise[..., : sizes[0]], noise[..., sizes[0] :]

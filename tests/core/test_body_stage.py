@@ -9,14 +9,14 @@ import pytest
 
 from ldp_core import plausibility as pl
 from ldp_core.errors import LDPError
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.runtime.body_stage import BodyConfig, BodyStage
 from ldp_core.scene import load_scene
 
 
 @pytest.fixture(scope="module")
 def predictor():
-    return Predictor()
+    return ScenePredictor()
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,7 @@ def line(predictor):
 
 def test_restoring_a_part_of_the_scene_gives_the_same_bodies(predictor, line):
     """The Ray engine restores batches of people without their pushes
-    (``Predictor.restore_people``): the same motions as ``predict``."""
+    (``ScenePredictor.restore_people``): the same motions as ``predict``."""
     scene, pred = line
     out, heading, height, protocol = predictor.simulate(scene)
     q_world, _ = pred.q, pred.qd
@@ -49,7 +49,8 @@ def test_progress_is_reported_through_the_body(predictor, line):
     assert done == sorted(done) and done[-1] == calls[-1][1]
     steps = scene.frames - 1
     body = [d for d in done if d > steps]  # after the rollout's steps
-    assert len(body) >= scene.frames - 2, "at least one report per restored frame"
+    # Restoration starts when the pendulums first move (the push's start frame).
+    assert len(body) >= scene.frames - pl.PUSH_START - 2, "one report per restored frame"
 
 
 def test_a_bystander_keeps_the_first_pose_bit_for_bit(predictor):
@@ -63,7 +64,7 @@ def test_a_bystander_keeps_the_first_pose_bit_for_bit(predictor):
 
 def test_feet_off_keeps_the_settling_and_bone_lengths(predictor):
     scene = load_scene(pl.single_push_scene(60.0, frames=300))
-    off = Predictor(foot_contact=False).predict(scene).positions("p")
+    off = ScenePredictor(foot_contact=False).predict(scene).positions("p")
     on = predictor.predict(scene).positions("p")
     bones = [(0, 14), (14, 15), (15, 16), (16, 17), (0, 18), (18, 19), (19, 20), (20, 21)]
     for a, b in bones:
@@ -113,3 +114,60 @@ def test_the_pelvis_is_turned_only_as_far_as_keeps_the_feet_uncrossed():
     gap = (ankles[0, 1, :2] - ankles[0, 0, :2]) @ left[:2]
     assert gap == pytest.approx(0.05, abs=1e-9)
     assert not _square_pelvis(rot, pos[1:].repeat(2, 0), plan, 0.05)
+
+
+def _shifted(scene: dict, frames: int) -> dict:
+    out = dict(scene, frames=scene["frames"] + frames)
+    out["pushes"] = [dict(p, start_frame=p["start_frame"] + frames) for p in scene["pushes"]]
+    return out
+
+
+def test_standing_still_first_changes_no_body(predictor):
+    """Time-shift invariance of the whole artist prediction: the same line pushed 40 frames
+    later (people standing still first) gives the same bodies after the push (≤ 1 mm),
+    because each restoration starts when that person's pendulum first moves."""
+    scene = pl.line_scene(count=3, spacing=0.5, impulse=50, frames=150)
+    base = predictor.predict(load_scene(scene))
+    late = predictor.predict(load_scene(_shifted(scene, 40)))
+    for name in base.names:
+        a, b = base.positions(name), late.positions(name)[40:]
+        assert np.abs(a - b).max() <= 1e-3, name
+        assert np.abs(late.positions(name)[:41] - a[0]).max() <= 1e-9, "still before the push"
+
+
+def test_the_seed_samples_a_repeatable_variation_of_the_body(predictor):
+    """seed 0 = the samplers' own codes; another seed = a sampled variation of the body
+    (same seed, same bake; another seed, another variation), the pendulum and so the hip
+    path unchanged, still on the floor with no hops; a person's variation does not depend
+    on who else is in the scene."""
+    from ldp_core import realism
+
+    scene = pl.line_scene(count=3, spacing=0.5, impulse=60, frames=150)
+    runs = {s: predictor.predict(load_scene(dict(scene, seed=s))) for s in (0, 1, 2)}
+    again = predictor.predict(load_scene(dict(scene, seed=1)))
+    for name in runs[0].names:
+        pos = {s: runs[s].positions(name) for s in runs}
+        np.testing.assert_array_equal(again.positions(name), pos[1])
+        np.testing.assert_allclose(runs[1].q, runs[0].q)
+        stats = realism.person_stats(pos[1])
+        assert not stats["under_floor"] and not any(s["hop"] for s in stats["steps"])
+    moved = np.linalg.norm(runs[1].positions("p0") - runs[0].positions("p0"), axis=-1)
+    other = np.linalg.norm(runs[2].positions("p0") - runs[1].positions("p0"), axis=-1)
+    assert 0.02 < moved.max() < 0.4 and other.max() > 0.02, (moved.max(), other.max())
+
+
+def test_a_variation_is_drawn_from_the_seed_and_the_name_alone():
+    """``latent_variation``: the same (seed, name) gives the same offsets whoever else is
+    drawn with it; another name or seed others; stationary with the asked scale."""
+    from ldp_core.runtime.restoration import latent_variation
+
+    low, up = latent_variation(7, ["a", "b"], 600, (8, 16), 0.5)
+    solo_low, solo_up = latent_variation(7, ["a"], 600, (8, 16), 0.5)
+    assert low.shape == (2, 600, 8) and up.shape == (2, 600, 16)
+    np.testing.assert_array_equal(low[0], solo_low[0])
+    np.testing.assert_array_equal(up[0], solo_up[0])
+    assert not np.allclose(low[0], low[1])
+    assert not np.allclose(latent_variation(8, ["a"], 600, (8, 16), 0.5)[0], solo_low)
+    assert 0.35 < np.concatenate([low, up], -1).std() < 0.65
+    step = np.abs(np.diff(up, axis=1)).mean()
+    assert step < 0.03, "smooth from frame to frame (white noise: 0.56)"

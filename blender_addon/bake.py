@@ -1,4 +1,4 @@
-"""The bake: Blender data → scene → ``Predictor`` → keyframes. One code path for the Bake
+"""The bake: Blender data → scene → ``ScenePredictor`` → keyframes. One code path for the Bake
 button (synchronous or as a background job with Esc) and ``scripts/bake_blend.py``.
 
 The bake starts at the first push's frame F (``frame_start`` without pushes): the scene is

@@ -3,7 +3,7 @@ saying why the runtime cannot be used (onnxruntime or the models missing).
 
 The bundled ``models/`` folder (put there by ``scripts/build_extension.py``) is used unless
 the add-on preferences name another folder; a development copy without it falls back to the
-repository's models (``Predictor(None)``).
+repository's models (``ScenePredictor(None)``).
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def _fingerprint(folder: Path | None) -> tuple:
 
 
 def predictor(context):
-    """The ``ldp_core.predict.Predictor`` for the current model folder, loaded once.
+    """The ``ldp_core.predict.ScenePredictor`` for the current model folder, loaded once.
 
     Raises ``ModelError`` when onnxruntime or the models cannot be loaded.
     """
@@ -81,11 +81,11 @@ def predictor(context):
     key = _fingerprint(folder)
     if key not in _PREDICTORS:
         try:
-            from ldp_core.predict import Predictor
+            from ldp_core.predict import ScenePredictor
         except ImportError as exc:
             raise ModelError(f"the LDP runtime cannot be imported: {exc}") from None
         _PREDICTORS.clear()
-        _PREDICTORS[key] = Predictor(folder)
+        _PREDICTORS[key] = ScenePredictor(folder)
     return _PREDICTORS[key]
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 from . import __version__
 from .data import load_trials, resolve_data_dir
 from .errors import DataError, LDPError, ModelError
-from .evaluate import FrozenPredictor, Predictor, evaluate
+from .evaluate import FrozenPredictor, TrialPredictor, evaluate
 from .farm.cli import add_farm_parser
 from .fileio import write_atomic
 from .models_cli import add_parser as add_models_parser
@@ -78,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _load_model(model_dir: str, foot_contact: bool = True) -> Predictor:
+def _load_model(model_dir: str, foot_contact: bool = True) -> TrialPredictor:
     try:
         from .runtime.predictor import load_predictor
     except ImportError as exc:

@@ -31,7 +31,7 @@ ProgressCallback = Callable[[int, int, str], None]
 
 
 @runtime_checkable
-class Predictor(Protocol):
+class TrialPredictor(Protocol):
     """Anything with ``predict(trial) -> list[Motion]`` (one per person, ``trial.num_frames``
     frames each, frame 0 = the recorded frame 0)."""
 
@@ -121,7 +121,7 @@ def save_predictions(save_dir: str | Path, predictions: Iterable[tuple[Trial, li
 
 def evaluate(
     trials: list[Trial],
-    predictor: Predictor,
+    predictor: TrialPredictor,
     save_dir: str | Path | None = None,
     progress: ProgressCallback | None = None,
 ) -> dict:

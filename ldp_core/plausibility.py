@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .predict import Predictor
+from .predict import ScenePredictor
 from .scene import load_scene
 from .skeleton import TOES
 
@@ -54,7 +54,7 @@ def single_push_scene(
     }
 
 
-def preset_impulses(predictor: Predictor) -> dict:
+def preset_impulses(predictor: ScenePredictor) -> dict:
     """Impulse (N·s) of each preset over the criteria's 0.2 s push: the model set's force
     level (artist stage) × 0.2 s, or for a set without it the impulse of presets.json."""
     from .predict import load_presets
@@ -104,7 +104,7 @@ def angle_error(a_deg: float, b_deg: float) -> float:
 
 
 def force_sweep(
-    predictor: Predictor, impulses, direction_deg=0.0, heading_deg=0.0, mass=75.0, frames=360
+    predictor: ScenePredictor, impulses, direction_deg=0.0, heading_deg=0.0, mass=75.0, frames=360
 ):
     """motion_stats for each impulse (N·s) of a sweep."""
     return [
@@ -152,7 +152,7 @@ def rotated_scene(scene: dict, angle_deg: float) -> dict:
     return out
 
 
-def equivariance_error(predictor: Predictor, scene: dict, angle_deg: float) -> float:
+def equivariance_error(predictor: ScenePredictor, scene: dict, angle_deg: float) -> float:
     """Max joint distance (m) between the rotated motion of ``scene`` and the motion of
     the rotated scene, over all people and frames."""
     a = predictor.predict(load_scene(scene))

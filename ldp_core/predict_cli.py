@@ -77,7 +77,7 @@ class _Progress:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from .predict import Predictor
+    from .predict import ScenePredictor
     from .predict_io import reserve_output, write_outputs
     from .scene import load_scene
 
@@ -100,7 +100,7 @@ def _predict(args: argparse.Namespace) -> int:
             prediction = predict_ray(scene, args.model, args.tiles, args.address, args.ray_cpus,
                                      not args.no_foot_contact, _Progress())  # fmt: skip
         else:
-            predictor = Predictor(
+            predictor = ScenePredictor(
                 args.model, foot_contact=not args.no_foot_contact, threads=args.threads
             )
             try:  # predict checks the push limits with the model set's own presets first

@@ -17,7 +17,7 @@ import numpy as np
 
 from ldp_core import plausibility as pl
 from ldp_core.data import load_trials
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.provenance import git_state
 from ldp_core.scene import load_scene
 
@@ -39,7 +39,7 @@ def main() -> None:
         "--out", default="docs/PLAUSIBILITY.md", help="page to write (default: %(default)s)"
     )
     args = parser.parse_args()
-    predictor = Predictor(args.models)
+    predictor = ScenePredictor(args.models)
     trials = load_trials(args.data, "single", "train")
     median = data_median_impulse(trials)
     commit = git_state(short=True)

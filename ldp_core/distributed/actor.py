@@ -2,7 +2,7 @@
 
 ``TileActor`` is a plain class; the engine makes it a Ray actor (``ray.remote``) at run
 time, so importing this module needs no Ray. Each actor loads the model set itself
-(``Predictor``: the networks, single-threaded, as in one process), so a cluster node needs
+(``ScenePredictor``: the networks, single-threaded, as in one process), so a cluster node needs
 the same model folder (the path the driver names; the engine checks that every actor
 loaded the same model id) and ``ldp_core`` installed. Methods return plain arrays, dicts and
 ``Motion`` objects, which Ray moves between processes.
@@ -11,14 +11,14 @@ loaded the same model id) and ``ldp_core`` installed. Methods return plain array
 from __future__ import annotations
 
 from ..physics.rollout import RolloutInput
-from ..predict import Predictor
+from ..predict import ScenePredictor
 from .tile import TileSimulator
 from .tiles import Tiling
 
 
 class TileActor:
     """Tile ``tile`` of ``tiling`` for a shot of ``steps`` 60 Hz steps (``TileSimulator``),
-    with the physics of ``Predictor.physics(scenario, protocol, friction)``. ``load`` reads
+    with the physics of ``ScenePredictor.physics(scenario, protocol, friction)``. ``load`` reads
     the models (a task of its own, so that a failure there reaches the driver as the
     original exception rather than as a dead actor)."""
 
@@ -29,9 +29,9 @@ class TileActor:
         self.sim = None
 
     def load(self) -> str:
-        """Load and check the model set → its id (``Predictor.model_id``)."""
+        """Load and check the model set → its id (``ScenePredictor.model_id``)."""
         tile, tiling, model_dir, foot_contact, scenario, protocol, friction, steps = self.args
-        self.predictor = Predictor(model_dir, foot_contact=foot_contact)
+        self.predictor = ScenePredictor(model_dir, foot_contact=foot_contact)
         config = self.predictor.physics(scenario, protocol, friction)
         learned = self.predictor.regime(scenario, protocol)[0]
         self.sim = TileSimulator(tile, tiling, learned, config, steps)
@@ -53,7 +53,7 @@ class TileActor:
         return self.sim.stats
 
     def restore(self, scene, q_local, qd_local, rod, q_world, cart_height, protocol):
-        """Bodies of a batch of people (``Predictor.restore_people``)."""
+        """Bodies of a batch of people (``ScenePredictor.restore_people``)."""
         return self.predictor.restore_people(
             scene, q_local, qd_local, rod, q_world, cart_height, protocol
         )

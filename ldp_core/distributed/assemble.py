@@ -4,7 +4,7 @@
 ``gather`` scatters the tiles' per-step records into the arrays one process would have
 produced (``RolloutOutput``, B = 1) and checks that every person has exactly one row per
 step; ``world_states`` and ``forces_dict`` turn them into the world-axis states and force
-components of a ``Prediction`` the same way ``Predictor.predict`` does. ``simulate_tiles``
+components of a ``Prediction`` the same way ``ScenePredictor.predict`` does. ``simulate_tiles``
 runs all tiles in this process (no Ray: the reference the tests hold the Ray engine to, and
 a way to see the tiling's own cost). Shapes: N people, S steps; as in ``physics.rollout``.
 """
@@ -71,14 +71,14 @@ def gather(records: list[dict], inp: RolloutInput, steps: int) -> RolloutOutput:
 
 
 def world_states(out: RolloutOutput, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """q, qd (N, S+1, 4) of a B = 1 output in world axes (as ``Predictor.predict``)."""
+    """q, qd (N, S+1, 4) of a B = 1 output in world axes (as ``ScenePredictor.predict``)."""
     q_local, qd_local = out.q[0], out.qd[0]
     psi = heading[:, None]
     return state_in_frame(q_local, qd_local, psi + 0 * q_local[..., 0], 0 * psi)
 
 
 def forces_dict(out: RolloutOutput) -> dict:
-    """component → (N, S, 4) and ``net``, in the order of ``Predictor.predict``."""
+    """component → (N, S, 4) and ``net``, in the order of ``ScenePredictor.predict``."""
     n = out.q.shape[1]
     forces = {k: v[0] for k, v in (out.components or {}).items()}
     forces["net"] = out.force[0] if out.force is not None else np.zeros((n, 0, 4))

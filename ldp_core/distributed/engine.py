@@ -1,7 +1,7 @@
 """The Ray engine: one scene split into spatial tiles, one actor per tile, the same result.
 
 ``predict_ray(scene, model_dir=None, tiles=None, address=None, cpus=None, ...) ->
-Prediction`` is ``Predictor.predict`` on a Ray cluster (``ldp predict --engine ray``):
+Prediction`` is ``ScenePredictor.predict`` on a Ray cluster (``ldp predict --engine ray``):
 
 1. The driver builds the rollout input (``predict.build_inputs``), cuts the floor into
    ``tiles`` tiles (``tiles.plan_tiles``; default: one per CPU of the cluster) and starts
@@ -15,7 +15,7 @@ Prediction`` is ``Predictor.predict`` on a Ray cluster (``ldp predict --engine r
    contiguous batches of people — restoration is per person and needs no neighbours, so
    equal batches balance the work whatever the crowd did, and run on the sessions the
    actors already hold.
-4. The result is a ``Prediction`` like ``Predictor.predict``'s; ``predict_io.write_outputs``
+4. The result is a ``Prediction`` like ``ScenePredictor.predict``'s; ``predict_io.write_outputs``
    writes it. Nothing is written before everything has succeeded.
 
 A failing actor (an exception, a crash, a node lost) ends the run with one ``LDPError``
@@ -70,11 +70,11 @@ def predict_ray(
     run_info: list | None = None,
 ) -> Prediction:
     """Predict ``scene`` on Ray (module docstring) → ``Prediction``, the same as
-    ``Predictor(model_dir).predict(scene)``.
+    ``ScenePredictor(model_dir).predict(scene)``.
 
     tiles: number of tiles (default: the cluster's CPUs, at most one per 10 people);
     address: join this cluster, else start a local one on 127.0.0.1 with ``cpus`` CPUs;
-    progress(done, total) as in ``Predictor.predict``; run_info: a list that receives the
+    progress(done, total) as in ``ScenePredictor.predict``; run_info: a list that receives the
     run's ``RayRun``. Raises ``LDPError`` for a failing actor, bad tiles, a cluster that
     cannot be joined."""
     return _with_actors(scene, model_dir, tiles, address, cpus, foot_contact, progress,
@@ -83,7 +83,7 @@ def predict_ray(
 
 def simulate_ray(scene, model_dir=None, tiles=None, address=None, cpus=None, progress=None,
                  run_info=None):  # fmt: skip
-    """The IPM rollout alone on Ray, like ``Predictor.simulate`` → (RolloutOutput local to
+    """The IPM rollout alone on Ray, like ``ScenePredictor.simulate`` → (RolloutOutput local to
     each person's frame, heading (N,), cart height (N,), protocol flag); arguments as in
     ``predict_ray``."""
     return _with_actors(scene, model_dir, tiles, address, cpus, True, progress, run_info,

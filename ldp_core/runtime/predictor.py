@@ -37,7 +37,7 @@ def read_manifest(model_dir: Path) -> dict:
     return read_model_set(model_dir)
 
 
-class LDPPredictor:
+class LDPTrialPredictor:
     """Predicts every person's motion of a trial or scene (see ``predict``).
 
     The body goes through the one body stage (``body_stage.BodyStage``, dataset protocol):
@@ -101,7 +101,7 @@ def _first_frame(motion: Motion) -> Motion:
     )
 
 
-def load_predictor(model_dir, foot_contact: bool = True) -> LDPPredictor:
+def load_predictor(model_dir, foot_contact: bool = True) -> LDPTrialPredictor:
     """Load and validate the exported LDP model in ``model_dir`` (``foot_contact``: see
-    ``LDPPredictor``)."""
-    return LDPPredictor(Path(model_dir), foot_contact=foot_contact)
+    ``LDPTrialPredictor``)."""
+    return LDPTrialPredictor(Path(model_dir), foot_contact=foot_contact)

@@ -7,7 +7,7 @@ For each N (default 1, 13, 100, 1000, 10000) one child process builds a crowd �
 +x, people 0.4 m apart, rows 0.55 m apart, ±3 cm and ±10° jitter, 60–90 kg, one person in
 40 pushed forward from the back of a row (medium and strong presets), 300 frames at 60 fps
 — writes it as a scene file, loads it (``load_scene``) and predicts it ``--repeats`` times
-(``--repeats-large`` from 1000 people on) with ``Predictor.predict`` on one thread after an
+(``--repeats-large`` from 1000 people on) with ``ScenePredictor.predict`` on one thread after an
 untimed warm-up. Printed per N: the median ms per frame of the whole prediction (IPM,
 restoration, foot contact, resampling) and its split — physics (the rollout without its
 networks), each network (onnxruntime ``run`` time), restoration (its numpy part), foot
@@ -102,7 +102,7 @@ def _peak_mib() -> float:
 
 def worker(args) -> dict:
     """Measure one N in this process (see the module docstring)."""
-    from ldp_core.predict import Predictor
+    from ldp_core.predict import ScenePredictor
     from ldp_core.predict_io import write_outputs
     from ldp_core.scene import load_scene
 
@@ -114,7 +114,7 @@ def worker(args) -> dict:
     start = time.perf_counter()
     scene = load_scene(path)
     read_s = time.perf_counter() - start
-    predictor = Predictor(args.models)
+    predictor = ScenePredictor(args.models)
     clock = _Clock()
     _instrument(predictor, clock)
     warm = load_scene(crowd_scene(min(n, 100), min(frames, 5)))  # onnxruntime's first calls
@@ -137,7 +137,7 @@ def worker(args) -> dict:
               "read_s": read_s, "write_s": write_s, "peak_mib": _peak_mib(),
               "digest": digest, "pairs": None}  # fmt: skip
     if n == args.threads_people:
-        two = Predictor(args.models, threads=2)
+        two = ScenePredictor(args.models, threads=2)
         two.predict(warm)
         times, digests = [], []
         for _ in range(repeats):

@@ -2,7 +2,7 @@
 
 Builds 13 characters (the add-on's rig, a 4-3-3-3 block 0.7 m apart, the back one pushed)
 over 300 frames at 60 fps, then bakes ``--repeats`` times through ``bake.bake`` (the code
-of the Bake button): prediction (``Predictor.predict``) plus keyframe writing. Prints the
+of the Bake button): prediction (``ScenePredictor.predict``) plus keyframe writing. Prints the
 median of each part and of the whole, in seconds, and the machine. Needs the bpy module
 (or run under ``blender -b -P scripts/bench/bench_bake.py --``).
 """

@@ -108,10 +108,10 @@ def main(argv=None) -> int:
     from ldp_core.plots import plot_forces, plot_preview
 
     if args.scene is not None:
-        from ldp_core.predict import Predictor
+        from ldp_core.predict import ScenePredictor
         from ldp_core.scene import load_scene
 
-        prediction = Predictor().predict(load_scene(args.scene))
+        prediction = ScenePredictor().predict(load_scene(args.scene))
     else:
         prediction = synthetic_prediction(args.people, args.frames, args.fps, args.direction_deg)
     people, frames = len(prediction.names), prediction.scene.frames

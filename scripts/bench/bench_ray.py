@@ -10,8 +10,8 @@
 One process: the crowd of ``ldp_core.crowd.crowd_scene`` (rows 0.4 m × 0.55 m, one person
 in 40 pushed), a local Ray cluster on 127.0.0.1 with ``--cpus`` CPUs (its start-up timed), then,
 ``--repeats`` times each and in this order: the IPM rollout in this process
-(``Predictor.simulate``), on Ray with 1 and with ``--tiles`` tiles (``simulate_ray``), and
-with ``--whole`` the whole prediction locally and on Ray (``Predictor.predict``,
+(``ScenePredictor.simulate``), on Ray with 1 and with ``--tiles`` tiles (``simulate_ray``), and
+with ``--whole`` the whole prediction locally and on Ray (``ScenePredictor.predict``,
 ``predict_ray``). Per Ray run: each tile's median step compute (merge + ``rollout_step``),
 message preparation, people owned and ghosts, bytes sent per step; the driver's wall time
 per step and what it adds to the slowest tile (the per-step latency). A micro-benchmark
@@ -111,10 +111,10 @@ def _halves(scene: dict) -> list[dict]:
 def _half_worker(job) -> float:
     """Rollout seconds of one scene in this (fresh) process, started at ``start_at``."""
     models, scene, start_at = job
-    from ldp_core.predict import Predictor
+    from ldp_core.predict import ScenePredictor
     from ldp_core.scene import load_scene
 
-    predictor = Predictor(models)
+    predictor = ScenePredictor(models)
     predictor.simulate(load_scene(crowd_scene(50, 5)))
     loaded = load_scene(scene)
     time.sleep(max(0.0, start_at - time.time()))
@@ -157,11 +157,11 @@ def compute_scan(predictor, args, sizes=(300, 1000, 3000)) -> list[dict]:
 def measure(args) -> dict:
     from ldp_core.distributed.cluster import ray_session
     from ldp_core.distributed.engine import predict_ray, simulate_ray
-    from ldp_core.predict import Predictor
+    from ldp_core.predict import ScenePredictor
     from ldp_core.scene import load_scene
 
     scene = load_scene(crowd_scene(args.people, args.frames))
-    predictor = Predictor(args.models)
+    predictor = ScenePredictor(args.models)
     predictor.simulate(load_scene(crowd_scene(50, 5)))  # onnxruntime's first calls
     result = {"people": args.people, "frames": args.frames, "cpus": args.cpus,
               "tiles": args.tiles, "repeats": args.repeats}  # fmt: skip
@@ -282,7 +282,7 @@ def markdown(result: dict, model: dict) -> str:
         "|---|---|---|---|---|---|",
     ]
     local = _median(result["local_simulate_s"])
-    lines.append(f"| one process (`Predictor.simulate`) | {local:.2f} | "
+    lines.append(f"| one process (`ScenePredictor.simulate`) | {local:.2f} | "
                  f"{1e3 * local / result['steps']:.1f} | — | — | — |")  # fmt: skip
     for tiles in (1, t):
         runs = result[f"ray_simulate_{tiles}"]

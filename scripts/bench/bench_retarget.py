@@ -5,7 +5,7 @@ Builds 13 characters of other conventions (the rigs of the add-on tests,
 with an idle animation of its own) in a 4-3-3-3 block 0.7 m apart, the back one pushed
 strong at frame 10, over 300 frames at 60 fps, then bakes ``--repeats`` times through
 ``bake.prepare`` / ``bake.apply`` (the code of the Bake button): reading and retargeting the
-poses, ``Predictor.predict``, and writing the keys and NLA strips. Prints the median of each
+poses, ``ScenePredictor.predict``, and writing the keys and NLA strips. Prints the median of each
 part and of the whole, in seconds, and the machine. Needs the bpy module.
 """
 

@@ -122,7 +122,7 @@ def line_scene(source: Trial, people: int, spacing: float) -> Trial:
 
 
 def time_prediction(predictor, trial: Trial) -> dict[str, float]:
-    """Seconds of each stage of one prediction (the steps of ``LDPPredictor.predict``)."""
+    """Seconds of each stage of one prediction (the steps of ``LDPTrialPredictor.predict``)."""
     t0 = time.perf_counter()
     batch = batch_trials([trial])
     t1 = time.perf_counter()

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.errors import LDPError, ModelError
-from ldp_core.evaluate import FrozenPredictor, Predictor, evaluate
+from ldp_core.evaluate import FrozenPredictor, TrialPredictor, evaluate
 from ldp_core.fileio import write_atomic
 from ldp_core.provenance import display_path, git_state, script_command
 
@@ -109,7 +109,7 @@ def data_fingerprint(data_dir: Path) -> str:
 # ----------------------------------------------------------------------------- evaluation
 
 
-def _load_model(model_dir: Path, foot_contact: bool = True) -> Predictor:
+def _load_model(model_dir: Path, foot_contact: bool = True) -> TrialPredictor:
     try:
         from ldp_core.runtime.predictor import load_predictor
     except ImportError as exc:
@@ -117,10 +117,12 @@ def _load_model(model_dir: Path, foot_contact: bool = True) -> Predictor:
     return load_predictor(model_dir, foot_contact=foot_contact)
 
 
-def build_predictors(model_dir: Path | None, model_25_dir: Path | None) -> dict[str, Predictor]:
+def build_predictors(
+    model_dir: Path | None, model_25_dir: Path | None
+) -> dict[str, TrialPredictor]:
     """The page's predictors in table order: the model with and without foot-contact
     cleanup, the 25 % model (each where its folder is given) and the frozen pose."""
-    predictors: dict[str, Predictor] = {}
+    predictors: dict[str, TrialPredictor] = {}
     if model_dir is not None:
         predictors["model"] = _load_model(model_dir)
         predictors["model_raw"] = _load_model(model_dir, foot_contact=False)
@@ -142,7 +144,7 @@ def model_status(model_dir: str | None) -> tuple[Path | None, str]:
     return path, f"{path}"
 
 
-def run_evaluations(data_dir: Path, predictors: dict[str, Predictor], log=None) -> dict:
+def run_evaluations(data_dir: Path, predictors: dict[str, TrialPredictor], log=None) -> dict:
     """``{scenario: {name: evaluate(...) result + "seconds"}}`` on the eval split."""
     results: dict[str, dict] = {}
     for scenario in SCENARIOS:

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 
 from ldp_core.plots import plot_forces, plot_preview
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,7 +31,7 @@ def main() -> None:
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    predictor = Predictor(args.models)
+    predictor = ScenePredictor(args.models)
     summaries = {}
     for path in sorted((ROOT / "examples").glob("*.json")):
         prediction = predictor.predict(load_scene(path))

@@ -24,7 +24,7 @@ from ldp_core.data import load_trials
 from ldp_core.kinematics import motion_positions
 from ldp_core.physics.frames import heading_from_pose, state_in_frame
 from ldp_core.physics.mapping import pendulum_to_hip
-from ldp_core.predict import PRESETS_FILE, Predictor
+from ldp_core.predict import PRESETS_FILE, ScenePredictor
 from ldp_core.provenance import script_command
 from ldp_core.scene import PRESETS, load_scene
 
@@ -84,7 +84,7 @@ def main() -> None:
     args = parser.parse_args()
     trials = load_trials(args.data, "single", "train")
     targets = data_targets(trials)
-    predictor = Predictor(args.models, foot_contact=False)
+    predictor = ScenePredictor(args.models, foot_contact=False)
     impulses, reached = {}, {}
     for label in PRESETS:
         lo, hi = 0.5, 400.0

@@ -3,7 +3,7 @@
     .venv/bin/python scripts/studies/derive_limits.py [--models models/] [--json out/limits.json]
 
 Sweeps one quantity at a time on small scenes (120 frames at 60 fps) and predicts each with
-the model (``Predictor.predict``: the IPM rollout of ``Predictor.simulate`` plus the body,
+the model (``ScenePredictor.predict``: the IPM rollout of ``ScenePredictor.simulate`` plus the body,
 because the joints come from the restored body). A scene is *bounded* when every joint is
 finite, none is more than ``FLOOR_TOLERANCE_M`` under the floor and no hip is faster than
 ``MAX_HIP_SPEED_M_S`` (in a scene without pushes: ``STILL_HIP_SPEED_M_S``). Each sweep walks
@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from ldp_core.kinematics import motion_positions
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.scene import Limits, default_pose, load_scene
 
 FLOOR_TOLERANCE_M = 0.01
@@ -88,7 +88,7 @@ def push(force: float, frames: int, person: str = "p0", height: float = 1.3) -> 
             "force_N": [force, 0.0, 0.0], "height_m": height}  # fmt: skip
 
 
-def check(predictor: Predictor, data: dict) -> tuple[bool, str]:
+def check(predictor: ScenePredictor, data: dict) -> tuple[bool, str]:
     """(bounded?, what was measured) of one scene."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -155,7 +155,7 @@ def main(argv=None) -> int:
     known = json.loads(Path(args.resume).read_text())["limits"] if args.resume else {}
     if args.from_step > 1 and not known:
         parser.error("--from-step needs --resume")
-    predictor = Predictor(args.models)
+    predictor = ScenePredictor(args.models)
     limits = dict(known)
 
     def step(number: int, title: str, keys: tuple, derive) -> tuple:

@@ -22,7 +22,7 @@ import numpy as np
 from ldp_core import plausibility as pl
 from ldp_core.physics.frames import state_in_frame
 from ldp_core.physics.mapping import pendulum_to_hip
-from ldp_core.predict import ARTIST_SWITCHES, Predictor
+from ldp_core.predict import ARTIST_SWITCHES, ScenePredictor
 from ldp_core.scene import load_scene
 
 VARIANTS = {
@@ -82,7 +82,7 @@ def main() -> None:
         "--out", default="docs/dynamics_study.json", help="JSON file (default: %(default)s)"
     )
     args = parser.parse_args()
-    predictor = Predictor(args.models, foot_contact=False)
+    predictor = ScenePredictor(args.models, foot_contact=False)
     push_end = pl.PUSH_START + pl.PUSH_FRAMES
     record = {
         "artist_switches": ARTIST_SWITCHES,

@@ -10,7 +10,7 @@ the floor, a frame time of 2.5 s, a folder, ``/dev/zero``, a missing or too long
 Each case must end one of two ways:
 
 * **refused**: ``load_scene`` raises ``SceneError``, one line starting ``scene: ``;
-* **predicted**: ``Predictor.predict`` gives finite motion, no joint more than 1 cm under the
+* **predicted**: ``ScenePredictor.predict`` gives finite motion, no joint more than 1 cm under the
   floor, no hip faster than 10 m/s.
 
 Anything else is a failure: another exception (**crash**), a case that takes longer than
@@ -351,9 +351,9 @@ def run_cli(path: Path, work: Path) -> str | None:
 
 def fuzz(count: int, seed: int, cli_every: int = 5, timeout_s: float = 60.0, log=print) -> dict:
     """Run ``count`` cases; returns ``{"counts": {outcome: n}, "failures": [...]}``."""
-    from ldp_core.predict import Predictor
+    from ldp_core.predict import ScenePredictor
 
-    predictor = Predictor()
+    predictor = ScenePredictor()
     counts = dict.fromkeys(OUTCOMES, 0)
     failures = []
     with tempfile.TemporaryDirectory(prefix="ldp_fuzz_") as tmp:

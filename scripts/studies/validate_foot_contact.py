@@ -34,7 +34,7 @@ from ldp_core import plausibility, realism
 from ldp_core.data import load_trials, resolve_data_dir
 from ldp_core.evaluate import ReplayPredictor, evaluate
 from ldp_core.fileio import write_atomic
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.provenance import script_command
 from ldp_core.runtime.body_stage import BodyConfig, BodyStage, place_feet
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
@@ -99,7 +99,7 @@ def _artist_variants(models, trials) -> dict:
     """Steps of the artist regime's feet variants (``BodyConfig.artist_feet``) on the
     trials' first poses and masses, pushed 60 N·s over 0.2 s at 1.3 m from behind and from
     the left (6 s shots), by the definitions of ``ldp_core.realism``."""
-    predictor = Predictor(models)
+    predictor = ScenePredictor(models)
     out = {}
     print(f"{'artist feet':12s} {'people':>6s} {'steps':>5s} {'swing med':>9s} {'shortest':>8s} "
           f"{'hops':>4s} {'crossed':>7s} {'under':>5s} {'natural end':>11s}")  # fmt: skip

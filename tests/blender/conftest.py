@@ -72,7 +72,7 @@ def fresh(addon):
 
 @pytest.fixture(scope="session")
 def predictor():
-    """The oracle: ``ldp_core.predict.Predictor`` on the repository's models."""
-    from ldp_core.predict import Predictor
+    """The oracle: ``ldp_core.predict.ScenePredictor`` on the repository's models."""
+    from ldp_core.predict import ScenePredictor
 
-    return Predictor()
+    return ScenePredictor()

@@ -1,4 +1,4 @@
-"""Bakes through the operators match ``Predictor`` on the same scene, written independently
+"""Bakes through the operators match ``ScenePredictor`` on the same scene, written independently
 here as a scene dict; the file around the bake is kept, restored and saved."""
 
 from __future__ import annotations

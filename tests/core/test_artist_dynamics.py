@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.scene import load_scene
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -15,7 +15,7 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 @pytest.fixture(scope="module")
 def predictor():
-    predictor = Predictor()
+    predictor = ScenePredictor()
     assert predictor.has_artist_stage, "the shipped set has the learned artist stage"
     return predictor
 

@@ -1,7 +1,7 @@
 """Bad scene input fails at the public boundary with a ``SceneError`` that names the problem.
 
 The boundaries: ``skeleton_to_pendulum`` (joint positions), ``batch_trials`` (a trial's
-positions, masses and push rows) and ``LDPPredictor.predict``, which goes through
+positions, masses and push rows) and ``LDPTrialPredictor.predict``, which goes through
 ``batch_trials`` before any network runs. Other bad input is covered where it is read:
 another BVH hierarchy in ``test_bvh.py``, a missing data folder in ``test_data.py``.
 """
@@ -17,7 +17,7 @@ import pytest
 from ldp_core.errors import LDPError, SceneError
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.mapping import skeleton_to_pendulum
-from ldp_core.runtime.predictor import LDPPredictor
+from ldp_core.runtime.predictor import LDPTrialPredictor
 from ldp_core.skeleton import ANKLES, HIP, check_masses
 
 from ._synthetic import synthetic_trial
@@ -153,7 +153,7 @@ class _NetworksMustNotRun:
     ],
 )
 def test_predictor_rejects_bad_scenes_before_running_networks(change, words):
-    predictor = LDPPredictor.__new__(LDPPredictor)
+    predictor = LDPTrialPredictor.__new__(LDPTrialPredictor)
     predictor.manifest = {"physics": {"group": {}}, "friction_mu": 1.0}
     predictor.forces = predictor.restorer = _NetworksMustNotRun()
     with pytest.raises(SceneError) as info:
@@ -163,7 +163,7 @@ def test_predictor_rejects_bad_scenes_before_running_networks(change, words):
 
 
 def test_predictor_rejects_a_nan_pose_before_running_networks():
-    predictor = LDPPredictor.__new__(LDPPredictor)
+    predictor = LDPTrialPredictor.__new__(LDPTrialPredictor)
     predictor.manifest = {"physics": {"group": {}}, "friction_mu": 1.0}
     predictor.forces = predictor.restorer = _NetworksMustNotRun()
     trial = _with_value(_trial(), (0, 0, 7, 1), np.nan)

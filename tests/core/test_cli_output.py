@@ -20,7 +20,7 @@ import pytest
 from ldp_core.bvh import Motion
 from ldp_core.cli import main
 from ldp_core.errors import LDPError
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.predict_io import MARKER, reserve_output, write_outputs
 from ldp_core.scene import load_scene
 
@@ -35,7 +35,7 @@ OUTPUTS = [MARKER, "a.bvh", "b.bvh", "forces.npz", "summary.json"]
 
 @pytest.fixture(scope="module")
 def prediction():
-    return Predictor().predict(load_scene(SCENE))
+    return ScenePredictor().predict(load_scene(SCENE))
 
 
 @pytest.fixture

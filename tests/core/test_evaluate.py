@@ -9,7 +9,7 @@ import pytest
 from ldp_core.bvh import Motion, read_bvh
 from ldp_core.data import load_trials
 from ldp_core.errors import ModelError
-from ldp_core.evaluate import FrozenPredictor, Predictor, ReplayPredictor, evaluate
+from ldp_core.evaluate import FrozenPredictor, ReplayPredictor, TrialPredictor, evaluate
 from ldp_core.kinematics import motion_positions
 
 from ._synthetic import synthetic_trial
@@ -41,7 +41,7 @@ class _Shifted:
 def test_frozen_predictor_repeats_frame_zero():
     trial = synthetic_trial(np.random.default_rng(0))
     predictor = FrozenPredictor()
-    assert isinstance(predictor, Predictor)
+    assert isinstance(predictor, TrialPredictor)
     motions = predictor.predict(trial)
     assert len(motions) == trial.num_people
     for motion, true in zip(motions, trial.motions, strict=True):
@@ -55,7 +55,7 @@ def test_replay_predictor_returns_the_stored_motions_or_their_transform():
     trial = synthetic_trial(np.random.default_rng(1))
     stored = FrozenPredictor().predict(trial)
     replay = ReplayPredictor({trial.name: stored})
-    assert isinstance(replay, Predictor) and replay.predict(trial) is stored
+    assert isinstance(replay, TrialPredictor) and replay.predict(trial) is stored
     calls = []
     changed = ReplayPredictor({trial.name: stored}, lambda m: calls.append(m) or m[:1])
     assert changed.predict(trial) == stored[:1] and calls == [stored]
@@ -138,3 +138,4 @@ def test_frozen_baseline_reproduces_spec_section_7(
     assert metrics["person_frames"] == sum(t.num_people * (t.num_frames - 1) for t in trials)
     labelled = [t for t in trials if t.push_label is not None]
     assert sum(r["trials"] for r in results["by_label"].values()) == len(labelled)
+

@@ -12,19 +12,19 @@ import pytest
 
 from ldp_core import plausibility as pl
 from ldp_core.data import load_trials
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.scene import load_scene
 
 
 @pytest.fixture(scope="module")
 def predictor():
-    return Predictor()
+    return ScenePredictor()
 
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
-PRESETS = pl.preset_impulses(Predictor())
+PRESETS = pl.preset_impulses(ScenePredictor())
 #: Data's median push-row impulse is ~14 N·s (scripts/plausibility_report.py): the sweep
 #: covers a light nudge (3 N·s) to beyond 5× that (71 N·s), ×1.5 per step.
 SWEEP = [3.0 * 1.5**k for k in range(9)]

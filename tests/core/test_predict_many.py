@@ -1,4 +1,4 @@
-"""``Predictor.predict_many`` and ``threads``: the same bits as predicting each scene alone
+"""``ScenePredictor.predict_many`` and ``threads``: the same bits as predicting each scene alone
 on one thread; and the benchmark script in its smoke mode."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 
 from ldp_core.crowd import crowd_scene
 from ldp_core.errors import LDPError
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.scene import load_scene
 
 from ._synthetic import load_script
@@ -63,12 +63,12 @@ def scenes():
 
 @pytest.fixture(scope="module")
 def alone(scenes):
-    predictor = Predictor()
+    predictor = ScenePredictor()
     return [predictor.predict(scene) for scene in scenes]
 
 
 def test_predict_many_equals_predicting_each_scene_alone(scenes, alone):
-    together = Predictor().predict_many(scenes)
+    together = ScenePredictor().predict_many(scenes)
     assert len(together) == len(scenes)
     for a, b in zip(together, alone, strict=True):
         _same(a, b)
@@ -79,7 +79,7 @@ def test_predict_many_equals_predicting_each_scene_alone(scenes, alone):
 
 
 def test_two_threads_give_the_same_bits(scenes, alone):
-    two = Predictor(threads=2)
+    two = ScenePredictor(threads=2)
     for scene, a in zip(scenes[:1] + scenes[5:], alone[:1] + alone[5:], strict=True):
         _same(two.predict(scene), a)
     for a, b in zip(two.predict_many(scenes), alone, strict=True):
@@ -89,11 +89,11 @@ def test_two_threads_give_the_same_bits(scenes, alone):
 @pytest.mark.parametrize("threads", [0, -1, 1.5, True])
 def test_threads_must_be_a_positive_integer(threads):
     with pytest.raises(LDPError, match="threads"):
-        Predictor(threads=threads)
+        ScenePredictor(threads=threads)
 
 
 def test_predict_many_of_nothing_is_empty():
-    assert Predictor().predict_many([]) == []
+    assert ScenePredictor().predict_many([]) == []
 
 
 def test_bench_smoke_writes_its_report_and_keeps_the_bake_section(tmp_path):

@@ -1,4 +1,4 @@
-"""``Predictor.predict`` on scenes and ``ldp predict``: frame rates, the dataset protocol,
+"""``ScenePredictor.predict`` on scenes and ``ldp predict``: frame rates, the dataset protocol,
 outputs written atomically, cancellation, forces."""
 
 import json
@@ -10,7 +10,7 @@ import pytest
 from ldp_core.bvh import read_bvh
 from ldp_core.cli import main
 from ldp_core.kinematics import motion_positions
-from ldp_core.predict import Cancelled, Predictor
+from ldp_core.predict import Cancelled, ScenePredictor
 from ldp_core.predict_io import write_outputs
 from ldp_core.scene import load_scene
 
@@ -19,7 +19,7 @@ MODELS = Path(__file__).resolve().parents[2] / "models"
 
 @pytest.fixture(scope="module")
 def predictor():
-    return Predictor()
+    return ScenePredictor()
 
 
 def two_people(fps=60, frames=120, start=10, duration=12):

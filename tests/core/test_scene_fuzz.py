@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.scene import LIMITS, SUPPORTED_FPS, default_presets, load_scene
 from ldp_core.skeleton import BONES
 
 
 @pytest.fixture(scope="module")
 def predictor():
-    return Predictor()
+    return ScenePredictor()
 
 
 def random_scene(rng: np.random.Generator) -> dict:

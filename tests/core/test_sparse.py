@@ -17,12 +17,12 @@ import pytest
 from ldp_core.physics import forces
 from ldp_core.physics.neighbours import dense_neighbours, find_neighbours
 from ldp_core.physics.rollout import RolloutInput, rollout
-from ldp_core.predict import ARTIST_SWITCHES, Predictor
+from ldp_core.predict import ARTIST_SWITCHES, ScenePredictor
 
 
 @pytest.fixture(scope="module")
-def predictor() -> Predictor:
-    return Predictor()
+def predictor() -> ScenePredictor:
+    return ScenePredictor()
 
 
 def _lists_to_mask(lists, m: int) -> np.ndarray:

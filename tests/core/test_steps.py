@@ -9,7 +9,7 @@ import pytest
 
 from ldp_core import plausibility as pl
 from ldp_core import realism
-from ldp_core.predict import Predictor
+from ldp_core.predict import ScenePredictor
 from ldp_core.runtime.body_stage import BodyConfig, envelope
 from ldp_core.runtime.steps import StepConfig, plan_feet
 from ldp_core.scene import load_scene
@@ -21,7 +21,7 @@ IMPULSE = 60.0
 
 @pytest.fixture(scope="module")
 def predictor():
-    return Predictor()
+    return ScenePredictor()
 
 
 def _first_pose() -> np.ndarray:

@@ -23,7 +23,7 @@ from ldp_core.cli import main
 from ldp_core.distributed.engine import ACTOR_PREFIX, predict_ray
 from ldp_core.distributed.tiles import plan_tiles
 from ldp_core.errors import LDPError
-from ldp_core.predict import Predictor, default_model_dir
+from ldp_core.predict import ScenePredictor, default_model_dir
 from ldp_core.scene import load_scene
 
 REPO = Path(__file__).resolve().parents[2]
@@ -37,7 +37,7 @@ def scene():
 
 @pytest.fixture(scope="module")
 def local(scene):
-    return Predictor().predict(scene)
+    return ScenePredictor().predict(scene)
 
 
 def assert_same_prediction(a, b) -> None:

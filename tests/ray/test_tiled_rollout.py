@@ -11,13 +11,13 @@ from ray_support import crowd, tile_history
 from ldp_core.distributed.assemble import gather, initial_world_xy, simulate_tiles, split_inputs
 from ldp_core.distributed.tiles import plan_tiles
 from ldp_core.errors import LDPError
-from ldp_core.predict import Predictor, build_inputs
+from ldp_core.predict import ScenePredictor, build_inputs
 from ldp_core.scene import load_scene
 
 
 @pytest.fixture(scope="module")
 def predictor():
-    return Predictor()
+    return ScenePredictor()
 
 
 def _run_both(predictor, scene, tiles):

@@ -93,13 +93,13 @@ def test_model_set_with_artist_stage_is_checked(tmp_path, data_dir):
     """A set extended by the artist stage loads; edited presets are refused."""
     import shutil
 
-    from ldp_core.predict import Predictor
+    from ldp_core.predict import ScenePredictor
     from ldp_core.training.train_artist import ArtistTrainConfig, add_to_model_set
 
     shutil.copytree("models", tmp_path / "m", ignore=shutil.ignore_patterns("fraction_25"))
     add_to_model_set(data_dir, tmp_path / "m", ArtistTrainConfig.smoke(), log=lambda m: None,
                      limit_trials=2)  # fmt: skip
-    predictor = Predictor(tmp_path / "m")
+    predictor = ScenePredictor(tmp_path / "m")
     assert predictor.has_artist_stage and set(predictor.presets()["force_N"]) == {
         "weak", "medium", "strong"}  # fmt: skip
     manifest_path = tmp_path / "m" / "ldp.json"

@@ -59,21 +59,26 @@ def add_parsers(commands) -> None:
 
 
 class _Progress:
-    """Progress lines on stderr, at most a few per second."""
+    """Progress lines on stderr, ``[stage] pct% (done/total)``: at most two a second, and
+    always the last of each stage. ``progress(done, total)`` reports the prediction;
+    ``progress.stage(stage, done, total)`` the files and pictures (``write_outputs``)."""
 
     def __init__(self) -> None:
         self.last = 0.0
 
     def __call__(self, done: int, total: int) -> bool:
+        self.stage("predict", done, total)
+        return True
+
+    def stage(self, stage: str, done: int, total: int) -> None:
         now = time.monotonic()
         if done == total or now - self.last > 0.5:
             self.last = now
             print(
-                f"[predict] {100 * done // max(total, 1):3d}% ({done}/{total})",
+                f"[{stage}] {100 * done // max(total, 1):3d}% ({done}/{total})",
                 file=sys.stderr,
                 flush=True,
             )
-        return True
 
 
 def _predict(args: argparse.Namespace) -> int:
@@ -92,19 +97,20 @@ def _predict(args: argparse.Namespace) -> int:
         from .plots import require_matplotlib
 
         require_matplotlib()
+    progress = _Progress()
     with reserve_output(out, args.overwrite) as held:
         scene = load_scene(args.scene)
         if args.engine == "ray":
             from .distributed.engine import predict_ray
 
             prediction = predict_ray(scene, args.model, args.tiles, args.address, args.ray_cpus,
-                                     not args.no_foot_contact, _Progress())  # fmt: skip
+                                     not args.no_foot_contact, progress)  # fmt: skip
         else:
             predictor = ScenePredictor(
                 args.model, foot_contact=not args.no_foot_contact, threads=args.threads
             )
             try:  # predict checks the push limits with the model set's own presets first
-                prediction = predictor.predict(scene, progress=_Progress())
+                prediction = predictor.predict(scene, progress=progress)
             except SceneError as exc:
                 if str(exc).startswith("scene: "):  # a field of the scene, named
                     raise
@@ -113,7 +119,7 @@ def _predict(args: argparse.Namespace) -> int:
                     'honour (softer pushes, more space; docs/SCENES.md "Limits"); nothing was '
                     "written"
                 ) from None
-        write_outputs(prediction, out, overwrite=args.overwrite, plot=args.plot, reservation=held)
+        write_outputs(prediction, out, args.overwrite, args.plot, held, progress.stage)
     for name, row in prediction.summary()["people"].items():
         rest = row["time_to_rest_s"]
         if row["pushes"] == 0 and rest == 0.0:

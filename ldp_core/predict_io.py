@@ -1,7 +1,10 @@
 """Write a ``Prediction`` to a folder, safely: BVHs, forces.npz, summary.json, pictures.
 
-``write_outputs(prediction, out_dir, overwrite=False, plot=False)``. Nothing of the user's
-is ever lost:
+``write_outputs(prediction, out_dir, overwrite=False, plot=False, progress=None)``;
+``progress(stage, done, total)`` is called after every file written (stage ``"write"``: the
+BVHs, forces.npz, summary.json) and after every stage of each picture (stage
+``"forces.png"`` / ``"preview.png"``, ``ldp_core.plots``), so a long write is never silent.
+Nothing of the user's is ever lost:
 
 * ``out_dir`` is validated before any work (``reserve_output``): it must name a folder of
   its own (not ``.``, ``..``, a root, the working folder or one above it), and an existing
@@ -35,6 +38,7 @@ import secrets
 import shutil
 import signal
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -295,14 +299,16 @@ def write_outputs(
     overwrite: bool = False,
     plot: bool = False,
     reservation: OutputReservation | None = None,
+    progress: Callable[[str, int, int], object] | None = None,
 ):
     """Write ``<name>.bvh`` per person, ``forces.npz``, ``summary.json`` (and with ``plot``
     ``forces.png`` and ``preview.png``) and the marker into ``out_dir`` (module docstring).
     ``reservation``: from ``reserve_output`` when the caller holds ``out_dir`` already.
-    Returns the folder."""
+    ``progress(stage, done, total)``: optional, after every file and picture stage (module
+    docstring). Returns the folder."""
     if reservation is None:
         with reserve_output(out_dir, overwrite) as held:
-            return write_outputs(prediction, out_dir, overwrite, plot, held)
+            return write_outputs(prediction, out_dir, overwrite, plot, held, progress)
     out_dir = reservation.out_dir
     check_prediction(prediction)
     if plot:
@@ -311,18 +317,27 @@ def write_outputs(
         require_matplotlib()
     tmp = out_dir.with_name(f".{out_dir.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
     tmp.mkdir(mode=0o700)
+
+    def report(stage: str):
+        return None if progress is None else lambda done, total: progress(stage, done, total)
+
+    written = report("write") or (lambda done, total: None)
     try:
         files = [f"{name}.bvh" for name in prediction.names]
-        for name in prediction.names:
+        count = len(files) + 2
+        for k, name in enumerate(prediction.names, 1):
             write_bvh(tmp / f"{name}.bvh", prediction.motions[name])
+            written(k, count)
         np.savez_compressed(tmp / "forces.npz", **forces_arrays(prediction))
+        written(count - 1, count)
         (tmp / "summary.json").write_text(json.dumps(prediction.summary(), indent=1) + "\n")
+        written(count, count)
         files += ["forces.npz", "summary.json"]
         if plot:
             from .plots import plot_forces, plot_preview
 
-            plot_forces(prediction, tmp / "forces.png")
-            plot_preview(prediction, tmp / "preview.png")
+            plot_forces(prediction, tmp / "forces.png", progress=report("forces.png"))
+            plot_preview(prediction, tmp / "preview.png", progress=report("preview.png"))
             files += ["forces.png", "preview.png"]
         marker = {"tool": "ldp predict", "files": files, "model": prediction.model_id}
         (tmp / MARKER).write_text(json.dumps(marker, indent=1) + "\n", encoding="utf-8")

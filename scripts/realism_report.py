@@ -419,6 +419,42 @@ def bystanders(predictor: Predictor) -> dict:
     }
 
 
+VARIATION_SEEDS = (1, 2, 3)
+
+
+def variations(predictor: Predictor, trials: list, seed0: list) -> dict:
+    """The single trials' artist scenes with seeds ``VARIATION_SEEDS`` (sampled variations
+    of the body, docs/SCENES.md ``seed``) against seed 0 (``seed0``: their positions):
+    MPJPE against the recording, how far a joint moves from seed 0, hops, floor, rest and
+    the standing pose at the end of a 6 s shot."""
+    rows = []
+    for seed in VARIATION_SEEDS:
+        scenes = [dict(trial_scene(t), seed=seed) for t in trials]
+        positions = predict_scenes(predictor, scenes)
+        longs = predict_scenes(predictor, [dict(trial_scene(t, LONG_FRAMES), seed=seed)
+                                           for t in trials])  # fmt: skip
+        err = [np.linalg.norm(p[:, 1:] - t.positions[:, 1:], axis=-1).mean()
+               for p, t in zip(positions, trials, strict=True)]  # fmt: skip
+        apart = [float(np.linalg.norm(p - b, axis=-1).max())
+                 for p, b in zip(positions, seed0, strict=True)]  # fmt: skip
+        people = [realism.person_stats(p) for pos in positions for p in pos]
+        stands = [realism.standing_pose(p) for pos in longs for p in pos]
+        rows.append({
+            "seed": seed,
+            "mpjpe": float(np.mean(err)),
+            "max_from_seed0_m": max(apart),
+            "median_max_from_seed0_m": float(np.median(apart)),
+            "hops": sum(x["hop"] for p in people for x in p["steps"]),
+            "under_floor_people": sum(p["under_floor"] for p in people),
+            "crossed_people": sum(p["crossed_frames"] > 0 for p in people),
+            "natural": sum(s["natural"] for s in stands),
+            "people": len(stands),
+        })  # fmt: skip
+    base = [np.linalg.norm(b[:, 1:] - t.positions[:, 1:], axis=-1).mean()
+            for b, t in zip(seed0, trials, strict=True)]  # fmt: skip
+    return {"seed0_mpjpe": float(np.mean(base)), "rows": rows}
+
+
 def _hip_xy(scene, n: int) -> list[float]:
     from ldp_core.kinematics import motion_positions
 
@@ -843,6 +879,28 @@ def render(record: dict) -> str:
             f"{_verdict(b['max_drift_m'] <= BYSTANDER_LIMIT_M)}).",
             "",
         ]
+    if "variations" in extras:
+        v = extras["variations"]
+        lines += [
+            "## (f) Sampled variations (the scene's `seed`)",
+            "",
+            "The single trials' artist scenes with another seed (docs/SCENES.md, `seed`: a "
+            "smooth sampled offset of the restoration's latent codes; seed 0 = the table "
+            f"above, MPJPE {v['seed0_mpjpe']:.3f} m). The pendulum is the same; the body "
+            "varies. Hops, floor and crossing over the recordings' length; the standing pose "
+            "at the end of a 6 s shot.",
+            "",
+            "| seed | MPJPE m | joint from seed 0, largest / median per trial m | hops | "
+            "foot under floor | crossed legs | natural end |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in v["rows"]:
+            lines.append(
+                f"| {r['seed']} | {r['mpjpe']:.3f} | {r['max_from_seed0_m']:.3f} / "
+                f"{r['median_max_from_seed0_m']:.3f} | {r['hops']} | {r['under_floor_people']} "
+                f"| {r['crossed_people']} | {r['natural']} / {r['people']} |"
+            )
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
@@ -951,6 +1009,12 @@ def run(args: argparse.Namespace) -> dict:
             extras["continuity"] = continuity(predictor)
             timings["continuity"] = time.perf_counter() - clock
             log(f"(c) continuity: {timings['continuity']:.1f} s")
+        if "single" in trials:
+            clock = time.perf_counter()
+            seed0 = table["single"]["_positions"]["artist"]
+            extras["variations"] = variations(predictor, trials["single"], seed0)
+            timings["variations"] = time.perf_counter() - clock
+            log(f"(f) sampled variations: {timings['variations']:.1f} s")
         clock = time.perf_counter()
         extras["bystanders"] = bystanders(predictor)
         timings["bystanders"] = time.perf_counter() - clock

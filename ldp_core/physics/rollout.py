@@ -118,7 +118,10 @@ class PhysicsConfig:
     sign-table torques by the relative-speed gate (people at rest never twist each other);
     contact: hip spring-damper contact between neighbours; friction_override: μ (N·s/m)
     instead of the learned one; symmetric_repulsion: gate the repulsion on relative speed
-    (equal and opposite pair forces); learned_interaction: add the interaction MLP.
+    (equal and opposite pair forces); learned_interaction: add the interaction MLP;
+    balance_frame: the artist self-force (``self_frame``); balance_relative: its rod-vector
+    features relative to the standing pose (``p − p₀``: a push from the front meets the
+    same standing lean as one from behind).
     """
 
     keep_friction_in_window: bool = False
@@ -135,6 +138,7 @@ class PhysicsConfig:
     symmetric_repulsion: bool = False
     learned_interaction: bool = True
     balance_frame: bool = False
+    balance_relative: bool = False
 
 
 INTERACTION_GATE_SPEED = 0.2  # m/s
@@ -376,8 +380,9 @@ def rollout_step(
     delta_nn = None
     if use_lstm and config.balance_frame:
         frame = balance_frame(q, qd, rod, params.target, params.rod0)
-        now = balance_features(q, qd, rod, params.mass, frame)
-        rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame)
+        stand = (params.target, params.rod0) if config.balance_relative else None
+        now = balance_features(q, qd, rod, params.mass, frame, stand)
+        rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame, stand)
         streams = [now, rest, mirror(now, MIRROR_FEATURES), mirror(rest, MIRROR_FEATURES)]
         out_nn, hidden = _balance_lstm(learned, xp.stack(streams, axis=0), hidden, frame)
         out = 0.5 * (out_nn[0] - out_nn[1] + mirror(out_nn[2] - out_nn[3], MIRROR_OUTPUTS))

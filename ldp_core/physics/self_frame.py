@@ -28,7 +28,8 @@ nothing there (the PD balance holds small sways) and is continuous everywhere, w
 division by zero.
 
 Features (..., 9), in the balance frame: ``[p_x, p_y, p_z, ẋ_c, ẏ_c, v_x, v_y, v_z, M]``
-— rod vector (m), cart velocity (m/s), hip velocity relative to the cart (m/s), mass (kg).
+— rod vector (m; with ``PhysicsConfig.balance_relative`` relative to the standing pose's,
+``p − p₀``), cart velocity (m/s), hip velocity relative to the cart (m/s), mass (kg).
 Network outputs (..., 6) in the balance frame: ``[F_cart,x, F_cart,y, F_hip,x, F_hip,y,
 F_hip,z, Δl]`` (N, m per step). Works on numpy and torch.
 """
@@ -89,10 +90,15 @@ def _turn(vec_xy, frame, inverse: bool):
     return xp.stack([c * x - s * y, s * x + c * y], axis=-1)
 
 
-def balance_features(q, qd, rod, mass, frame):
-    """Network inputs (..., 9) of the state q, qd (..., 4), rod (...) in ``frame``."""
+def balance_features(q, qd, rod, mass, frame, stand=None):
+    """Network inputs (..., 9) of the state q, qd (..., 4), rod (...) in ``frame``; with
+    ``stand = (q_rest, rod_rest)`` the rod vector is taken relative to the standing pose's
+    (``p − p₀``; ``PhysicsConfig.balance_relative``)."""
     xp = namespace(q, qd)
     p, v = rod_kinematics(q, qd, rod)
+    if stand is not None:
+        q_rest, rod_rest = stand
+        p = p - rod_rest[..., None] * rod_direction(q_rest[..., 2], q_rest[..., 3])
     p_f = _turn(p[..., :2], frame, inverse=True)
     c_f = _turn(qd[..., :2], frame, inverse=True)
     v_f = _turn(v[..., :2], frame, inverse=True)

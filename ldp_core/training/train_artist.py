@@ -40,11 +40,13 @@ from .ipm_model import PRESET_LABELS, ArtistNets, TorchArtistForces
 #: Physics of artist scenes (``ldp predict`` uses exactly these): the learned balance-frame
 #: self-force on everybody; between people only the body contact, smooth in positions and
 #: speeds (the sign-table torques switch at |lean| = 0.1 rad and the repulsion at an
-#: approach of 0.1 m/s: hard gates whose flip changes the outcome).
+#: approach of 0.1 m/s: hard gates whose flip changes the outcome); the balance features
+#: relative to the standing pose (a push from the front meets the same lean as from behind).
 ARTIST_PHYSICS = PhysicsConfig(
     learned_self_force=True,
     learned_interaction=False,
     balance_frame=True,
+    balance_relative=True,
     use_repulsion=False,
     use_torques=False,
     contact=True,

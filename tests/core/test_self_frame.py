@@ -68,3 +68,24 @@ def test_frame_fades_to_zero_at_rest_and_is_unit_far_from_it():
     norm = np.linalg.norm(far, axis=-1)
     assert np.all(norm > 0.99) and np.all(norm <= 1.0)
     assert FRAME_EPS > 0
+
+
+def test_relative_features_see_the_standing_pose_as_zero_and_stay_invariant():
+    """``balance_relative``: the standing pose's own rod vector reads as zero (a push from
+    the front meets the same standing lean as one from behind), velocities are untouched,
+    and turning everything about the vertical still leaves the features unchanged."""
+    q, qd, rod, rest, mass = states()
+    frame = balance_frame(q, qd, rod, rest, rod)
+    stand = (rest, rod)
+    rest_features = balance_features(rest, 0 * qd, rod, mass, frame, stand)
+    np.testing.assert_allclose(rest_features[:, :8], 0.0, atol=1e-12)
+    plain = balance_features(q, qd, rod, mass, frame)
+    rel = balance_features(q, qd, rod, mass, frame, stand)
+    np.testing.assert_allclose(rel[:, 3:], plain[:, 3:])
+    assert np.abs(rel[:, :3] - plain[:, :3]).max() > 1e-3
+    psi, zero = -0.7, np.zeros(len(q))
+    q2, qd2 = state_in_frame(q, qd, zero, zero - psi)
+    rest2, _ = state_in_frame(rest, 0 * rest, zero, zero - psi)
+    f2 = balance_frame(q2, qd2, rod, rest2, rod)
+    np.testing.assert_allclose(balance_features(q2, qd2, rod, mass, f2, (rest2, rod)), rel,
+                               atol=1e-9)  # fmt: skip

@@ -22,7 +22,7 @@ import threading
 from pathlib import Path
 
 from . import __version__
-from .data import load_trials, resolve_data_dir
+from .data import add_data_argument, load_trials, resolve_data_dir
 from .errors import DataError, LDPError, ModelError
 from .evaluate import FrozenPredictor, TrialPredictor, evaluate
 from .farm.cli import add_farm_parser
@@ -47,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ldp {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     ev = commands.add_parser("evaluate", help="Evaluate a predictor on FZJ Push (spec section 7).")
-    ev.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
+    add_data_argument(ev)
     ev.add_argument(
         "--scenario",
         required=True,

@@ -32,6 +32,16 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_RELATIVE = Path("..") / "shared" / "data" / "fzj_push"
 
 
+#: The help of every command's ``--data`` option (the search order of ``resolve_data_dir``).
+DATA_HELP = "FZJ Push data folder (default: LDP_DATA, else ../shared/data/fzj_push)"
+
+
+def add_data_argument(parser) -> None:
+    """Add the ``--data DIR`` option (default None: ``resolve_data_dir`` looks) to an
+    ``argparse`` parser; every command that reads FZJ Push takes it the same way."""
+    parser.add_argument("--data", default=None, metavar="DIR", help=DATA_HELP)
+
+
 def resolve_data_dir(path: str | os.PathLike | None = None) -> Path:
     """Find the data folder (the one holding ``split.json``).
 

@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from .data import add_data_argument
 from .errors import DataError, LDPError, SceneError
 
 
@@ -51,7 +52,7 @@ def add_parsers(commands) -> None:
     pr.add_argument("--ray-cpus", type=int, help="Ray: CPUs of the local cluster (default: all).")
     pr.set_defaults(run=_predict)
     sf = commands.add_parser("scene-from-trial", help="Write an FZJ Push trial as a scene file.")
-    sf.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
+    add_data_argument(sf)
     sf.add_argument("--trial", required=True, help="Trial name, e.g. single/X05/Tue_04_p_01_w_X-05")
     sf.add_argument("--out", required=True, help="Scene file to write (.json).")
     sf.add_argument("--overwrite", action="store_true", help="Replace an existing --out file.")

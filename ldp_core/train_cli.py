@@ -19,6 +19,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
+from .data import add_data_argument
 from .errors import LDPError
 from .predict import DEFAULT_MODELS
 
@@ -30,7 +31,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         help="Train every stage on FZJ Push and export the ONNX model set (needs torch).",
         description="Train the whole LDP model on FZJ Push and export it as ONNX.",
     )
-    tr.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...).")
+    add_data_argument(tr)
     tr.add_argument("--out", required=True, help="Output model folder (required; e.g. runs/full).")
     tr.add_argument(
         "--overwrite",

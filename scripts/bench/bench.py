@@ -28,7 +28,6 @@ import datetime
 import hashlib
 import json
 import os
-import platform
 import resource
 import statistics
 import subprocess
@@ -42,7 +41,7 @@ from bench_report import render_markdown, render_plot, table  # this room's page
 
 from ldp_core.crowd import crowd_scene
 from ldp_core.errors import LDPError
-from ldp_core.provenance import git_state, script_command
+from ldp_core.provenance import git_state, machine, script_command
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -226,20 +225,6 @@ def summarise(result: dict) -> dict:
     out["read"] = 1e3 * result["read_s"] / frames
     out["write"] = 1e3 * result["write_s"] / frames
     return out
-
-
-def machine() -> dict:
-    import onnxruntime
-
-    cpu = platform.processor() or platform.machine()
-    if Path("/proc/cpuinfo").is_file():
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__, "onnxruntime": onnxruntime.__version__,
-            "system": platform.platform()}  # fmt: skip
 
 
 def _parser() -> argparse.ArgumentParser:

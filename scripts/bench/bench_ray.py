@@ -28,7 +28,6 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -38,7 +37,7 @@ import numpy as np
 
 from ldp_core.crowd import crowd_scene
 from ldp_core.distributed.tiles import HALO
-from ldp_core.provenance import git_state, script_command
+from ldp_core.provenance import git_state, machine_line, script_command
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -408,8 +407,7 @@ def main() -> int:
     result.update({
         "date": datetime.date.today().isoformat(), "commit": commit,
         "command": script_command(__file__, sys.argv[1:]),
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-                   f"Python {platform.python_version()}, {platform.platform()}",
+        "machine": machine_line(),
     })  # fmt: skip
     model = cost_model(result)
     result["cost_model"] = model

@@ -10,6 +10,8 @@ from __future__ import annotations
 import re
 import statistics
 
+from ldp_core.provenance import machine_line
+
 KEPT_SECTION = "## Blender bake"
 PAPER_MS_13 = 190.0
 GIB = 1024.0
@@ -133,7 +135,6 @@ def _bounds(report: dict) -> list[str]:
 
 
 def render_markdown(report: dict, old_page: str = "") -> str:
-    m = report["machine"]
     head = ["people", "ms/frame [min–max]", *[label for _, label in COLUMNS[1:]], "peak MiB",
             "repeats"]  # fmt: skip
     lines = [
@@ -145,8 +146,7 @@ def render_markdown(report: dict, old_page: str = "") -> str:
         "",
         f"* command: `{report['command']}`",
         f"* date: {report['date']}, git commit {report['commit']}",
-        f"* machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy "
-        f"{m['numpy']}, onnxruntime {m['onnxruntime']}; {m['system']}",
+        f"* machine: {machine_line(report['machine'])}",
         "* load average (1, 5, 15 min) before and after the run: "
         + ", ".join(f"{x:.2f}" for x in report.get("load_average", [])[:3])
         + " / "

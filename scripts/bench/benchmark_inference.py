@@ -31,7 +31,6 @@ import argparse
 import dataclasses
 import json
 import os
-import platform
 import resource
 import statistics
 import sys
@@ -41,11 +40,12 @@ from pathlib import Path
 import numpy as np
 
 from ldp_core.bvh import Motion
-from ldp_core.data import Trial, load_trials, resolve_data_dir
+from ldp_core.data import Trial, add_data_argument, load_trials, resolve_data_dir
 from ldp_core.errors import LDPError, SceneError
 from ldp_core.fileio import write_atomic
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.rollout import rollout
+from ldp_core.provenance import machine
 from ldp_core.skeleton import ANKLES
 
 STAGES = ("prepare", "rollout", "restore")
@@ -58,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="benchmark_inference.py", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--models", required=True, help="model folder (holds ldp.json)")
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    add_data_argument(parser)
     parser.add_argument(
         "--repeats",
         type=int,
@@ -200,29 +200,15 @@ def peak_memory_mib() -> float:
 
 
 def machine_info(models: str) -> dict:
-    import onnxruntime as ort
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    """``provenance.machine()`` and what this benchmark adds: usable cores, load, threads."""
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
+        **machine(),
         "usable_cores": usable,
         "load_average_1_5_15": [round(v, 2) for v in os.getloadavg()],
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "onnxruntime": ort.__version__,
         "onnxruntime_providers": ["CPUExecutionProvider"],
         "onnxruntime_threads_per_session": 1,
         "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
-        "platform": platform.platform(),
         "model_onnx_kib": round(sum(f.stat().st_size for f in Path(models).glob("*.onnx")) / 1024),
     }
 

@@ -35,7 +35,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.errors import LDPError, ModelError
 from ldp_core.evaluate import FrozenPredictor, TrialPredictor, evaluate
 from ldp_core.fileio import write_atomic
@@ -75,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="make_results.py", description="Evaluate and write docs/RESULTS.md."
     )
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    add_data_argument(parser)
     parser.add_argument("--models", required=True, help="Model folder of the shipped model.")
     parser.add_argument("--models-25", help="Model folder trained on 25 %% of the training data.")
     parser.add_argument("--training-log", help="training_summary.json written by training.")

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ldp_core.data import Trial, load_trials, resolve_data_dir
+from ldp_core.data import Trial, add_data_argument, load_trials, resolve_data_dir
 from ldp_core.errors import LDPError
 from ldp_core.kinematics import motion_positions
 from ldp_core.physics.inputs import batch_trials
@@ -47,7 +47,7 @@ TRUTH, PREDICTED, FROZEN = "#222222", "#1f77b4", "#999999"
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="plot_results.py", description=__doc__.splitlines()[0])
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    add_data_argument(parser)
     parser.add_argument("--models", required=True, help="model folder (holds ldp.json)")
     parser.add_argument("--out", required=True, help="folder for the PNG files")
     parser.add_argument(

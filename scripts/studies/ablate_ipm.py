@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.training.ipm_model import IPMNets
 from ldp_core.training.pipeline import TrainConfig
@@ -32,11 +32,7 @@ from ldp_core.training.train_ipm import to_torch, train_rollouts, validation_hip
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--data",
-        default=None,
-        help="FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)",
-    )
+    add_data_argument(parser)
     parser.add_argument(
         "--out", default="out/ablation.json", help="JSON file of the results (default: %(default)s)"
     )

@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from ldp_core.data import load_trials
+from ldp_core.data import add_data_argument, load_trials
 from ldp_core.kinematics import motion_positions
 from ldp_core.physics.frames import heading_from_pose, state_in_frame
 from ldp_core.physics.mapping import pendulum_to_hip
@@ -79,7 +79,7 @@ def displacement(predictor, trials, impulse: float) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared)")
+    add_data_argument(parser)
     parser.add_argument("--models", default=None, help="model folder (default: models/)")
     args = parser.parse_args()
     trials = load_trials(args.data, "single", "train")

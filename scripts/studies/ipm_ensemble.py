@@ -16,7 +16,7 @@ import argparse
 
 import numpy as np
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.physics.mapping import pendulum_to_hip
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.training.splits import carve_validation
@@ -24,11 +24,7 @@ from ldp_core.training.splits import carve_validation
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--data",
-        default=None,
-        help="FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)",
-    )
+    add_data_argument(parser)
     parser.add_argument(
         "--scenario", choices=("single", "group"), default="single",
         help="validation trials of this scenario (default: %(default)s)",

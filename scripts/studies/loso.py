@@ -24,7 +24,7 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.errors import LDPError
 from ldp_core.evaluate import FrozenPredictor, evaluate
 from ldp_core.fileio import write_atomic
@@ -36,7 +36,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="loso.py", description=__doc__.splitlines()[0])
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    add_data_argument(parser)
     parser.add_argument(
         "--runs", default="runs/loso", help="folder of the fold models (default: %(default)s)"
     )

@@ -11,7 +11,7 @@ import argparse
 import math
 
 from ldp_core.bvh import write_bvh
-from ldp_core.data import load_trials
+from ldp_core.data import add_data_argument, load_trials
 from ldp_core.kinematics import motion_positions
 from ldp_core.physics.frames import heading_from_pose
 from ldp_core.scene import DEFAULT_BODY, place_pose
@@ -19,7 +19,7 @@ from ldp_core.scene import DEFAULT_BODY, place_pose
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared)")
+    add_data_argument(parser)
     args = parser.parse_args()
     trial = load_trials(args.data, "single", "train")[0]
     motion = trial.motions[0]

@@ -14,7 +14,7 @@ import argparse
 
 import numpy as np
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.evaluate import prediction_positions
 from ldp_core.metrics import around_hip_errors
 from ldp_core.physics.inputs import trial_pendulum
@@ -30,11 +30,7 @@ def _errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--data",
-        default=None,
-        help="FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)",
-    )
+    add_data_argument(parser)
     parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     parser.add_argument("--restoration", help="folder of other restoration networks to use")
     args = parser.parse_args(argv)

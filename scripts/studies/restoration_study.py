@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.evaluate import FrozenPredictor, ReplayPredictor, evaluate, prediction_positions
 from ldp_core.fileio import write_atomic
 from ldp_core.metrics import around_hip_errors
@@ -325,7 +325,6 @@ def report(args) -> int:
     return 0
 
 
-DATA_HELP = "FZJ Push data folder (default: LDP_DATA or ../shared/data/fzj_push)"
 RUNS_HELP = "folder of the runs (default: %(default)s)"
 
 
@@ -334,7 +333,7 @@ def main(argv=None) -> int:
                                      description=__doc__.splitlines()[0])  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, help="what to do")
     t = sub.add_parser("train", help="train and score one variant and seed")
-    t.add_argument("--data", default=None, help=DATA_HELP)
+    add_data_argument(t)
     t.add_argument(
         "--models", default="models/", help="model set whose IPM is used (default: %(default)s)"
     )
@@ -351,7 +350,7 @@ def main(argv=None) -> int:
     t.add_argument("--existing", help="no training: record the restoration of this model "
                    "folder (its sidecars must show this variant's settings and seed)")  # fmt: skip
     c = sub.add_parser("rescore", help="score every finished run again with the current code")
-    c.add_argument("--data", default=None, help=DATA_HELP)
+    add_data_argument(c)
     c.add_argument("--runs", default="runs/restoration_study", help=RUNS_HELP)
     r = sub.add_parser("report", help="collect the finished runs")
     r.add_argument("--runs", default="runs/restoration_study", help=RUNS_HELP)

@@ -35,7 +35,7 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.errors import LDPError
 from ldp_core.fileio import write_atomic
 from ldp_core.provenance import script_command
@@ -46,7 +46,7 @@ METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "mble", "fse")
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="seeds.py", description=__doc__.splitlines()[0])
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    add_data_argument(parser)
     parser.add_argument("--name", required=True, help="name of the variant in the JSON")
     parser.add_argument(
         "--seeds",

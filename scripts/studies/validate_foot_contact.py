@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ldp_core import plausibility, realism
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.evaluate import ReplayPredictor, evaluate
 from ldp_core.fileio import write_atomic
 from ldp_core.predict import ScenePredictor
@@ -132,7 +132,7 @@ def _artist_variants(models, trials) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", help="FZJ Push data folder (default: LDP_DATA or ../shared/...)")
+    add_data_argument(parser)
     parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     parser.add_argument("--restoration", help="folder of other restoration networks to use")
     parser.add_argument("--enter-speed", type=float, nargs="+", help="cm/frame, strict contact")

@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from ldp_core.data import load_trials, resolve_data_dir
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
 from ldp_core.errors import LDPError
 from ldp_core.kinematics import forward_kinematics
 from ldp_core.physics.inputs import trial_pendulum
@@ -60,7 +60,7 @@ def errors(trials, restorer: Restorer) -> dict[str, np.ndarray]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None, help="FZJ Push folder (default: LDP_DATA)")
+    add_data_argument(parser)
     parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     args = parser.parse_args(argv)
     try:

@@ -24,7 +24,7 @@ from ldp_core.rotations import euler_zyx_deg_to_matrix
 from ldp_core.scene import default_pose
 from ldp_core.skeleton import PARENTS
 
-#: Also loaded by path by ``scripts/bench/bench_retarget.py`` and
+#: Also loaded by path by ``scripts/bench/bench_bake.py --rigs retargeted`` and
 #: ``scripts/reports/render_rigs.py``.
 MAPS = Path(__file__).resolve().parents[2] / "blender_addon" / "bone_maps"
 

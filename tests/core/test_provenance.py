@@ -105,3 +105,12 @@ def test_script_command_names_the_room_and_quotes_the_arguments():
     assert script_command(script, ["--out", "a b.md"]) == (
         ".venv/bin/python scripts/reports/make_results.py --out 'a b.md'"
     )
+
+
+def test_machine_names_the_cpu_and_the_versions_in_one_line():
+    info = provenance.machine()
+    assert set(info) == {"cpu", "cores", "python", "numpy", "onnxruntime", "system"}
+    assert info["cpu"] and info["cores"] >= 1
+    line = provenance.machine_line({**info, "cpu": "X CPU", "cores": 2, "system": "S"})
+    assert line.startswith("X CPU, 2 cores; Python ") and line.endswith("; S")
+    assert f"numpy {info['numpy']}, onnxruntime {info['onnxruntime']}" in line

@@ -25,3 +25,24 @@ class DataError(LDPError):
 
 class ModelError(LDPError):
     """A model file is missing, corrupt, tampered with or does not match its sidecar."""
+
+
+def one_line_errors(prog: str):
+    """Decorator of a command's ``main``: an ``LDPError`` it raises becomes one line
+    ``<prog>: error: <message>`` on stderr and the return value 2 (as ``ldp`` reports it);
+    anything else keeps its traceback."""
+    import functools
+    import sys
+
+    def decorate(main):
+        @functools.wraps(main)
+        def run(*args, **kwargs):
+            try:
+                return main(*args, **kwargs)
+            except LDPError as exc:
+                print(f"{prog}: error: {exc}", file=sys.stderr)
+                return 2
+
+        return run
+
+    return decorate

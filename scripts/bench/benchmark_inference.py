@@ -41,7 +41,7 @@ import numpy as np
 
 from ldp_core.bvh import Motion
 from ldp_core.data import Trial, add_data_argument, load_trials, resolve_data_dir
-from ldp_core.errors import LDPError, SceneError
+from ldp_core.errors import LDPError, SceneError, one_line_errors
 from ldp_core.fileio import write_atomic
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.rollout import rollout
@@ -248,51 +248,46 @@ def render(results: list[dict], info: dict, load_seconds: list[float], args) -> 
     return "\n".join(lines)
 
 
+@one_line_errors("benchmark_inference")
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.repeats < 1:
         _parser().error("--repeats must be at least 1")
     log = lambda message: print(message, file=sys.stderr, flush=True)  # noqa: E731
-    try:
-        from ldp_core.runtime.predictor import load_predictor
+    from ldp_core.runtime.predictor import load_predictor
 
-        data_dir = resolve_data_dir(args.data)
-        predictor = load_predictor(args.models)
-        single = load_trials(data_dir, "single", "eval")
-        group = load_trials(data_dir, "group", "eval")
-        source = next((t for t in group if t.name == args.source), None)
-        if source is None:
-            raise SceneError(
-                f"--source {args.source!r} is not an eval group trial; "
-                f"choose one of {[t.name for t in group]}"
-            )
-        load_seconds = []
-        for _ in range(args.repeats):
-            start = time.perf_counter()
-            load_predictor(args.models)
-            load_seconds.append(time.perf_counter() - start)
-        line = line_scene(source, args.people, args.spacing)
-        workloads = [
-            (f"line of {args.people}, {args.spacing} m apart", [line]),
-            (f"single person ({single[0].name.rsplit('/', 1)[-1]})", [single[0]]),
-            ("eval split, single", single),
-            ("eval split, group", group),
-        ]
-        results = []
-        for name, trials in workloads:
-            log(f"[benchmark] {name}: {len(trials)} trial(s)")
-            results.append(
-                workload_result(name, trials, run_workload(predictor, trials, args.repeats))
-            )
-        # The whole split: pass i of the single trials plus pass i of the group trials.
-        both = [
-            {k: a[k] + b[k] for k in a}
-            for a, b in zip(results[2]["passes"], results[3]["passes"], strict=True)
-        ]
-        results.append(workload_result("eval split, all", single + group, both))
-    except LDPError as exc:
-        print(f"benchmark_inference: error: {exc}", file=sys.stderr)
-        return 2
+    data_dir = resolve_data_dir(args.data)
+    predictor = load_predictor(args.models)
+    single = load_trials(data_dir, "single", "eval")
+    group = load_trials(data_dir, "group", "eval")
+    source = next((t for t in group if t.name == args.source), None)
+    if source is None:
+        raise SceneError(
+            f"--source {args.source!r} is not an eval group trial; "
+            f"choose one of {[t.name for t in group]}"
+        )
+    load_seconds = []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        load_predictor(args.models)
+        load_seconds.append(time.perf_counter() - start)
+    line = line_scene(source, args.people, args.spacing)
+    workloads = [
+        (f"line of {args.people}, {args.spacing} m apart", [line]),
+        (f"single person ({single[0].name.rsplit('/', 1)[-1]})", [single[0]]),
+        ("eval split, single", single),
+        ("eval split, group", group),
+    ]
+    results = []
+    for name, trials in workloads:
+        log(f"[benchmark] {name}: {len(trials)} trial(s)")
+        results.append(workload_result(name, trials, run_workload(predictor, trials, args.repeats)))
+    # The whole split: pass i of the single trials plus pass i of the group trials.
+    both = [
+        {k: a[k] + b[k] for k in a}
+        for a, b in zip(results[2]["passes"], results[3]["passes"], strict=True)
+    ]
+    results.append(workload_result("eval split, all", single + group, both))
     info = machine_info(args.models)
     print(render(results, info, load_seconds, args))
     if args.json:
@@ -300,11 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         report = {"models": str(args.models), "repeats": args.repeats, "machine": info}
         report["load_predictor_seconds"] = load_seconds
         report |= {"workloads": results, "peak_memory_mib": peak_memory_mib()}
-        try:
-            write_atomic(path, json.dumps(report, indent=1) + "\n", what="the benchmark JSON")
-        except LDPError as exc:
-            print(f"benchmark_inference: error: {exc}", file=sys.stderr)
-            return 2
+        write_atomic(path, json.dumps(report, indent=1) + "\n", what="the benchmark JSON")
         log(f"[benchmark] wrote {path}")
     return 0
 

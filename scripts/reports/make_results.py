@@ -36,7 +36,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
-from ldp_core.errors import LDPError, ModelError
+from ldp_core.errors import LDPError, ModelError, one_line_errors
 from ldp_core.evaluate import FrozenPredictor, TrialPredictor, evaluate
 from ldp_core.fileio import write_atomic
 from ldp_core.provenance import display_path, git_state, script_command
@@ -703,23 +703,20 @@ def _read_summary(path: str) -> dict:
         raise LDPError(f"cannot read the training summary {path}: {exc}") from None
 
 
+@one_line_errors("make_results")
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
     log = lambda message: print(message, file=sys.stderr, flush=True)  # noqa: E731
-    try:
-        data_dir = resolve_data_dir(args.data)
-        model_dir, model_text = model_status(args.models)
-        model_25_dir, model_25_text = model_status(args.models_25)
-        predictors = build_predictors(model_dir, model_25_dir)
-        summary = _read_summary(args.training_log) if args.training_log else None
-        bench = _read_summary(args.benchmark) if args.benchmark else None
-        seeds = _read_summary(args.seeds) if args.seeds else None
-        loso = [_read_summary(path) for path in args.loso] if args.loso else None
-        results = run_evaluations(data_dir, predictors, log=log)
-    except LDPError as exc:
-        print(f"make_results: error: {exc}", file=sys.stderr)
-        return 2
+    data_dir = resolve_data_dir(args.data)
+    model_dir, model_text = model_status(args.models)
+    model_25_dir, model_25_text = model_status(args.models_25)
+    predictors = build_predictors(model_dir, model_25_dir)
+    summary = _read_summary(args.training_log) if args.training_log else None
+    bench = _read_summary(args.benchmark) if args.benchmark else None
+    seeds = _read_summary(args.seeds) if args.seeds else None
+    loso = [_read_summary(path) for path in args.loso] if args.loso else None
+    results = run_evaluations(data_dir, predictors, log=log)
     context = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "commit": git_state(REPO_ROOT),
@@ -743,19 +740,15 @@ def main(argv: list[str] | None = None) -> int:
     figures_dir = Path(args.figures) if args.figures else out.parent / "img"
     context["figures"] = find_figures(figures_dir, out.parent)
     json_path = Path(args.json) if args.json else out.parent / "results.json"
-    try:
-        write_atomic(out, render(results, context), what="the results page")
-        document = json.dumps(results_document(results, context), indent=1) + "\n"
-        write_atomic(json_path, document, what="the results JSON")
-        if args.save_json:
-            for scenario, evals in results.items():
-                for name, result in evals.items():
-                    target = Path(args.save_json) / f"{name}_{scenario}.json"
-                    payload = {**result, "data_dir": context["data_dir"]}
-                    write_atomic(target, json.dumps(payload, indent=2), what="results")
-    except LDPError as exc:
-        print(f"make_results: error: {exc}", file=sys.stderr)
-        return 2
+    write_atomic(out, render(results, context), what="the results page")
+    document = json.dumps(results_document(results, context), indent=1) + "\n"
+    write_atomic(json_path, document, what="the results JSON")
+    if args.save_json:
+        for scenario, evals in results.items():
+            for name, result in evals.items():
+                target = Path(args.save_json) / f"{name}_{scenario}.json"
+                payload = {**result, "data_dir": context["data_dir"]}
+                write_atomic(target, json.dumps(payload, indent=2), what="results")
     log(f"wrote {out} and {json_path}")
     return 0
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ldp_core.data import Trial, add_data_argument, load_trials, resolve_data_dir
-from ldp_core.errors import LDPError
+from ldp_core.errors import LDPError, one_line_errors
 from ldp_core.kinematics import motion_positions
 from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.mapping import skeleton_to_pendulum
@@ -325,6 +325,7 @@ def plot_forces(plt, trial: Trial, pred: dict, path: Path) -> str:
 # ----------------------------------------------------------------------------- entry point
 
 
+@one_line_errors("plot_results")
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
@@ -343,23 +344,19 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib.pyplot as plt
 
     log = lambda message: print(message, file=sys.stderr, flush=True)  # noqa: E731
-    try:
-        from ldp_core.runtime.predictor import load_predictor
+    from ldp_core.runtime.predictor import load_predictor
 
-        data_dir = resolve_data_dir(args.data)
-        predictor = load_predictor(args.models)
-        trials = choose_trials(
-            load_trials(data_dir, "single", "eval"),
-            load_trials(data_dir, "group", "eval"),
-            args.trials,
-        )
-        preds = []
-        for trial in trials:
-            log(f"[plots] predicting {trial.name}")
-            preds.append(predict(predictor, trial))
-    except LDPError as exc:
-        print(f"plot_results: error: {exc}", file=sys.stderr)
-        return 2
+    data_dir = resolve_data_dir(args.data)
+    predictor = load_predictor(args.models)
+    trials = choose_trials(
+        load_trials(data_dir, "single", "eval"),
+        load_trials(data_dir, "group", "eval"),
+        args.trials,
+    )
+    preds = []
+    for trial in trials:
+        log(f"[plots] predicting {trial.name}")
+        preds.append(predict(predictor, trial))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figures = [{"file": "trajectories.png"}]

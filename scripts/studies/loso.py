@@ -25,7 +25,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
-from ldp_core.errors import LDPError
+from ldp_core.errors import one_line_errors
 from ldp_core.evaluate import FrozenPredictor, evaluate
 from ldp_core.fileio import write_atomic
 from ldp_core.provenance import display_path, git_state, script_command
@@ -104,6 +104,7 @@ def run_fold(data_dir: Path, subject: str, args, config, log) -> dict:
     return out
 
 
+@one_line_errors("loso")
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
@@ -116,12 +117,8 @@ def main(argv: list[str] | None = None) -> int:
         single = replace(config.single, select_fde_weight=args.select_fde_weight)
         config = replace(config, single=single)
     start = time.time()
-    try:
-        data_dir = resolve_data_dir(args.data)
-        folds = [run_fold(data_dir, s, args, config, log) for s in args.subjects or SUBJECTS]
-    except LDPError as exc:
-        print(f"loso: error: {exc}", file=sys.stderr)
-        return 2
+    data_dir = resolve_data_dir(args.data)
+    folds = [run_fold(data_dir, s, args, config, log) for s in args.subjects or SUBJECTS]
     document = {
         "format_version": 1,
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
@@ -133,11 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         "seconds": time.time() - start,
         "folds": folds,
     }
-    try:
-        write_atomic(Path(args.json), json.dumps(document, indent=1) + "\n", what="the LOSO JSON")
-    except LDPError as exc:
-        print(f"loso: error: {exc}", file=sys.stderr)
-        return 2
+    write_atomic(Path(args.json), json.dumps(document, indent=1) + "\n", what="the LOSO JSON")
     log(f"wrote {args.json}")
     return 0
 

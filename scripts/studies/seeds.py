@@ -36,7 +36,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
-from ldp_core.errors import LDPError
+from ldp_core.errors import one_line_errors
 from ldp_core.fileio import write_atomic
 from ldp_core.provenance import script_command
 
@@ -265,6 +265,7 @@ def rescore(args, argv: list[str], log) -> int:
     return 0
 
 
+@one_line_errors("seeds")
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
@@ -275,12 +276,8 @@ def main(argv: list[str] | None = None) -> int:
     start = time.time()
     if args.rescore:
         return rescore(args, argv, log)
-    try:
-        data_dir = resolve_data_dir(args.data)
-        seeds = [run_seed(seed, args, data_dir, log) for seed in args.seeds]
-    except LDPError as exc:
-        print(f"seeds: error: {exc}", file=sys.stderr)
-        return 2
+    data_dir = resolve_data_dir(args.data)
+    seeds = [run_seed(seed, args, data_dir, log) for seed in args.seeds]
     path = Path(args.json)
     document = json.loads(path.read_text()) if path.is_file() else {"format_version": 1}
     document["frozen"] = frozen_reference(data_dir)
@@ -295,11 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         "summary": summarise(seeds),
         "seeds": seeds,
     }
-    try:
-        write_atomic(path, json.dumps(document, indent=1) + "\n", what="the seeds JSON")
-    except LDPError as exc:
-        print(f"seeds: error: {exc}", file=sys.stderr)
-        return 2
+    write_atomic(path, json.dumps(document, indent=1) + "\n", what="the seeds JSON")
     log(f"wrote {args.name} into {path}")
     return 0
 

@@ -20,7 +20,7 @@ import sys
 import numpy as np
 
 from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
-from ldp_core.errors import LDPError
+from ldp_core.errors import one_line_errors
 from ldp_core.kinematics import forward_kinematics
 from ldp_core.physics.inputs import trial_pendulum
 from ldp_core.physics.mapping import pendulum_to_hip
@@ -58,21 +58,18 @@ def errors(trials, restorer: Restorer) -> dict[str, np.ndarray]:
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
+@one_line_errors("validate_restoration")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_data_argument(parser)
     parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     args = parser.parse_args(argv)
-    try:
-        data = resolve_data_dir(args.data)
-        restorer = Restorer.load(args.models)
-        trials = []
-        for scenario in ("single", "group"):
-            trials += carve_validation(load_trials(data, scenario, "train"))[1]
-        result = errors(trials, restorer)
-    except LDPError as exc:
-        print(f"validate_restoration: error: {exc}", file=sys.stderr)
-        return 2
+    data = resolve_data_dir(args.data)
+    restorer = Restorer.load(args.models)
+    trials = []
+    for scenario in ("single", "group"):
+        trials += carve_validation(load_trials(data, scenario, "train"))[1]
+    result = errors(trials, restorer)
     people = sum(t.num_people for t in trials)
     frames = len(result["restored_all"])
     print(f"{len(trials)} validation trials, {people} people, {frames} person-frames (GT IPM)")

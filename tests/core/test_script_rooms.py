@@ -57,3 +57,23 @@ def test_scripts_import_only_the_package_or_their_own_room(path):
     imported = set(re.findall(r"^(?:from|import) (\w+)", text, re.M))
     assert not imported & others, f"imports a script of another room: {imported & others}"
     assert len(imported & siblings) <= 1, "more than one module of its own room"
+
+
+def test_a_script_s_user_error_is_one_line_and_status_2(capsys):
+    from ldp_core.errors import DataError, one_line_errors
+
+    @one_line_errors("study")
+    def main(argv=None):
+        if argv:
+            raise DataError("no such folder")
+        return 0
+
+    assert main() == 0 and main(["x"]) == 2
+    assert capsys.readouterr().err == "study: error: no such folder\n"
+
+    @one_line_errors("study")
+    def buggy():
+        raise ValueError("a bug keeps its traceback")
+
+    with pytest.raises(ValueError):
+        buggy()

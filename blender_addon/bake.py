@@ -15,10 +15,14 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 
-from ldp_core.errors import LDPError, SceneError
-from ldp_core.scene import load_scene
+import numpy as np
 
-from . import adapter, pushes, retarget
+from ldp_core.bvh import Motion
+from ldp_core.errors import LDPError, SceneError
+from ldp_core.kinematics import motion_positions
+from ldp_core.scene import LIMITS, load_scene
+
+from . import adapter, bone_maps, pushes, retarget
 
 
 @dataclass
@@ -31,6 +35,47 @@ class Prepared:
     rigs: dict  # character name -> adapter.Rig
     blend_in: int
     blender_scene: object  # the bpy Scene, re-evaluated after writing
+    #: character name -> (s, centre (3,)) for characters predicted scaled by s about the
+    #: floor point under their hip (``into_stature_range``); absent: not scaled.
+    scaled: dict = None
+
+
+#: How far inside the model's stature range ``LIMITS`` a character is scaled (m).
+STATURE_MARGIN_M = 0.002
+
+
+def stature(pose: Motion) -> float:
+    """Height m of the head joint above the lowest joint in the first frame (what
+    ``ldp_core.scene`` bounds by ``LIMITS.min_height_m`` … ``max_height_m``)."""
+    pos = motion_positions(pose)[0]
+    return float(pos[5, 2] - pos[:, 2].min())
+
+
+def into_stature_range(pose: Motion) -> tuple[Motion, float, np.ndarray]:
+    """The one-frame ``pose`` scaled about the floor point under its hip ``c = (x, y, 0)``
+    so that its stature lies in the model's range (1 when it does): (pose, s, c).
+
+    The physics is bounded for the statures of its data (``LIMITS``, about 1.39–1.78 m of
+    head joint height, i.e. people of about 1.50–1.92 m); a taller or shorter character is
+    predicted as the same body scaled into the range, and ``from_stature_range`` scales the
+    result back (joint paths and root motion by 1/s, i.e. by the leg-length ratio)."""
+    height = stature(pose)
+    low, high = LIMITS.min_height_m + STATURE_MARGIN_M, LIMITS.max_height_m - STATURE_MARGIN_M
+    scale = min(max(height, low), high) / height
+    centre = np.array([pose.root_positions[0, 0], pose.root_positions[0, 1], 0.0])
+    if scale == 1.0:
+        return pose, 1.0, centre
+    root = centre + scale * (pose.root_positions - centre)
+    return Motion(scale * pose.offsets, root, pose.rotations, pose.frame_time), scale, centre
+
+
+def from_stature_range(motion: Motion, scale: float, centre: np.ndarray) -> Motion:
+    """Undo ``into_stature_range`` on a predicted ``motion``: every joint position p goes
+    to ``c + (p − c) / s`` (rotations unchanged)."""
+    if scale == 1.0:
+        return motion
+    root = centre + (motion.root_positions - centre) / scale
+    return Motion(motion.offsets / scale, root, motion.rotations, motion.frame_time)
 
 
 def characters(scene) -> list:
@@ -69,11 +114,17 @@ def prepare(scene) -> Prepared:
             read = {o.name: adapter.read_rig(o, 1.0 / fps) for o in chars}
     finally:
         scene.frame_set(current)
-    people = []
+    people, scaled = [], {}
     for o in chars:
         pose = read[o.name][0]
         mass = o.ldp.mass_kg or retarget.mass_from_height(adapter.head_height(pose))
+        pose, scale, centre = into_stature_range(pose)
+        if scale != 1.0:
+            scaled[o.name] = (scale, centre)
         people.append({"name": o.name, "mass_kg": mass, "pose": pose})
+    for entry in entries:  # a push on a scaled character lands at the scaled height
+        if entry["person"] in scaled and "height_m" in entry:
+            entry["height_m"] *= scaled[entry["person"]][0]
     data = {
         "version": 1,
         "fps": fps,
@@ -84,15 +135,19 @@ def prepare(scene) -> Prepared:
         "pushes": entries,
     }
     rigs = {name: rig for name, (_, rig) in read.items()}
-    return Prepared(chars, load_scene(data), start, rigs, settings.blend_in_frames, scene)
+    return Prepared(chars, load_scene(data), start, rigs, settings.blend_in_frames, scene, scaled)
 
 
 def apply(prepared: Prepared, prediction) -> str:
     """Write ``prediction`` onto the characters; returns a one-line summary."""
+    scaled = prepared.scaled or {}
     for obj in prepared.characters:
+        motion = prediction.motions[obj.name]
+        if obj.name in scaled:
+            motion = from_stature_range(motion, *scaled[obj.name])
         adapter.write_bake(
             prepared.rigs[obj.name],
-            prediction.motions[obj.name],
+            motion,
             prediction.net_force(obj.name),
             prepared.frame_start,
             prepared.blend_in,
@@ -100,7 +155,25 @@ def apply(prepared: Prepared, prediction) -> str:
     scene = prepared.blender_scene
     scene.frame_set(scene.frame_current)  # show the baked pose now
     count, frames = len(prepared.characters), prepared.scene.frames
-    return f"LDP: baked {count} character{'s' * (count != 1)} over {frames} frames"
+    notes = "".join(_controls_note(prepared.rigs[o.name], prepared.frame_start)
+                    for o in prepared.characters)  # fmt: skip
+    for name, (scale, _) in sorted(scaled.items()):
+        notes += (f"; '{name}' is outside the model's statures and was predicted "
+                  f"{scale:.2f}× its size, then scaled back")  # fmt: skip
+    return f"LDP: baked {count} character{'s' * (count != 1)} over {frames} frames{notes}"
+
+
+def _controls_note(rig, frame_start: int) -> str:
+    """What a bake through controls changed besides the motion (the IK/FK switches)."""
+    if rig.controls is None:
+        return ""
+    preset = bone_maps.with_controls(rig.map_name)
+    name = preset.name if preset is not None else rig.map_name
+    note = f"; '{rig.obj.name}' keyed on its {name} controls"
+    if rig.controls.switches:
+        labels = ", ".join(label for _, _, _, label in rig.controls.switches)
+        note += f" with its switches set to FK from frame {frame_start} (keyed: {labels})"
+    return note
 
 
 def bake(scene, predictor, progress=None) -> str:

@@ -179,7 +179,7 @@ def test_mass_from_height():
 
 def test_presets_detect_their_rigs_and_say_what_is_missing():
     table = bone_maps.presets()
-    assert set(table) == {"ldp", "mixamo", "smpl", "ue5"}
+    assert set(table) == {"ldp", "mixamo", "rigify", "smpl", "ue5"}
     for key, preset in table.items():
         assert len(preset.bones) == 22 and all(preset.bones), key
         assert bone_maps.detect([*preset.bones, "finger_1", "prop"]) == (key, preset.bones)
@@ -195,6 +195,30 @@ def test_presets_detect_their_rigs_and_say_what_is_missing():
     key, bones = bone_maps.detect([b for b in table["smpl"].bones if b not in ("left_foot",
                                    "right_foot", "head")])  # fmt: skip
     assert key == "smpl" and (bones[5], bones[17], bones[21]) == ("", "", "")
+
+
+def test_a_map_with_controls_round_trips_and_checks_them(tmp_path):
+    """The Rigify preset keys controls: JSON export/import keeps them; a map stored on a rig
+    (joint → bone only) finds them again by its name; bad control fields are refused."""
+    rigify = bone_maps.presets()["rigify"]
+    assert rigify.controls[0] == "spine_fk" and rigify.root_control == "torso"
+    assert [s[:3] for s in rigify.switches][0] == ("upper_arm_parent.R", "IK_FK", 1.0)
+    path = tmp_path / "rig.json"
+    path.write_text(rigify.to_json())
+    assert bone_maps.load(path) == rigify
+    assert bone_maps.with_controls("Rigify") is rigify and bone_maps.with_controls("rigify")
+    assert bone_maps.with_controls("mixamo") is None
+    data = json.loads(rigify.to_json())
+    data["controls"].pop("l_toe")
+    path.write_text(json.dumps(data))
+    with pytest.raises(bone_maps.BoneMapError, match="controls: expected an object with a "
+                       "control bone for each of the 22 joints"):  # fmt: skip
+        bone_maps.load(path)
+    data = json.loads(rigify.to_json())
+    data["switches"][1]["value"] = "FK"
+    path.write_text(json.dumps(data))
+    with pytest.raises(bone_maps.BoneMapError, match=r"switches\[1\]: expected"):
+        bone_maps.load(path)
 
 
 def test_bone_map_json_round_trip_and_errors(tmp_path):

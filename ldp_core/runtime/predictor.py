@@ -101,7 +101,11 @@ def _first_frame(motion: Motion) -> Motion:
     )
 
 
-def load_predictor(model_dir, foot_contact: bool = True) -> LDPTrialPredictor:
+def load_predictor(model_dir, foot_contact: bool = True, restoration=None) -> LDPTrialPredictor:
     """Load and validate the exported LDP model in ``model_dir`` (``foot_contact``: see
-    ``LDPTrialPredictor``)."""
-    return LDPTrialPredictor(Path(model_dir), foot_contact=foot_contact)
+    ``LDPTrialPredictor``); ``restoration``: a folder of other restoration networks to use
+    with its IPM networks (the studies' variants), None = the set's own."""
+    predictor = LDPTrialPredictor(Path(model_dir), foot_contact=foot_contact)
+    if restoration is not None:
+        predictor.restorer = Restorer.load(restoration)
+    return predictor

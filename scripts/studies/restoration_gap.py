@@ -19,7 +19,6 @@ from ldp_core.evaluate import prediction_positions
 from ldp_core.metrics import around_hip_errors
 from ldp_core.physics.inputs import trial_pendulum
 from ldp_core.runtime.predictor import _first_frame, load_predictor
-from ldp_core.runtime.restoration import Restorer
 from ldp_core.training.splits import carve_validation
 
 
@@ -35,9 +34,7 @@ def main(argv=None) -> int:
     parser.add_argument("--restoration", help="folder of other restoration networks to use")
     args = parser.parse_args(argv)
     data = resolve_data_dir(args.data)
-    predictor = load_predictor(args.models, foot_contact=False)
-    if args.restoration:
-        predictor.restorer = Restorer.load(args.restoration)
+    predictor = load_predictor(args.models, foot_contact=False, restoration=args.restoration)
     print("cm, no foot-contact cleanup; body = joints around the hip")
     print(f"{'scenario':8s} {'MPJPE':>7s} {'hipADE':>7s} {'body|rollout':>13s} "
           f"{'body|recorded':>14s} {'body frozen':>12s}")  # fmt: skip

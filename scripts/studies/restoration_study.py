@@ -148,8 +148,7 @@ def rescore(args) -> int:
     trials = {s: carve_validation(load_trials(data, s, "train"))[1] for s in SCENARIOS}
     for path in sorted(Path(args.runs).glob("*/seed_*/result.json")):
         result = json.loads(path.read_text(encoding="utf-8"))
-        predictor = load_predictor(result["ipm_from"], foot_contact=False)
-        predictor.restorer = Restorer.load(path.parent)
+        predictor = load_predictor(result["ipm_from"], foot_contact=False, restoration=path.parent)
         result["prediction"] = score(predictor, trials)
         result["foot_contact"] = asdict(FootContactConfig())
         result["scored_at"] = git_state(REPO_ROOT)

@@ -182,12 +182,9 @@ def evaluate_set(folder: Path, data_dir: Path, group: bool, restoration: Path | 
     """Runtime scores of a seed's model set: validation trials, and the eval split.
     ``restoration``: score with the restoration networks of that folder instead."""
     from ldp_core.runtime.predictor import load_predictor
-    from ldp_core.runtime.restoration import Restorer
     from ldp_core.training.splits import carve_validation
 
-    predictor = load_predictor(folder)
-    if restoration is not None:
-        predictor.restorer = Restorer.load(restoration)
+    predictor = load_predictor(folder, restoration=restoration)
     out = {}
     for scenario in ("single", "group") if group else ("single",):
         _, val = carve_validation(load_trials(data_dir, scenario, "train"))

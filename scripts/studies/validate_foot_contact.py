@@ -39,7 +39,6 @@ from ldp_core.provenance import script_command
 from ldp_core.runtime.body_stage import BodyConfig, BodyStage, place_feet
 from ldp_core.runtime.foot_contact import FootContactConfig, clean_foot_contacts
 from ldp_core.runtime.predictor import load_predictor
-from ldp_core.runtime.restoration import Restorer
 from ldp_core.runtime.steps import StepConfig
 from ldp_core.scene import load_scene
 from ldp_core.training.splits import carve_validation
@@ -154,9 +153,7 @@ def main(argv=None) -> int:
     parser.add_argument("--doc", help="Markdown file whose foot-contact-search block to replace")
     args = parser.parse_args(argv)
     data = resolve_data_dir(args.data)
-    predictor = load_predictor(args.models, foot_contact=False)
-    if args.restoration:
-        predictor.restorer = Restorer.load(args.restoration)
+    predictor = load_predictor(args.models, foot_contact=False, restoration=args.restoration)
     base = FootContactConfig()
     configs: list[FootContactConfig | str | None] = [None]
     for distance in args.replant_distance or [base.replant_distance]:

@@ -200,3 +200,12 @@ def test_check_mode_reports_without_writing(models, capsys):
     (models / MANIFEST).unlink()
     assert check_command(models) == 2
     assert "has no ldp.json" in capsys.readouterr().err
+
+
+def test_load_predictor_can_take_another_set_s_restoration():
+    """The studies score other restoration networks with a set's IPM (``restoration=``)."""
+    own = load_predictor(MODELS, foot_contact=False)
+    mixed = load_predictor(MODELS, foot_contact=False, restoration=MODELS_25)
+    assert mixed.restorer.models["lower_decoder"].path.parent == MODELS_25
+    assert own.restorer.models["lower_decoder"].path.parent == MODELS
+    assert mixed.manifest == own.manifest  # the IPM and the manifest stay the set's own

@@ -428,16 +428,20 @@ class ScenePredictor:
             )
         return predictions
 
-    def restore_people(self, scene, q_local, qd_local, rod, q_world, cart_height, protocol):
+    def restore_people(
+        self, scene, q_local, qd_local, rod, q_world, cart_height, protocol, progress=None
+    ):
         """The bodies of ``scene``'s people from their pendulums, exactly as ``predict`` makes
         them (``runtime.body_stage``): q_local, qd_local (N, S+1, 4) in each person's own
         frame (unused: the stage works in world axes), rod (N, S+1) m, q_world (N, S+1, 4),
         cart_height (N,) m → one ``Motion`` per person. A scene that holds only some of the
         people restores those (a body depends on its own pendulum only; the Ray engine
-        restores in batches)."""
+        restores in batches). ``progress(fraction)``: optional, as the body stage goes."""
         built = (None, None, cart_height, protocol)
         out = (q_local, qd_local, rod, None, q_world, None)
-        return self._bodies([scene], [built], [out], lambda _: None)[0]
+        steps = max(np.shape(q_local)[1] - 1, 1)
+        report = (lambda k: progress(k / steps)) if progress is not None else (lambda _: None)
+        return self._bodies([scene], [built], [out], report)[0]
 
     def _bodies(self, scenes, inputs, outs, report_fraction) -> list[list[Motion]]:
         """The body stage of every person of every scene; ``report_fraction(k)`` with k in

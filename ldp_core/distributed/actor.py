@@ -10,6 +10,8 @@ loaded the same model id) and ``ldp_core`` installed. Methods return plain array
 
 from __future__ import annotations
 
+import time
+
 from ..physics.rollout import RolloutInput
 from ..predict import ScenePredictor
 from .tile import TileSimulator
@@ -52,11 +54,40 @@ class TileActor:
     def stats(self) -> dict:
         return self.sim.stats
 
-    def restore(self, scene, q_local, qd_local, rod, q_world, cart_height, protocol):
-        """Bodies of a batch of people (``ScenePredictor.restore_people``)."""
-        return self.predictor.restore_people(
-            scene, q_local, qd_local, rod, q_world, cart_height, protocol
+    def restore(self, scene, q_local, qd_local, rod, q_world, cart_height, protocol,
+                progress=None, job: int = 0):  # fmt: skip
+        """Bodies of a batch of people (``ScenePredictor.restore_people``); ``progress``: a
+        ``RestoreProgress`` actor told this job's fraction done, at most every 0.2 s."""
+        report = None
+        if progress is not None:
+            last = [0.0]
+
+            def report(fraction: float) -> None:
+                now = time.monotonic()
+                if now - last[0] >= 0.2:
+                    last[0] = now
+                    progress.set.remote(job, fraction)
+
+        motions = self.predictor.restore_people(
+            scene, q_local, qd_local, rod, q_world, cart_height, protocol, report
         )
+        if progress is not None:
+            progress.set.remote(job, 1.0)
+        return motions
+
+
+class RestoreProgress:
+    """What each restore job has done (a fraction of its people's body stage): the actors
+    tell it as they go, the driver reads the sum (made a Ray actor at run time)."""
+
+    def __init__(self, jobs: int):
+        self.done = [0.0] * jobs
+
+    def set(self, job: int, fraction: float) -> None:
+        self.done[job] = max(self.done[job], min(float(fraction), 1.0))
+
+    def total(self) -> float:
+        return sum(self.done)
 
 
 def _returns(messages: list):

@@ -14,7 +14,8 @@ Prediction`` is ``ScenePredictor.predict`` on a Ray cluster (``ldp predict --eng
    ``forces.npz`` and ``summary.json`` anyway) and has the actors restore the bodies in
    contiguous batches of people — restoration is per person and needs no neighbours, so
    equal batches balance the work whatever the crowd did, and run on the sessions the
-   actors already hold.
+   actors already hold. The actors tell a small ``RestoreProgress`` actor how far each
+   batch is, which the driver reports every ``POLL_S`` (a long restoration is not silent).
 4. The result is a ``Prediction`` like ``ScenePredictor.predict``'s; ``predict_io.write_outputs``
    writes it. Nothing is written before everything has succeeded.
 
@@ -36,7 +37,7 @@ import numpy as np
 from ..errors import LDPError
 from ..predict import Cancelled, Prediction, build_inputs, default_model_dir, model_presets
 from ..runtime.model_set import read_model_set
-from .actor import TileActor, num_returns
+from .actor import RestoreProgress, TileActor, num_returns
 from .assemble import forces_dict, gather, initial_world_xy, route, split_inputs, world_states
 from .cluster import ray_session
 from .tiles import plan_tiles
@@ -46,6 +47,9 @@ from .tiles import plan_tiles
 WINDOW = 4
 #: Actor names: ``ldp-<run>-tile-<k>`` (``ray list actors`` shows them).
 ACTOR_PREFIX = "ldp-"
+#: Progress units of one restore batch, and how often (s) the driver reports the batches'.
+RESTORE_UNITS = 100
+POLL_S = 0.5
 
 
 @dataclasses.dataclass
@@ -122,7 +126,7 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info,
     tiling = plan_tiles(initial_world_xy(inp), tiles)
     k = tiling.count
     chunks = k if restore else 0
-    report = _reporter(progress, steps + chunks)
+    report = _reporter(progress, steps + chunks * RESTORE_UNITS)
     report(0)
     scenario = "single" if n == 1 else "group"
     remote = ray.remote(num_cpus=min(1.0, cluster_cpus / k), max_restarts=0)(TileActor)
@@ -151,17 +155,23 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info,
     clock = time.perf_counter()
     q_world, qd_world = world_states(out, heading)
     bounds = np.linspace(0, n, chunks + 1).astype(int)
+    counter = ray.remote(num_cpus=0)(RestoreProgress).remote(chunks)
+    actors.append(counter)  # killed with the tiles
     jobs = []
     for c in range(chunks):
         a, b = int(bounds[c]), int(bounds[c + 1])
         part = dataclasses.replace(scene, people=scene.people[a:b], pushes=())
         jobs.append(actors[c % k].restore.remote(part, out.q[0, a:b], out.qd[0, a:b],
                                                  out.rod[0, a:b], q_world[a:b], height[a:b],
-                                                 protocol))  # fmt: skip
+                                                 protocol, counter, c))  # fmt: skip
+    pending = list(jobs)
+    while pending:
+        _, pending = ray.wait(pending, num_returns=len(pending), timeout=POLL_S)
+        done = ray.get(counter.total.remote()) if pending else chunks
+        report(steps + int(RESTORE_UNITS * done))
     motions = []
     for c, job in enumerate(jobs):
         motions += _get(ray, [job], [c % k])[0]
-        report(steps + c + 1)
     seconds["restore"] = time.perf_counter() - clock
     sampled = dict(zip(scene.names, motions, strict=True))
     forces = forces_dict(out)

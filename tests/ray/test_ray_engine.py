@@ -63,6 +63,7 @@ def test_ray_engine_equals_the_local_engine(ray_cluster, scene, local, tiles):
     seen = {}
 
     def probe(done, total):
+        seen.setdefault("reports", []).append((done, total))
         if done == 10:  # the actors are up: every socket the cluster opened is loopback
             seen["new"] = listening_sockets() - before
             seen["actors"] = [n for n in ray.util.list_named_actors() if n.startswith(ACTOR_PREFIX)]
@@ -70,6 +71,8 @@ def test_ray_engine_equals_the_local_engine(ray_cluster, scene, local, tiles):
     info = []
     got = predict_ray(scene, tiles=tiles, progress=probe, run_info=info)
     assert_same_prediction(local, got)
+    done = [d for d, _ in seen["reports"]]  # steps, then the restore batches as they go
+    assert done == sorted(done) and done[-1] == seen["reports"][-1][1]
     assert len(seen["actors"]) == tiles
     assert seen["new"] and all(is_loopback(*s) for s in seen["new"]), seen["new"]
     run = info[0]

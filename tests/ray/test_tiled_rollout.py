@@ -77,3 +77,39 @@ def test_gather_refuses_a_lost_person_step():
     records["id"][1] = 0
     with pytest.raises(LDPError, match="person 0 has 2 records at step 0"):
         gather([records], inp, 4)
+
+
+def test_a_restore_batch_tells_how_far_it_is(predictor, monkeypatch):
+    """``TileActor.restore`` reports its batch's body stage to a ``RestoreProgress`` (which
+    the Ray engine's driver reads, so a long restoration is not silent): the same bodies as
+    ``restore_people`` alone, fractions that only grow, and 1.0 at the end."""
+    from types import SimpleNamespace
+
+    from ldp_core.distributed import actor as actor_module
+
+    scene = load_scene(crowd(frames=30))
+    pred = predictor.predict(scene)
+    out, _, height, protocol = predictor.simulate(scene)
+    args = (scene, out.q[0], out.qd[0], out.rod[0], pred.q, height, protocol)
+    ticks = iter(range(10**6))  # each clock reading 1 s later: no report is held back
+    monkeypatch.setattr(actor_module.time, "monotonic", lambda: float(next(ticks)))
+    calls = []
+    handle = SimpleNamespace(set=SimpleNamespace(remote=lambda job, f: calls.append((job, f))))
+    tile = actor_module.TileActor.__new__(actor_module.TileActor)
+    tile.predictor = predictor
+    motions = tile.restore(*args, handle, 1)
+    for motion, name in zip(motions, scene.names, strict=True):
+        assert motion.rotations.tobytes() == pred.motions[name].rotations.tobytes()
+    fractions = [f for _, f in calls]
+    assert {job for job, _ in calls} == {1} and len(fractions) > 5
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0
+
+
+def test_restore_progress_sums_the_batches_and_never_goes_back():
+    from ldp_core.distributed.actor import RestoreProgress
+
+    board = RestoreProgress(3)
+    board.set(0, 0.5)
+    board.set(2, 1.5)  # clamped
+    board.set(0, 0.25)  # a late, older report
+    assert board.total() == 1.5 and board.done == [0.5, 0.0, 1.0]

@@ -41,6 +41,9 @@ from . import action_api, bone_maps, retarget
 
 USER_TRACK = "LDP animation"
 REACTION_TRACK = "LDP reaction"
+#: Blend Back: the user's animation again once the character is at rest, displaced to
+#: where the reaction left it (``add_blend_back``).
+OFFSET_TRACK = "LDP back to animation"
 #: Files baked before the NLA tracks: the baked action was active, the user's action
 #: stashed on this muted track; ``pre_bake_state`` and ``clear_bake`` still handle them.
 LEGACY_STASH_TRACK = "LDP previous action"
@@ -105,6 +108,9 @@ class Controls:
     pose: dict
     hold: tuple[str, ...]
     switches: tuple
+    #: The control Blend Back moves to keep the displacement (Rigify's root: it carries the
+    #: IK targets too).
+    offset: str = ""
 
 
 #: Passes of the control solve per frame at most, and when it stops: every control within
@@ -258,6 +264,7 @@ def read_rig(obj, frame_time: float) -> tuple[Motion, Rig]:
             _bone_values(obj),
             spec.hold,
             spec.switches,
+            spec.offset_control or spec.root_control,
         )
     held = {b: _rot(np.array(obj.pose.bones[b].matrix_basis)) for b in chain}
     hip = obj.data.bones[bones[0]]
@@ -286,7 +293,8 @@ def _check_controls(obj, map_name: str, spec) -> list:
     """Checks that the rig has the map's controls and switches (none of the controls may
     have constraints of its own); returns the (empty) chain."""
     posed = obj.pose.bones
-    wanted = (*spec.controls, spec.root_control, *spec.hold, *(s[0] for s in spec.switches))
+    wanted = (*spec.controls, spec.root_control, *spec.hold, *(s[0] for s in spec.switches),
+              *filter(None, [spec.offset_control]))  # fmt: skip
     missing = sorted({n for n in wanted if n not in posed})
     if missing:
         raise SkeletonMismatchError(
@@ -530,14 +538,15 @@ def pre_bake_state(objs):
         for obj in objs:
             if obj.ldp.baked:
                 adt = obj.animation_data
-                track = adt.nla_tracks.get(REACTION_TRACK)
+                tracks = [adt.nla_tracks.get(n) for n in (REACTION_TRACK, OFFSET_TRACK)]
+                track = [t for t in tracks if t is not None]
                 active = (adt.action, action_api.slot_identifier(obj))
-                muted = track.mute if track is not None else False
+                muted = [t.mute for t in track]
                 switches = [(s.name, s.prop) for s in obj.ldp.saved_switches]
                 props = [obj.pose.bones[b][p] for b, p in switches]
                 swapped.append((obj, track, active, _bone_values(obj), muted, switches, props))
-                if track is not None:
-                    track.mute = True
+                for t in track:
+                    t.mute = True
                 if adt.action is not None and adt.action == obj.ldp.baked_action:  # legacy
                     action_api.assign(obj, obj.ldp.previous_action, obj.ldp.previous_slot)
                 _restore_saved_bones(obj)
@@ -545,8 +554,8 @@ def pre_bake_state(objs):
         yield
     finally:
         for obj, track, (action, slot), values, muted, switches, props in reversed(swapped):
-            if track is not None:
-                track.mute = muted
+            for t, mute in zip(track, muted, strict=True):
+                t.mute = mute
             if obj.animation_data.action != action:
                 action_api.assign(obj, action, slot)
             _set_bone_values(obj, values)
@@ -658,11 +667,18 @@ def _rotation_channels(obj, basis: dict, start: dict) -> dict[str, tuple[str, np
 
 
 def write_bake(
-    rig: Rig, motion: Motion, net_force: np.ndarray, frame_start: int, blend_in: int = 0
+    rig: Rig,
+    motion: Motion,
+    net_force: np.ndarray,
+    frame_start: int,
+    blend_in: int = 0,
+    blend_back: int = 0,
 ) -> None:
     """Bake ``motion`` (world, one frame per Blender frame from ``frame_start``) and the
     net force ``(T, 4)`` [F_x N, F_y N, τ_θ N·m, τ_φ N·m] into a reaction action on an NLA
-    track of ``rig.obj``, blending in over ``blend_in`` frames from the user's animation.
+    track of ``rig.obj``, blending in over ``blend_in`` frames from the user's animation;
+    with ``blend_back`` > 0 the user's animation takes over again over that many frames
+    once the character is at rest (``add_blend_back``).
 
     A previous LDP bake is cleared first; what was there is kept in ``obj.ldp`` so that
     ``clear_bake`` restores it.
@@ -679,14 +695,16 @@ def write_bake(
     user = obj.animation_data.action if obj.animation_data else None
     settings.previous_action = user
     settings.previous_slot = action_api.slot_identifier(obj)
-    _save_bones(obj, basis)
+    offset = [rig.controls.offset] if rig.controls is not None else []
+    _save_bones(obj, [*basis, *(n for n in offset if n not in basis)])
     switches = rig.controls.switches if rig.controls is not None else ()
     _save_switches(obj, switches)
     frames = frame_start + np.arange(motion.num_frames, dtype=np.float64)
     action = action_api.new_action(obj, f"{obj.name}.LDP")
     slot = action_api.slot_identifier(obj)
     curves = action_api.CurveSet(obj, action)
-    for name, (prop, values) in _rotation_channels(obj, basis, rig.start_values or {}).items():
+    rotations = _rotation_channels(obj, basis, rig.start_values or {})
+    for name, (prop, values) in rotations.items():
         path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(values.shape[1]):
             _key(curves, path, i, name, frames, values[:, i])
@@ -715,6 +733,88 @@ def write_bake(
     track.mute = onset is None  # never moved: the user's animation plays on
     settings.baked_action = action
     settings.baked = True
+    settings.back_frame = 0
+    if blend_back > 0 and user is not None and onset is not None:
+        rest = retarget.rest_frame(motion_positions(motion), motion.frame_time, onset)
+        if rest is not None:
+            add_blend_back(rig, motion, frame_start, rest, int(blend_back), rotations)
+
+
+def add_blend_back(
+    rig: Rig, motion: Motion, frame_start: int, rest: int, frames: int, rotations: dict
+) -> None:
+    """From Blender frame ``frame_start + rest`` (``motion``'s frame ``rest``: the character
+    at rest) on, the user's animation again, displaced on the floor to where the reaction
+    left the hip, blending in over ``frames`` (an action on ``OFFSET_TRACK`` above the
+    reaction, its influence keyed 0 → 1).
+
+    That action holds, per frame up to the scene's end, every channel the reaction keys
+    (``rotations``: bone → (property, reaction values ``(T, n)``); the root's location; the
+    switches) as the user's animation evaluates it with the reaction muted, quaternions on
+    the reaction's side;
+    the root's basis location plus ``Δ = Rot(E)⁻¹ · d``, ``d`` the horizontal world offset
+    between the reaction's hip and the user's at the rest frame (armature units), ``E`` the
+    root's evaluated parent frame there. It is sampled at bake time: bake again after editing
+    the animation. Heading changes of the reaction are not carried over (the animation comes
+    back facing as it was)."""
+    obj, settings = rig.obj, rig.obj.ldp
+    r_w, scale, _ = rig.world
+    frame = frame_start + rest
+    reaction_hip = motion.root_positions[rest] + motion.offsets[0]
+    scene = bpy.context.scene
+    current, end = scene.frame_current, max(scene.frame_end, frame + 1)
+    track = obj.animation_data.nla_tracks[REACTION_TRACK]
+    posed = obj.pose.bones
+    root = posed[rig.root]
+    mover = posed[rig.controls.offset] if rig.controls is not None else root
+    count = end - frame + 1
+    own = {name: np.empty((count, len(values[0]))) for name, (_, values) in rotations.items()}
+    own_root, own_mover = np.empty((count, 3)), np.empty((count, 3))
+    switches = rig.controls.switches if rig.controls is not None else ()
+    own_switch = np.empty((count, len(switches)))
+    try:
+        track.mute = True
+        for k in range(count):
+            scene.frame_set(frame + k)
+            if k == 0:
+                hip = np.array(obj.matrix_world @ posed[rig.bones[0]].head)
+                parent = np.array(mover.matrix) @ np.linalg.inv(np.array(mover.matrix_basis))
+            for name, (prop, _) in rotations.items():
+                own[name][k] = getattr(posed[name], prop)
+            own_root[k], own_mover[k] = root.location, mover.location
+            own_switch[k] = [posed[bone][prop] for bone, prop, _, _ in switches]
+    finally:
+        track.mute = False
+        scene.frame_set(current)
+    offset = reaction_hip - hip
+    offset[2] = 0.0
+    delta = np.linalg.solve(parent[:3, :3], r_w.T @ offset / scale)
+    back = action_api.new_action(obj, f"{obj.name}.LDP back")
+    slot = action_api.slot_identifier(obj)
+    curves = action_api.CurveSet(obj, back)
+    keyed = np.arange(frame, end + 1, dtype=np.float64)
+    for name, (prop, values) in rotations.items():
+        track_values = own[name]
+        if prop == "rotation_quaternion":
+            track_values = retarget.make_continuous(track_values)
+            if track_values[0] @ values[rest] < 0:
+                track_values = -track_values
+        path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
+        for i in range(track_values.shape[1]):
+            _key(curves, path, i, name, keyed, track_values[:, i])
+    located = {root.name: (root, own_root)}
+    located[mover.name] = (mover, own_mover + delta)  # the root itself on most rigs
+    for bone, values in located.values():
+        path = bone.path_from_id("location")
+        for i in range(3):
+            _key(curves, path, i, bone.name, keyed, values[:, i])
+    for k, (bone, prop, _, _) in enumerate(switches):  # the user's IK/FK settings again
+        path = f'pose.bones["{bpy.utils.escape_identifier(bone)}"]["{prop}"]'
+        _key(curves, path, 0, bone, keyed, own_switch[:, k])
+    action_api.assign(obj, None)
+    action_api.add_strip(obj, OFFSET_TRACK, back, slot, (frame, end), (frame, frame + frames))
+    settings.back_action = back
+    settings.back_frame = frame
 
 
 def clear_bake(obj) -> None:
@@ -723,8 +823,8 @@ def clear_bake(obj) -> None:
     settings = obj.ldp
     if not settings.baked:
         return
-    baked = settings.baked_action
-    for track in (REACTION_TRACK, USER_TRACK, LEGACY_STASH_TRACK):
+    baked, back = settings.baked_action, settings.back_action
+    for track in (OFFSET_TRACK, REACTION_TRACK, USER_TRACK, LEGACY_STASH_TRACK):
         action_api.remove_track(obj, track)
     action_api.assign(obj, settings.previous_action, settings.previous_slot)
     _restore_saved_bones(obj)
@@ -737,9 +837,12 @@ def clear_bake(obj) -> None:
     settings.previous_slot = ""
     settings.saved_bones.clear()
     settings.saved_switches.clear()
+    settings.back_action = None
+    settings.back_frame = 0
     settings.baked = False
-    if baked is not None:
-        bpy.data.actions.remove(baked)
+    for action in (baked, back):
+        if action is not None:
+            bpy.data.actions.remove(action)
     if not settings.had_animation_data:
         obj.animation_data_clear()
     settings.had_animation_data = False

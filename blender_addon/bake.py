@@ -35,6 +35,8 @@ class Prepared:
     rigs: dict  # character name -> adapter.Rig
     blend_in: int
     blender_scene: object  # the bpy Scene, re-evaluated after writing
+    #: Frames over which a character at rest blends back into its own animation (0: off).
+    blend_back: int = 0
     #: character name -> (s, centre (3,)) for characters predicted scaled by s about the
     #: floor point under their hip (``into_stature_range``); absent: not scaled.
     scaled: dict = None
@@ -135,7 +137,8 @@ def prepare(scene) -> Prepared:
         "pushes": entries,
     }
     rigs = {name: rig for name, (_, rig) in read.items()}
-    return Prepared(chars, load_scene(data), start, rigs, settings.blend_in_frames, scene, scaled)
+    blend = (settings.blend_in_frames, scene, settings.blend_back_frames)
+    return Prepared(chars, load_scene(data), start, rigs, *blend, scaled)
 
 
 def apply(prepared: Prepared, prediction) -> str:
@@ -151,12 +154,16 @@ def apply(prepared: Prepared, prediction) -> str:
             prediction.net_force(obj.name),
             prepared.frame_start,
             prepared.blend_in,
+            prepared.blend_back,
         )
     scene = prepared.blender_scene
     scene.frame_set(scene.frame_current)  # show the baked pose now
     count, frames = len(prepared.characters), prepared.scene.frames
     notes = "".join(_controls_note(prepared.rigs[o.name], prepared.frame_start)
                     for o in prepared.characters)  # fmt: skip
+    for obj in prepared.characters:
+        if obj.ldp.back_frame:
+            notes += f"; '{obj.name}' back to its animation from frame {obj.ldp.back_frame}"
     for name, (scale, _) in sorted(scaled.items()):
         notes += (f"; '{name}' is outside the model's statures and was predicted "
                   f"{scale:.2f}× its size, then scaled back")  # fmt: skip

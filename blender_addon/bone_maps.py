@@ -20,6 +20,7 @@ read (where the joints are), and the reaction is keyed on the controls instead::
 
     "controls": {"hips": "spine_fk", ...},   # joint → the control that turns its bone
     "root_control": "torso",                 # the control whose location moves the hip
+    "offset_control": "root",                # optional: what Blend Back moves (IK targets too)
     "hold": ["hips", "chest"],               # controls kept at their pose at the push
     "switches": [{"bone": "thigh_parent.L", "property": "IK_FK", "value": 1.0,
                   "label": "left leg IK/FK"}]  # custom properties keyed for the bake
@@ -75,6 +76,8 @@ class BoneMap:
     hold: tuple[str, ...] = ()
     #: (bone, custom property, value, label) keyed over the bake (IK/FK switches).
     switches: tuple[tuple[str, str, float, str], ...] = ()
+    #: The control Blend Back moves to keep the displacement (default ``root_control``).
+    offset_control: str = ""
 
     def to_json(self) -> str:
         data = {
@@ -87,6 +90,8 @@ class BoneMap:
         if self.controls:
             data["controls"] = dict(zip(JOINT_KEYS, self.controls, strict=True))
             data["root_control"] = self.root_control
+            if self.offset_control:
+                data["offset_control"] = self.offset_control
             data["hold"] = list(self.hold)
             data["switches"] = [
                 {"bone": b, "property": p, "value": v, "label": lab}
@@ -129,9 +134,10 @@ def from_dict(data, source: str) -> BoneMap:
 
 
 def _controls(data: dict, source: str) -> tuple:
-    """(controls, root_control, hold, switches) of a map's JSON dict (empty without)."""
+    """(controls, root_control, hold, switches, offset_control) of a map's JSON dict (empty
+    without)."""
     if "controls" not in data:
-        return (), "", (), ()
+        return (), "", (), (), ""
     controls = data["controls"]
     if not isinstance(controls, dict) or set(controls) != set(JOINT_KEYS):
         raise BoneMapError(f"bone map {source}: controls: expected an object with a control "
@@ -154,8 +160,11 @@ def _controls(data: dict, source: str) -> tuple:
                                '{"bone": …, "property": …, "value": number}')  # fmt: skip
         label = str(item.get("label", f"{item['bone']}[{item['property']}]"))
         switches.append((item["bone"], item["property"], float(item["value"]), label))
+    offset = data.get("offset_control", "")
+    if not isinstance(offset, str):
+        raise BoneMapError(f"bone map {source}: offset_control: expected a bone name")
     names = tuple(controls[k] for k in JOINT_KEYS)
-    return names, root, tuple(hold), tuple(switches)
+    return names, root, tuple(hold), tuple(switches), offset
 
 
 def with_controls(name: str) -> BoneMap | None:

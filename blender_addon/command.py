@@ -1,7 +1,7 @@
 """The extension's command line: bake a scene file into a .blend, headless.
 
     blender -b --command ldp_bake --scene S.json --out OUT.blend [--blend IN.blend]
-        [--frame-start F] [--blend-in N]
+        [--frame-start F] [--blend-in N] [--blend-back N]
 
 Registered by the extension (``bpy.utils.register_cli_command``), so any Blender 4.2+ with
 the extension installed and enabled bakes without an ldp-push checkout: this is the
@@ -82,6 +82,12 @@ def arguments(argv: list[str], prog: str = COMMAND_ID) -> argparse.Namespace:
         help="Frames over which reactions blend in from the rigs' own animation "
         "(default: the .blend's LDP setting, 4 in a new file).",
     )  # fmt: skip
+    parser.add_argument(
+        "--blend-back", type=int, default=None,
+        help="Frames over which a character at rest blends back into its own animation, "
+        "displaced to where the reaction left it (default: the .blend's LDP setting, 0 = "
+        "off, in a new file).",
+    )  # fmt: skip
     return parser.parse_args(argv)
 
 
@@ -157,7 +163,7 @@ def _resolve_armatures(data: dict, frame_start: int, base_dir: Path) -> dict:
                 person.pop("armature")
                 person.pop("bone_map", None)
                 pose = poses[person.get("name")]
-                person["pose"] = pose
+                person["pose"] = bake.into_stature_range(pose)[0]  # as the bake predicts it
                 if "mass_kg" not in person:  # from the height (the bake does the same)
                     person["mass_kg"] = retarget.mass_from_height(adapter.head_height(pose))
                     person["_auto_mass"] = True
@@ -186,7 +192,9 @@ def _set_pushes(settings, ldp_scene, objects: dict, frame_start: int) -> None:
             item.kind, item.force_N = "VECTOR", [float(v) for v in push.force_N]
 
 
-def prepare_blend(data: dict, base_dir: Path, frame_start: int, blend_in=None, log=print):
+def prepare_blend(
+    data: dict, base_dir: Path, frame_start: int, blend_in=None, log=print, blend_back=None
+):
     """Turn the scene file into Blender state (characters, pushes, rate, range)."""
     from ldp_core.errors import SceneError
     from ldp_core.scene import load_scene
@@ -224,6 +232,8 @@ def prepare_blend(data: dict, base_dir: Path, frame_start: int, blend_in=None, l
     _set_pushes(settings, ldp_scene, objects, frame_start)
     if blend_in is not None:
         settings.blend_in_frames = max(0, int(blend_in))
+    if blend_back is not None:
+        settings.blend_back_frames = max(0, int(blend_back))
 
 
 def _progress(log):
@@ -273,7 +283,8 @@ def run(args: argparse.Namespace, log=print) -> Path:
     open_input(blend)
     data = _read_json(scene_path)
     log(f"add-on: {__package__}; scene: {scene_path}")
-    prepare_blend(data, scene_path.resolve().parent, args.frame_start, args.blend_in, log)
+    prepare_blend(data, scene_path.resolve().parent, args.frame_start, args.blend_in, log,
+                  args.blend_back)  # fmt: skip
     context = bpy.context
     summary = bake.bake(context.scene, runtime.predictor(context), _progress(log))
     log(summary)

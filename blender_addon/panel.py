@@ -122,6 +122,7 @@ class LDP_PT_main(bpy.types.Panel):
         sub.prop(settings, "friction", text="")
         box.prop(settings, "seed")
         box.prop(settings, "blend_in_frames")
+        box.prop(settings, "blend_back_frames")
 
         row = layout.row(align=True)
         row.enabled = problem is None

@@ -196,6 +196,13 @@ class LDP_PG_object(bpy.types.PropertyGroup):
     saved_bones: CollectionProperty(
         type=LDP_PG_saved_bone, description="Pose bone values before the bake."
     )
+    back_action: PointerProperty(
+        type=bpy.types.Action,
+        description="The root offset the bake added after the reaction (Blend Back).",
+    )
+    back_frame: IntProperty(
+        default=0, description="Frame at which the last bake blends back (0: it does not)."
+    )
     saved_switches: CollectionProperty(
         type=LDP_PG_saved_switch, description="Switch properties set by the bake, as before."
     )
@@ -235,6 +242,15 @@ class LDP_PG_scene(bpy.types.PropertyGroup):
         soft_max=30,
         description="Frames over which the reaction blends in from a character's own "
         "animation at the bake's first frame.",
+    )
+    blend_back_frames: IntProperty(
+        name="Blend Back",
+        default=0,
+        min=0,
+        soft_max=60,
+        description="0: the reaction holds to the end. N: once a character is at rest, its "
+        "own animation takes over again over N frames, displaced to where the reaction left "
+        "it (on the floor).",
     )
     show_arrows: BoolProperty(
         name="Show Arrows",

@@ -202,6 +202,21 @@ def first_motion_frame(positions: np.ndarray, tolerance_m: float = 5e-4) -> int 
     return int(np.argmax(moved)) if moved.any() else None
 
 
+#: Joint speed m/s below which a character counts as at rest (``rest_frame``).
+REST_SPEED = 0.05
+
+
+def rest_frame(positions: np.ndarray, frame_time: float, after: int = 0) -> int | None:
+    """The first frame k > ``after`` of joint positions ``(T, 22, 3)`` m from which on every
+    joint moves slower than ``REST_SPEED`` until the last frame, or None when the character
+    still moves in the last second of frames or never comes to rest."""
+    speed = np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1) / frame_time
+    moving = np.flatnonzero(speed >= REST_SPEED)
+    k = int(moving[-1]) + 2 if moving.size else 1  # speed[i]: frames i → i + 1
+    k = max(k, after + 1)
+    return k if k < len(positions) - 1 else None
+
+
 def make_continuous(quats: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along axis 0 (time) so that neighbours have dot >= 0 (``q`` and
     ``-q`` are one rotation; keys must not take the long way round). quats ``(T, ..., 4)``."""

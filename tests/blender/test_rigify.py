@@ -152,3 +152,27 @@ def test_the_bake_report_names_the_switches(fresh, rigify_blend):
                               "keyed on its Rigify controls with its switches set to FK from "
                               f"frame {START} (keyed: right arm IK/FK, left arm IK/FK, right "
                               "leg IK/FK, left leg IK/FK)"), summary  # fmt: skip
+
+
+def test_rigify_blends_back_into_its_ik_animation(fresh, rigify_blend):
+    """Blend Back on the Rigify rig: after the rest frame its own (IK) animation and switches
+    come back, displaced to where the reaction left the hip."""
+    rig = _open(rigify_blend)
+    scene = bpy.context.scene
+    scene.frame_end, scene.ldp.blend_back_frames = 260, 8
+    _push(rig)
+    scene.frame_set(1)
+    before = data_rows()
+    user = _state(rig, ORG, range(1, 261))[0]
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    back = rig.ldp.back_frame
+    assert START < back < 250, back
+    got = _state(rig, ORG, range(1, 261))[0]
+    assert np.all(_switch_values(rig, [back + 8, 260]) == 0.0), "back in IK"
+    k = back - 1
+    shift = got[k, 0] - user[k, 0]
+    shift[2] = 0.0
+    np.testing.assert_allclose(got[k + 8 :], user[k + 8 :] + shift, atol=1e-3)
+    assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
+    after = data_rows()
+    assert [r for r in after if r not in before] == [] and len(after) == len(before)

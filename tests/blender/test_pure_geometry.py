@@ -278,3 +278,17 @@ def test_closest_preset_for_detect_bone_map():
     assert "hips" not in missing and missing[0] == "spine_1" and len(missing) == 20
     with pytest.raises(bone_maps.BoneMapError, match="unknown bone map preset 'maya'"):
         bone_maps.closest(smpl, "maya")
+
+
+def test_rest_frame_is_where_every_joint_stays_slow_to_the_end():
+    """Blend Back starts where the character stays at rest: after the last frame any joint
+    moves at REST_SPEED or faster; never while it still moves at the end."""
+    frames, dt = 120, 1.0 / 60.0
+    pos = np.zeros((frames, 22, 3))
+    pos[:50, 3, 0] = np.linspace(0.0, 0.5, 50)  # 0.6 m/s until frame 49
+    pos[50:, 3, 0] = 0.5 + 1e-4 * np.arange(frames - 50)  # creeping at 0.006 m/s
+    assert retarget.rest_frame(pos, dt) == 50
+    assert retarget.rest_frame(pos, dt, after=70) == 71
+    pos[-1, 7, 2] += 0.01  # a jerk in the last frame: not at rest
+    assert retarget.rest_frame(pos, dt) is None
+    assert retarget.rest_frame(np.zeros((10, 22, 3)), dt) == 1

@@ -413,11 +413,11 @@ def solve_controls(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.n
     the control's frame, points where the joint's bone points in ``motion``; its basis is
     ``Rot(E)ᵀ · T`` with ``E = pose · basis⁻¹`` its evaluated parent frame, turned with the
     new rotation of the nearest control above it (``_anchors``: one pass sets a whole chain);
-    the root control
-    is moved by the hip's remaining offset; the rig is evaluated again, until every control
-    is within ``_SOLVE_RAD`` of what it wants, every joint bone's direction too, and the hip
-    within ``_SOLVE_M`` (2–3 passes per frame on a generated Rigify rig, at most
-    ``_SOLVE_PASSES``). The switches are set during the solve; all values are put back.
+    the root control is moved by the hip's offset measured at the pass's start; the rig is
+    evaluated once per pass, until every control is within ``_SOLVE_RAD`` of what it wants,
+    every joint bone's direction too, and the hip within ``_SOLVE_M`` (at most
+    ``_SOLVE_PASSES``; about 32 ms a frame on Rigify's human rig with its face, here). The
+    switches are set during the solve; all values are put back.
     """
     obj, ctl = rig.obj, rig.controls
     r_w, scale, shift = rig.world
@@ -465,8 +465,6 @@ def solve_controls(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.n
                     new = np.swapaxes(parent, -1, -2) @ want
                     for bone, m, r in zip(controls, basis, new, strict=True):
                         bone.matrix_basis = _with_rotation(m, r)
-                    layer.update()
-                    delta = hip_arm[t] - np.array(hip.head)
                     root_parent = np.array(root.matrix) @ np.linalg.inv(np.array(root.matrix_basis))
                     root.location = np.array(root.location) + np.linalg.solve(
                         root_parent[:3, :3], delta

@@ -264,7 +264,8 @@ class LDP_OT_detect_bone_map(bpy.types.Operator):
     preset: StringProperty(
         name="Preset",
         default="",
-        description="Preset name (ldp, mixamo, smpl, ue5); empty = detect from the bone names.",
+        description="Preset name (ldp, mixamo, rigify, smpl, ue5); empty = detect from the "
+        "bone names.",
     )
 
     def execute(self, context):

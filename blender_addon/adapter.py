@@ -738,27 +738,33 @@ def write_bake(
             add_blend_back(rig, motion, frame_start, rest, int(blend_back), rotations)
 
 
+def _heading(joints: np.ndarray) -> float:
+    """Azimuth rad of the body's forward axis (``retarget.body_frame``) of joints ``(22, 3)``."""
+    forward = retarget.body_frame(joints)[:, 0]
+    return float(np.arctan2(forward[1], forward[0]))
+
+
 def add_blend_back(
     rig: Rig, motion: Motion, frame_start: int, rest: int, frames: int, rotations: dict
 ) -> None:
     """From Blender frame ``frame_start + rest`` (``motion``'s frame ``rest``: the character
-    at rest) on, the user's animation again, displaced on the floor to where the reaction
-    left the hip, blending in over ``frames`` (an action on ``OFFSET_TRACK`` above the
+    at rest) on, the user's animation again, moved on the floor to where the reaction left
+    the character, blending in over ``frames`` (an action on ``OFFSET_TRACK`` above the
     reaction, its influence keyed 0 → 1).
 
     That action holds, per frame up to the scene's end, every channel the reaction keys
     (``rotations``: bone → (property, reaction values ``(T, n)``); the root's location; the
     switches) as the user's animation evaluates it with the reaction muted, quaternions on
-    the reaction's side;
-    the root's basis location plus ``Δ = Rot(E)⁻¹ · d``, ``d`` the horizontal world offset
-    between the reaction's hip and the user's at the rest frame (armature units), ``E`` the
-    root's evaluated parent frame there. It is sampled at bake time: bake again after editing
-    the animation. Heading changes of the reaction are not carried over (the animation comes
-    back facing as it was)."""
+    the reaction's side. The displacement goes on the offset control (``Controls.offset``,
+    else the hip): its evaluated world matrix is moved by ``D = Tr(h_r) · Rz(ψ) · Tr(−h_u)``,
+    with ``h_u``, ``h_r`` the user's and the reaction's hip on the floor (z = 0) at the rest
+    frame and ``ψ`` the reaction's heading change there (the body's forward axis of the
+    reaction's joints against the user's), and keyed back as basis ``E⁻¹ · W⁻¹ · D · W ·
+    M`` (``E`` its evaluated parent frame, ``W`` the object's matrix, ``M`` its pose). It
+    is sampled at bake time: bake again after editing the animation."""
     obj, settings = rig.obj, rig.obj.ldp
-    r_w, scale, _ = rig.world
     frame = frame_start + rest
-    reaction_hip = motion.root_positions[rest] + motion.offsets[0]
+    reaction = motion_positions(motion)[rest]
     scene = bpy.context.scene
     current, end = scene.frame_current, max(scene.frame_end, frame + 1)
     track = obj.animation_data.nla_tracks[REACTION_TRACK]
@@ -767,26 +773,43 @@ def add_blend_back(
     mover = posed[rig.controls.offset] if rig.controls is not None else root
     count = end - frame + 1
     own = {name: np.empty((count, len(values[0]))) for name, (_, values) in rotations.items()}
-    own_root, own_mover = np.empty((count, 3)), np.empty((count, 3))
+    own_root = np.empty((count, 3))
+    mover_pose, mover_parent = np.empty((count, 4, 4)), np.empty((count, 4, 4))
     switches = rig.controls.switches if rig.controls is not None else ()
     own_switch = np.empty((count, len(switches)))
+    user = np.zeros((NUM_JOINTS, 3))
     try:
         track.mute = True
         for k in range(count):
             scene.frame_set(frame + k)
             if k == 0:
-                hip = np.array(obj.matrix_world @ posed[rig.bones[0]].head)
-                parent = np.array(mover.matrix) @ np.linalg.inv(np.array(mover.matrix_basis))
+                for j, name in enumerate(rig.bones):
+                    if name:
+                        user[j] = obj.matrix_world @ posed[name].head
             for name, (prop, _) in rotations.items():
                 own[name][k] = getattr(posed[name], prop)
-            own_root[k], own_mover[k] = root.location, mover.location
+            own_root[k] = root.location
+            mover_pose[k] = np.array(mover.matrix)
+            mover_parent[k] = mover_pose[k] @ np.linalg.inv(np.array(mover.matrix_basis))
             own_switch[k] = [posed[bone][prop] for bone, prop, _, _ in switches]
     finally:
         track.mute = False
         scene.frame_set(current)
-    offset = reaction_hip - hip
-    offset[2] = 0.0
-    delta = np.linalg.solve(parent[:3, :3], r_w.T @ offset / scale)
+    yaw = _heading(reaction) - _heading(user)
+    move = np.eye(4)
+    move[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    move[:2, 3] = reaction[0, :2] - move[:2, :2] @ user[0, :2]
+    world = np.array(obj.matrix_world)
+    moved = np.linalg.inv(mover_parent) @ (np.linalg.inv(world) @ move @ world @ mover_pose)
+    moved_rot = _rot(moved)
+    if mover.name in own:  # the hip on most rigs: its rotation channels are the reaction's
+        prop = rotations[mover.name][0]
+        if prop == "rotation_quaternion":
+            own[mover.name] = retarget.quaternions(moved_rot)
+        else:
+            euler = retarget.matrix_to_euler(moved_rot, mover.rotation_mode)
+            own[mover.name] = euler + 2 * np.pi * np.round((own[mover.name][:1] - euler[:1])
+                                                           / (2 * np.pi))  # fmt: skip
     back = action_api.new_action(obj, f"{obj.name}.LDP back")
     slot = action_api.slot_identifier(obj)
     curves = action_api.CurveSet(obj, back)
@@ -800,8 +823,20 @@ def add_blend_back(
         path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(track_values.shape[1]):
             _key(curves, path, i, name, keyed, track_values[:, i])
+    if mover.name not in own and mover.rotation_mode == "QUATERNION":  # Rigify's root
+        quats = retarget.quaternions(moved_rot)
+        if quats[0] @ np.array(mover.rotation_quaternion) < 0:
+            quats = -quats
+        path = mover.path_from_id("rotation_quaternion")
+        for i in range(4):
+            _key(curves, path, i, mover.name, keyed, quats[:, i])
+    elif mover.name not in own and mover.rotation_mode in _EULER:
+        euler = retarget.matrix_to_euler(moved_rot, mover.rotation_mode)
+        path = mover.path_from_id("rotation_euler")
+        for i in range(3):
+            _key(curves, path, i, mover.name, keyed, euler[:, i])
     located = {root.name: (root, own_root)}
-    located[mover.name] = (mover, own_mover + delta)  # the root itself on most rigs
+    located[mover.name] = (mover, moved[:, :3, 3])  # the root itself on most rigs
     for bone, values in located.values():
         path = bone.path_from_id("location")
         for i in range(3):

@@ -85,8 +85,8 @@ def arguments(argv: list[str], prog: str = COMMAND_ID) -> argparse.Namespace:
     parser.add_argument(
         "--blend-back", type=int, default=None,
         help="Frames over which a character at rest blends back into its own animation, "
-        "displaced to where the reaction left it (default: the .blend's LDP setting, 0 = "
-        "off, in a new file).",
+        "moved to where the reaction left it (default: the .blend's LDP setting, 0 = off, "
+        "in a new file).",
     )  # fmt: skip
     return parser.parse_args(argv)
 

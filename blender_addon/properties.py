@@ -249,8 +249,8 @@ class LDP_PG_scene(bpy.types.PropertyGroup):
         min=0,
         soft_max=60,
         description="0: the reaction holds to the end. N: once a character is at rest, its "
-        "own animation takes over again over N frames, displaced to where the reaction left "
-        "it (on the floor).",
+        "own animation takes over again over N frames, moved to where the reaction left it "
+        "(position and heading on the floor).",
     )
     show_arrows: BoolProperty(
         name="Show Arrows",

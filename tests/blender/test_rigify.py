@@ -11,6 +11,7 @@ import pytest
 
 from . import rigs
 from .helpers import data_rows
+from .test_blend_back import moved
 from .test_retarget import (
     END,
     FRAMES,
@@ -170,9 +171,8 @@ def test_rigify_blends_back_into_its_ik_animation(fresh, rigify_blend):
     got = _state(rig, ORG, range(1, 261))[0]
     assert np.all(_switch_values(rig, [back + 8, 260]) == 0.0), "back in IK"
     k = back - 1
-    shift = got[k, 0] - user[k, 0]
-    shift[2] = 0.0
-    np.testing.assert_allclose(got[k + 8 :], user[k + 8 :] + shift, atol=1e-3)
+    expected, _ = moved(user, k, got[k])
+    np.testing.assert_allclose(got[k + 8 :], expected[k + 8 :], atol=1e-3)
     assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
     after = data_rows()
     assert [r for r in after if r not in before] == [] and len(after) == len(before)

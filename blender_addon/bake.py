@@ -40,6 +40,13 @@ class Prepared:
     #: character name -> (s, centre (3,)) for characters predicted scaled by s about the
     #: floor point under their hip (``into_stature_range``); absent: not scaled.
     scaled: dict = None
+    #: character name -> (its mass kg, the mass predicted) for masses outside the model's.
+    clamped: dict = None
+
+
+def in_mass_range(mass_kg: float) -> float:
+    """``mass_kg`` clamped into the masses the physics is bounded for (``LIMITS``)."""
+    return min(max(float(mass_kg), LIMITS.min_mass_kg), LIMITS.max_mass_kg)
 
 
 #: How far inside the model's stature range ``LIMITS`` a character is scaled (m).
@@ -116,10 +123,13 @@ def prepare(scene) -> Prepared:
             read = {o.name: adapter.read_rig(o, 1.0 / fps) for o in chars}
     finally:
         scene.frame_set(current)
-    people, scaled = [], {}
+    people, scaled, clamped = [], {}, {}
     for o in chars:
         pose = read[o.name][0]
         mass = o.ldp.mass_kg or retarget.mass_from_height(adapter.head_height(pose))
+        if not LIMITS.min_mass_kg <= mass <= LIMITS.max_mass_kg:
+            clamped[o.name] = (mass, in_mass_range(mass))
+            mass = clamped[o.name][1]
         pose, scale, centre = into_stature_range(pose)
         if scale != 1.0:
             scaled[o.name] = (scale, centre)
@@ -138,7 +148,7 @@ def prepare(scene) -> Prepared:
     }
     rigs = {name: rig for name, (_, rig) in read.items()}
     blend = (settings.blend_in_frames, scene, settings.blend_back_frames)
-    return Prepared(chars, load_scene(data), start, rigs, *blend, scaled)
+    return Prepared(chars, load_scene(data), start, rigs, *blend, scaled, clamped)
 
 
 def apply(prepared: Prepared, prediction) -> str:
@@ -164,6 +174,8 @@ def apply(prepared: Prepared, prediction) -> str:
     for obj in prepared.characters:
         if obj.ldp.back_frame:
             notes += f"; '{obj.name}' back to its animation from frame {obj.ldp.back_frame}"
+    for name, (mass, used) in sorted((prepared.clamped or {}).items()):
+        notes += f"; '{name}' weighs {mass:.1f} kg, predicted at {used:g} kg (the model's range)"
     for name, (scale, _) in sorted(scaled.items()):
         notes += (f"; '{name}' is outside the model's statures and was predicted "
                   f"{scale:.2f}× its size, then scaled back")  # fmt: skip

@@ -167,6 +167,9 @@ def _resolve_armatures(data: dict, frame_start: int, base_dir: Path) -> dict:
                 if "mass_kg" not in person:  # from the height (the bake does the same)
                     person["mass_kg"] = retarget.mass_from_height(adapter.head_height(pose))
                     person["_auto_mass"] = True
+                if isinstance(person["mass_kg"], (int, float)):  # as the bake predicts it
+                    person["_mass"] = float(person["mass_kg"])
+                    person["mass_kg"] = bake.in_mass_range(person["mass_kg"])
     return rigs
 
 
@@ -201,6 +204,7 @@ def prepare_blend(
 
     rigs = _resolve_armatures(data, frame_start, base_dir)
     auto_mass = {p["name"] for p in data["people"] if p.pop("_auto_mass", False)}
+    masses = {p["name"]: p.pop("_mass") for p in data["people"] if "_mass" in p}
     ldp_scene = load_scene(data, base_dir=base_dir)
     context, scene = bpy.context, bpy.context.scene
     for person in ldp_scene.people:
@@ -217,7 +221,7 @@ def prepare_blend(
         if person.name in rigs:
             obj = rigs[person.name]
             obj.ldp.is_character = True
-            obj.ldp.mass_kg = 0.0 if person.name in auto_mass else person.mass_kg
+            obj.ldp.mass_kg = 0.0 if person.name in auto_mass else masses[person.name]
         else:
             obj = rig.build_character(context, person.name, person.pose, person.mass_kg)
             log(f"created character '{obj.name}'")

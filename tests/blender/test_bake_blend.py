@@ -166,6 +166,37 @@ def test_bake_blend_onto_a_mixamo_rig_detects_its_map_and_refuses_an_unknown_rig
     assert done.returncode == 0, done.stderr
 
 
+def test_bake_blend_blends_back_and_bakes_a_short_character(fresh, tmp_path):
+    """``--blend-back N`` on a 1.2 m Mixamo rig with an idle (outside the model's statures):
+    the report names both, the file has the blend-back track from the rest frame on."""
+    from . import rigs
+
+    bones = rigs.preset_bones("mixamo")
+    kid = rigs.build("Kid", rigs.mixamo(), rigs.body_joints(1.2 / 1.08 / 0.92))
+    rigs.idle(kid, bones, [], frames=(1, 120, 240))
+    source = tmp_path / "in.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source))
+    scene = {
+        "version": 1, "fps": 60, "frames": 300,
+        "people": [{"name": "kid", "armature": "Kid", "mass_kg": 30}],
+        "pushes": [{"person": "kid", "start_frame": 20, "duration_frames": 12,
+                    "preset": "medium", "direction_deg": 0, "height_m": 0.85}],
+    }  # fmt: skip
+    (tmp_path / "scene.json").write_text(json.dumps(scene))
+    out = tmp_path / "kid.blend"
+    done = _run("--scene", "scene.json", "--blend", source, "--out", out, "--blend-back", 10,
+                cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "'Kid' back to its animation from frame" in done.stdout
+    assert "'Kid' is outside the model's statures and was predicted 1.2" in done.stdout
+    assert "'Kid' weighs 30.0 kg, predicted at 35 kg" in done.stdout
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    kid = bpy.data.objects["Kid"]
+    tracks = [t.name for t in kid.animation_data.nla_tracks]
+    assert tracks == ["LDP animation", "LDP reaction", "LDP back to animation"]
+    assert 21 < kid.ldp.back_frame < 290 and bpy.context.scene.ldp.blend_back_frames == 10
+
+
 def world_joints_of(obj, bone: str, frames) -> np.ndarray:
     scene = bpy.context.scene
     out = []

@@ -4,6 +4,7 @@ the file unchanged."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import bpy
@@ -313,8 +314,12 @@ class LDP_OT_export_bone_map(bpy.types.Operator, ExportHelper):
             name, bones = adapter.bone_map(obj)
         except LDPError as exc:
             return _failed(self, exc)
+        spec = bone_maps.with_controls(name)  # a Rigify map keeps its controls
+        chosen = bone_maps.BoneMap(name, bones)
+        if spec is not None:
+            chosen = dataclasses.replace(spec, name=name, bones=bones)
         with open(self.filepath, "w", encoding="utf-8") as handle:
-            handle.write(bone_maps.BoneMap(name, bones).to_json())
+            handle.write(chosen.to_json())
         self.report({"INFO"}, f"LDP: wrote bone map '{name}' to {self.filepath}")
         return {"FINISHED"}
 

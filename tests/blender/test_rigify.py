@@ -143,8 +143,15 @@ def _paths(action) -> list[str]:
     return [c.data_path for c in _fcurves(action)]
 
 
-def test_the_bake_report_names_the_switches(fresh, rigify_blend):
+def test_the_bake_report_names_the_switches(fresh, rigify_blend, tmp_path):
     rig = _open(rigify_blend)
+    # Detect Bone Map stores the map by name; exported, it keeps the controls.
+    bpy.context.view_layer.objects.active = rig
+    assert bpy.ops.ldp.detect_bone_map() == {"FINISHED"}
+    assert rig.ldp.bone_map_name == "Rigify"
+    path = tmp_path / "rig.json"
+    assert bpy.ops.ldp.export_bone_map(filepath=str(path)) == {"FINISHED"}
+    assert fresh.bone_maps.load(path).controls == fresh.bone_maps.presets()["rigify"].controls
     _push(rig)
     prepared = fresh.bake.prepare(bpy.context.scene)
     predictor = fresh.runtime.predictor(bpy.context)

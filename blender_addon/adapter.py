@@ -20,8 +20,14 @@ The bake is non-destructive: the user's action goes, unchanged, onto an NLA trac
 ``LDP animation`` (holding outside its range), the reaction is a new action on the track
 ``LDP reaction`` above it, from the bake's first frame on, blending in over ``blend_in``
 frames (its influence is keyed) from the frame the character starts to move (a character
-that never moves keeps playing its own animation: the track is muted); ``clear_bake``
-puts everything back.
+that never moves keeps playing its own animation: the track is muted); with Blend Back a
+third track ``LDP back to animation`` hands back to the user's animation once the
+character is at rest (``add_blend_back``); ``clear_bake`` puts everything back.
+
+Rigs whose joints follow their controls through constraints (a map with ``controls``:
+Rigify) are read the same way, but keyed on the controls: ``solve_controls`` lets Blender
+evaluate the rig frame by frame to find the control values, with the map's switches (IK/FK)
+keyed for the bake. Characters outside the model's statures are scaled in ``bake``.
 """
 
 from __future__ import annotations

@@ -160,6 +160,10 @@ def test_the_bake_report_names_the_switches(fresh, rigify_blend, tmp_path):
                               "keyed on its Rigify controls with its switches set to FK from "
                               f"frame {START} (keyed: right arm IK/FK, left arm IK/FK, right "
                               "leg IK/FK, left leg IK/FK)"), summary  # fmt: skip
+    # A second bake starts from the same (IK) pose and gives the same motion.
+    first = _state(rig, ORG, FRAMES)[0]
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    np.testing.assert_allclose(_state(rig, ORG, FRAMES)[0], first, atol=1e-4)
 
 
 def test_rigify_blends_back_into_its_ik_animation(fresh, rigify_blend):

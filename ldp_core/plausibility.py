@@ -2,7 +2,7 @@
 
 Each function builds its own scenes (poses: the built-in body or training-split frames),
 predicts them and returns plain numbers, so that ``tests/core/test_plausibility.py``
-asserts the criteria and ``scripts/plausibility_report.py`` prints and records them.
+asserts the criteria and ``scripts/reports/plausibility_report.py`` prints and records them.
 Units: m, s, N, N·s, degrees.
 """
 

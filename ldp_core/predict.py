@@ -504,8 +504,3 @@ def _scene_output(out, a: int, b: int, steps: int, heading: np.ndarray):
     for name in COMPONENTS:
         forces.setdefault(name, np.zeros((n, 0, 4)))
     return q_local, qd_local, out.rod[0, a:b, : steps + 1], forces, q, qd
-
-
-#: The former name of ``ScenePredictor``, kept only while scripts/realism_report.py (in use
-#: elsewhere right now) still imports it; it goes when that script moves to scripts/reports/.
-Predictor = ScenePredictor

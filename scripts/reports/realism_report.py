@@ -4,14 +4,14 @@ For every trial of the split, an artist scene: every person's pose = frame 0 of 
 BVH, their mass, 60 fps, the recording's length; the pushed person (person 0) gets the preset
 of the trial's label (group trials without one: medium) from behind (direction 0°) at 1.3 m
 from frame 0 for the trial's push duration. Four columns are scored against the recording:
-the recording itself, the artist scene (``Predictor.predict_many``), the benchmark regime
+the recording itself, the artist scene (``ScenePredictor.predict_many``), the benchmark regime
 (the dataset protocol exactly as ``ldp evaluate --model`` predicts it:
 ``runtime.predictor.load_predictor(...).predict(trial)``) and the frozen pose. The motion
 statistics are ``ldp_core.realism``'s. Extra sections: 6 s shots of the same scenes (rest and
 the standing pose at the end), side and front pushes, continuity of a 5-person line, and
 stick figures of a weak, a medium and a strong trial.
 
-Usage: ``.venv/bin/python scripts/realism_report.py [--split validation|eval] [--model DIR]
+Usage: ``.venv/bin/python scripts/reports/realism_report.py [--split validation|eval] [--model DIR]
 [--data DIR] [--out docs/REALISM.md] [--json docs/realism.json] [--only single|group]
 [--no-figures] [--no-extras]``. Progress goes to stderr. Validation = the training trials
 held out by ``carve_validation``; ``--split eval`` is for the closing table only.
@@ -25,7 +25,6 @@ import dataclasses
 import datetime
 import json
 import math
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -34,16 +33,16 @@ import numpy as np
 
 from ldp_core import realism
 from ldp_core import scene as scene_module
-from ldp_core.data import load_trials
+from ldp_core.data import add_data_argument, load_trials
 from ldp_core.evaluate import FrozenPredictor, prediction_positions
 from ldp_core.metrics import MetricAccumulator
-from ldp_core.predict import Predictor, default_model_dir, preset_force
-from ldp_core.provenance import git_state
+from ldp_core.predict import ScenePredictor, default_model_dir, preset_force
+from ldp_core.provenance import git_state, script_command
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.scene import load_scene
 from ldp_core.training.splits import carve_validation
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 COLUMNS = ("recording", "artist", "benchmark", "frozen")
 COLUMN_TITLES = {
     "recording": "recording",
@@ -132,7 +131,7 @@ def load_protocol_scene(spec: dict, close: bool = False):
     return load_scene(spec, limits=limits)
 
 
-def predict_scenes(predictor: Predictor, scenes: list[dict], close=None) -> list[np.ndarray]:
+def predict_scenes(predictor: ScenePredictor, scenes: list[dict], close=None) -> list[np.ndarray]:
     """Joint positions (N, T, 22, 3) m of every scene, predicted in one batch; ``close``:
     per scene, a recorded formation closer than the artist limit (``close_formation``)."""
     close = close or [False] * len(scenes)
@@ -147,7 +146,7 @@ def predict_scenes(predictor: Predictor, scenes: list[dict], close=None) -> list
 # ---------------------------------------------------------------- the main table
 
 
-def predict_columns(predictor: Predictor, benchmark, trials: list) -> dict:
+def predict_columns(predictor: ScenePredictor, benchmark, trials: list) -> dict:
     """{column: [positions (N, T, 22, 3) per trial]} for the four columns."""
     frozen = FrozenPredictor()
     columns = {"recording": [np.asarray(t.positions) for t in trials]}
@@ -224,7 +223,7 @@ def score_column(trials: list, positions: list, scenario: str) -> dict:
     return {"summary": summary, "trials": per_trial}
 
 
-def measure(predictor: Predictor, benchmark, trials: dict[str, list]) -> dict:
+def measure(predictor: ScenePredictor, benchmark, trials: dict[str, list]) -> dict:
     """The protocol's table: {scenario: {column: score_column(...)}}."""
     out = {}
     for scenario, members in trials.items():
@@ -238,7 +237,7 @@ def measure(predictor: Predictor, benchmark, trials: dict[str, list]) -> dict:
 # ---------------------------------------------------------------- extra sections
 
 
-def long_shots(predictor: Predictor, trials: dict[str, list]) -> dict:
+def long_shots(predictor: ScenePredictor, trials: dict[str, list]) -> dict:
     """6 s shots of the same artist scenes: rest within 4 s of the push, standing at the end."""
     members = [t for scenario in trials.values() for t in scenario]
     scenes = [trial_scene(t, LONG_FRAMES) for t in members]
@@ -292,7 +291,7 @@ def built_in_scene(direction_deg: float) -> dict:
     }  # fmt: skip
 
 
-def side_pushes(predictor: Predictor, trials: list) -> dict:
+def side_pushes(predictor: ScenePredictor, trials: list) -> dict:
     """The single trials' scenes and the built-in body (``built_in_scene``) as 6 s shots
     pushed from behind (0°), towards the left (90°), from the front (180°) and towards the
     right (−90°): travel direction, step directions, crossed legs, floor, hops."""
@@ -338,7 +337,7 @@ def side_pushes(predictor: Predictor, trials: list) -> dict:
     return out
 
 
-def continuity(predictor: Predictor, scene_path: Path = CONTINUITY_SCENE) -> dict:
+def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -> dict:
     """Max joint change (m) over everybody of a 5-person line when one person moves by 1 mm
     (each person, along x and y; the moved person's rigid 1 mm shift taken out) and when
     the push is 1 % stronger or weaker."""
@@ -397,7 +396,7 @@ def continuity(predictor: Predictor, scene_path: Path = CONTINUITY_SCENE) -> dic
             "max_change_m": changes[worst], "worst": worst, "line": line}  # fmt: skip
 
 
-def bystanders(predictor: Predictor) -> dict:
+def bystanders(predictor: ScenePredictor) -> dict:
     """A 75 kg built-in body pushed strong from behind, with three unpushed built-in bodies
     beside (0.6 m left, 0.9 m right) and behind it (0.7 m): the largest distance any of their
     joints moves from frame 0 over a 6 s shot (m)."""
@@ -422,7 +421,7 @@ def bystanders(predictor: Predictor) -> dict:
 VARIATION_SEEDS = (1, 2, 3)
 
 
-def variations(predictor: Predictor, trials: list, seed0: list) -> dict:
+def variations(predictor: ScenePredictor, trials: list, seed0: list) -> dict:
     """The single trials' artist scenes with seeds ``VARIATION_SEEDS`` (sampled variations
     of the body, docs/SCENES.md ``seed``) against seed 0 (``seed0``: their positions):
     MPJPE against the recording, how far a joint moves from seed 0, hops, floor, rest and
@@ -587,16 +586,11 @@ def table_rows(table: dict) -> list[dict]:
         rec, art = single["recording"][key], single["artist"][key]
         return bool(low * rec <= art <= high * rec)
 
-    if single:
-        s = single
-        add("single MPJPE / hipADE (m)",
-            {c: f"{s[c]['mpjpe']:.3f} / {s[c]['hip_ade']:.3f}" for c in COLUMNS},
-            "≤ 0.18 MPJPE", s["artist"]["mpjpe"] <= 0.18)  # fmt: skip
-    if group:
-        g = group
-        add("group MPJPE / hipADE (m)",
-            {c: f"{g[c]['mpjpe']:.3f} / {g[c]['hip_ade']:.3f}" for c in COLUMNS},
-            "≤ 0.14 MPJPE", g["artist"]["mpjpe"] <= 0.14)  # fmt: skip
+    for name, summ, limit in (("single", single, 0.18), ("group", group, 0.14)):
+        if summ:
+            add(f"{name} MPJPE / hipADE (m)",
+                {c: f"{summ[c]['mpjpe']:.3f} / {summ[c]['hip_ade']:.3f}" for c in COLUMNS},
+                f"≤ {limit} MPJPE", summ["artist"]["mpjpe"] <= limit)  # fmt: skip
     if single:
         s = single
         add("single hip travel at the recording's end, mean (m)",
@@ -946,11 +940,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="validation = the held-out training trials; eval only for the closing table",
     )
     parser.add_argument("--model", default=None, help="model folder; none = the shipped models/")
-    parser.add_argument(
-        "--data",
-        default=None,
-        help="FZJ Push folder; none = LDP_DATA or ../shared/data/fzj_push",
-    )  # noqa: E501
+    add_data_argument(parser)
     parser.add_argument("--out", default="docs/REALISM.md", help="the Markdown report")
     parser.add_argument("--json", default="docs/realism.json", help="every number, as JSON")
     parser.add_argument(
@@ -989,7 +979,7 @@ def run(args: argparse.Namespace) -> dict:
     if args.split == "eval":
         log("eval split: the closing table only — do not tune on these numbers")
     model_dir = Path(args.model) if args.model else default_model_dir()
-    predictor = Predictor(model_dir)
+    predictor = ScenePredictor(model_dir)
     benchmark = load_predictor(model_dir)
     trials = split_trials(args.data, args.split, args.only)
     table = measure(predictor, benchmark, trials)
@@ -1032,8 +1022,7 @@ def run(args: argparse.Namespace) -> dict:
     except ValueError:
         shown_dir = str(model_path)
     record = {
-        "command": ".venv/bin/python scripts/realism_report.py"
-        + "".join(" " + shlex.quote(a) for a in (args.argv or [])),
+        "command": script_command(__file__, args.argv or []),
         "model_dir": shown_dir,
         "model_id": predictor.model_id,
         "split": args.split,

@@ -139,3 +139,27 @@ def test_frozen_baseline_reproduces_spec_section_7(
     labelled = [t for t in trials if t.push_label is not None]
     assert sum(r["trials"] for r in results["by_label"].values()) == len(labelled)
 
+
+def test_each_predictor_class_has_its_own_name():
+    """Issue 16: the trial protocol, the trial model and the scene predictor were all
+    called ``Predictor``; each has one name now, and no class is called just that."""
+    import ldp_core.evaluate as evaluate_module
+    import ldp_core.predict as predict_module
+    import ldp_core.runtime.predictor as runtime_predictor
+
+    classes = {
+        module.__name__: sorted(
+            name
+            for name, value in vars(module).items()
+            if isinstance(value, type) and value.__module__ == module.__name__
+            and name.endswith("Predictor")
+        )
+        for module in (evaluate_module, predict_module, runtime_predictor)
+    }  # fmt: skip
+    assert classes == {
+        "ldp_core.evaluate": ["FrozenPredictor", "ReplayPredictor", "TrialPredictor"],
+        "ldp_core.predict": ["ScenePredictor"],
+        "ldp_core.runtime.predictor": ["LDPTrialPredictor"],
+    }
+    assert isinstance(runtime_predictor.LDPTrialPredictor.__new__(
+        runtime_predictor.LDPTrialPredictor), TrialPredictor)  # fmt: skip

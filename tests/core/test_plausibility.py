@@ -25,7 +25,7 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 PRESETS = pl.preset_impulses(ScenePredictor())
-#: Data's median push-row impulse is ~14 N·s (scripts/plausibility_report.py): the sweep
+#: Data's median push-row impulse is ~14 N·s (scripts/reports/plausibility_report.py): the sweep
 #: covers a light nudge (3 N·s) to beyond 5× that (71 N·s), ×1.5 per step.
 SWEEP = [3.0 * 1.5**k for k in range(9)]
 

@@ -1,4 +1,4 @@
-"""scripts/realism_report.py: the protocol's table on two validation trials (``data``), and
+"""scripts/reports/realism_report.py: the protocol's table on two validation trials (``data``), and
 the continuity section's bookkeeping on a stand-in predictor."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from ldp_core.kinematics import motion_positions
 
 from ._synthetic import load_script
 
-report = load_script("realism_report")
+report = load_script("reports/realism_report")
 
 
 @pytest.fixture(scope="module")
@@ -36,10 +36,10 @@ def two_trials(data_dir):
 
 @pytest.fixture(scope="module")
 def measured(two_trials):
-    from ldp_core.predict import Predictor, default_model_dir
+    from ldp_core.predict import ScenePredictor, default_model_dir
     from ldp_core.runtime.predictor import load_predictor
 
-    predictor = Predictor()
+    predictor = ScenePredictor()
     benchmark = load_predictor(default_model_dir())
     return predictor, benchmark, report.measure(predictor, benchmark, two_trials)
 
@@ -83,7 +83,7 @@ def test_the_table_and_the_document(two_trials, measured, tmp_path):
         "commit": "0000000",
         "date": "today",
         "runtime_s": 1.0,
-        "command": ".venv/bin/python scripts/realism_report.py",
+        "command": ".venv/bin/python scripts/reports/realism_report.py",
         **report.table_record(table, two_trials),
         "extras": {},
         "figures": [],

@@ -634,18 +634,15 @@ def table_rows(table: dict) -> list[dict]:
         which = " + ".join(n for n, x in (("single", single), ("group", group)) if x)
         add(f"foot skating FSE (cm), {which}",
             {c: " + ".join(f"{x[c]['fse']:.3f}" for x in both) for c in COLUMNS})  # fmt: skip
-        add(f"steps in place (hops), {which}",
-            {c: " + ".join(str(x[c]["hops"]) for x in both) for c in COLUMNS},
-            "0", sum(x["artist"]["hops"] for x in both) == 0)  # fmt: skip
-        add(f"people with both feet > 4 cm up at once, {which}",
-            {c: " + ".join(str(x[c]["airborne_people"]) for x in both) for c in COLUMNS},
-            "0", sum(x["artist"]["airborne_people"] for x in both) == 0)  # fmt: skip
-        add(f"people with crossed legs, {which}",
-            {c: " + ".join(str(x[c]["crossed_people"]) for x in both) for c in COLUMNS},
-            "0", sum(x["artist"]["crossed_people"] for x in both) == 0)  # fmt: skip
-        add(f"people with a foot > 1 cm under the floor, {which}",
-            {c: " + ".join(str(x[c]["under_floor_people"]) for x in both) for c in COLUMNS},
-            "0", sum(x["artist"]["under_floor_people"] for x in both) == 0)  # fmt: skip
+        for label, key in (
+            ("steps in place (hops)", "hops"),
+            ("people with both feet > 4 cm up at once", "airborne_people"),
+            ("people with crossed legs", "crossed_people"),
+            ("people with a foot > 1 cm under the floor", "under_floor_people"),
+        ):  # counts that must be 0
+            add(f"{label}, {which}",
+                {c: " + ".join(str(x[c][key]) for x in both) for c in COLUMNS},
+                "0", sum(x["artist"][key] for x in both) == 0)  # fmt: skip
     if group:
         g, n = group, group["recording"]["trials"]
         add("group: front person moves > 5 cm",

@@ -14,7 +14,7 @@ person's sums do not depend on K (on how crowded someone elsewhere is).
 Search: a uniform cell grid with cells one radius wide; each person is compared with the
 people of the 3×3 cells around their own, found by binary search in the people sorted by
 cell. Cost O(M log M) for the sort plus O(candidates); at 1000 people in a crowd the
-grid is ~0.5 ms per step where the dense pass is tens of ms (``scripts/bench.py
+grid is ~0.5 ms per step where the dense pass is tens of ms (``scripts/bench/bench.py
 --neighbours`` measures it against a dense pass and, when scipy is installed, its k-d
 tree). Small groups (``DENSE_BELOW`` people) take the direct pass, which is cheaper there
 and selects the same pairs.

@@ -61,7 +61,7 @@ class RolloutInput(NamedTuple):
     ``J(q_t)ᵀ F`` is re-evaluated every step and added to the other forces; heading
     (B, N) ψ (rad) of each person's own frame (``frames``): q, qd are then local to it.
     group: (B, N) int, people of different groups never interact (several scenes in one
-    batch row, ``Predictor.predict_many``); None = one group per batch row.
+    batch row, ``ScenePredictor.predict_many``); None = one group per batch row.
     """
 
     q0: Any

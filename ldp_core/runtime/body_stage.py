@@ -1,6 +1,6 @@
 """The body stage: full-body motions from pendulum trajectories (numpy + onnxruntime).
 
-One stage for trials (``ldp evaluate``), scenes (``Predictor``) and the Ray engine, run
+One stage for trials (``ldp evaluate``), scenes (``ScenePredictor``) and the Ray engine, run
 after the IPM rollout: **restoration** (the two CVAEs, ``Restorer``) → **feet** →
 **settling** → **resampling** to the scene's frame rate. ``BodyStage(restorer,
 config).run(people, progress)`` takes one ``BodyInput`` per person and returns one ``Motion``

@@ -67,7 +67,7 @@ def pretrain_interaction(nets: IPMNets, data_dir, fit, val, physics: PhysicsConf
     """Regress the derived interaction force (Huber loss, force units /100).
 
     Off by default (``iterations = 0``): on the validation trials it made group rollouts
-    worse (``scripts/ablate_ipm.py``, docs/ablation_ipm.json); the derived force is a
+    worse (``scripts/studies/ablate_ipm.py``, docs/ablation_ipm.json); the derived force is a
     residual of unknown recipe that the MLP barely fits.
     """
     if iterations <= 0:

@@ -39,7 +39,7 @@ class IPMTrainConfig:
     grad_clip: float = 1.0
     validate_every: int = 25
     # Left–right mirrored copies of the fit trials: off, worse on validation
-    # (scripts/ablate_ipm.py, docs/ablation_ipm.json).
+    # (scripts/studies/ablate_ipm.py, docs/ablation_ipm.json).
     mirror: bool = False
     #: Checkpoint score = validation hipADE + select_fde_weight · hipFDE (m); 0 = hipADE
     #: alone (the shipped runs).

@@ -53,7 +53,7 @@ class RestorationConfig:
     spec's (1e-4 under-trains in this budget), decoders fine-tuned with the samplers,
     32-step sampler rollouts, and sequences driven by both the recorded IPM and the
     trained physics' own rollouts at half the epochs (``ipm_source="both"``, over three
-    seeds each, ``scripts/restoration_study.py``). KL weight 0.005 as in the spec;
+    seeds each, ``scripts/studies/restoration_study.py``). KL weight 0.005 as in the spec;
     ``squared_loss=False`` (per joint Euclidean errors) was tried and was not better."""
 
     latent: int = 64

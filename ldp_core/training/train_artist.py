@@ -40,13 +40,13 @@ from .ipm_model import PRESET_LABELS, ArtistNets, TorchArtistForces
 #: Physics of artist scenes (``ldp predict`` uses exactly these): the learned balance-frame
 #: self-force on everybody; between people only the body contact, smooth in positions and
 #: speeds (the sign-table torques switch at |lean| = 0.1 rad and the repulsion at an
-#: approach of 0.1 m/s: hard gates whose flip changes the outcome); the balance features
-#: relative to the standing pose (a push from the front meets the same lean as from behind).
+#: approach of 0.1 m/s: hard gates whose flip changes the outcome). ``balance_relative``
+#: (features relative to the standing pose) is off: tried with the no-cliff term, its feet
+#: were still moving at the end of the sweeps and the front person moved less (TRAINING.md).
 ARTIST_PHYSICS = PhysicsConfig(
     learned_self_force=True,
     learned_interaction=False,
     balance_frame=True,
-    balance_relative=True,
     use_repulsion=False,
     use_torques=False,
     contact=True,
@@ -77,13 +77,22 @@ class ArtistTrainConfig:
     rest_ramp: int = 90  # steps from the recording's end to full rest weight
     grad_clip: float = 1.0
     validate_every: int = 20
+    #: weight of the no-cliff term (``sweep_loss``): a push ×1.5 stronger must not carry a
+    #: person more than ``sweep_growth`` × as far (+ 3 cm) nor less far; 0 = off, as in the
+    #: shipped recipe (tried at 1: no cliff from any side, but other regressions;
+    #: docs/TRAINING.md)
+    sweep_weight: float = 0.0
+    sweep_growth: float = 1.8
+    sweep_impulses: tuple[float, ...] = tuple(3.0 * 1.5**k for k in range(9))  # N·s
+    sweep_people: int = 2  # fit trials whose first poses are swept
+    sweep_steps: int = 240  # 4 s: travel measured at the end
     seed: int = 0
     physics: PhysicsConfig = field(default_factory=lambda: ARTIST_PHYSICS)
 
     @classmethod
     def smoke(cls) -> ArtistTrainConfig:
         return cls(hidden=8, iterations=2, group_iterations=2, extra_steps=10,
-                   horizons=(10_000,), validate_every=1)  # fmt: skip
+                   horizons=(10_000,), validate_every=1, sweep_steps=30)  # fmt: skip
 
 
 class ArtistBatch:
@@ -186,6 +195,61 @@ def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistT
     return data + cfg.rest_weight * rest_term, hip_err
 
 
+SWEEP_FRAMES = 12  # 0.2 s pushes of the sweep (the plausibility sweep's duration)
+
+
+class SweepBatch:
+    """The first poses of a few fit trials' pushed people, each pushed from behind at 1.3 m
+    with every impulse of ``impulses`` (N·s over 0.2 s): rows (P·K, 1) of one batch."""
+
+    def __init__(self, trials, impulses, steps: int):
+        tb = batch_trials(trials)
+        k = len(impulses)
+
+        def conv(a):
+            return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+        def rows(a):  # person 0 of each trial, repeated for every impulse
+            return conv(a)[:, :1].repeat_interleave(k, dim=0)
+
+        self.q0, self.rod0 = rows(tb.inputs.q0), rows(tb.inputs.rod0)
+        self.mass, self.height = rows(tb.inputs.mass), rows(tb.cart_height)
+        self.force = conv(np.tile(np.asarray(impulses) / (SWEEP_FRAMES / 60.0), len(trials)))
+        self.levels, self.steps = k, steps
+
+
+def sweep_loss(nets: ArtistNets, sweep: SweepBatch, cfg: ArtistTrainConfig):
+    """No cliff in the response (``ArtistTrainConfig.sweep_weight``): hip travel d_k at the
+    end of the sweep's rollouts; penalised ``relu(d_(k+1) − g·d_k − 0.03) + relu(d_k −
+    d_(k+1))`` (m) for consecutive impulses, g = ``sweep_growth``. Returns (loss, worst
+    growth (d_(k+1) − 0.03) / d_k)."""
+    steps = sweep.steps
+    active = torch.zeros((sweep.q0.shape[0], 1, steps))
+    active[..., :SWEEP_FRAMES] = 1.0
+    zero = 0 * active
+    push_force = torch.stack([sweep.force[:, None, None] * active, zero, zero], dim=-1)
+    distance = (PUSH_HEIGHT - sweep.height)[..., None].clamp(min=0.05) + zero
+    zeros = torch.zeros((*active.shape, 4))
+    inp = RolloutInput(q0=sweep.q0, qd0=0 * sweep.q0, rod0=sweep.rod0, mass=sweep.mass,
+                       push=zeros, replace=zeros[..., 0], present=torch.ones_like(sweep.mass),
+                       push_force=push_force, push_distance=distance)  # fmt: skip
+    out = rollout(inp, steps, TorchArtistForces(nets), cfg.physics)
+    h = sweep.height[..., None]
+    hip = pendulum_to_hip(out.q[:, 0], out.rod[:, 0], h[:, 0])  # (R, T, 3)
+    travel = torch.linalg.norm(hip[:, -1, :2] - hip[:, 0, :2], dim=-1)
+    return cliff_penalty(travel.reshape(-1, sweep.levels), cfg.sweep_growth)
+
+
+def cliff_penalty(travel, growth: float):
+    """(penalty, worst growth) of travels ``(P, K)`` m at impulses ×1.5 apart: per person
+    ``Σ_k relu(d_(k+1) − growth·d_k − 0.03) + relu(d_k − d_(k+1))``, averaged; the worst
+    growth is max (d_(k+1) − 0.03) / d_k."""
+    a, b = travel[:, :-1], travel[:, 1:]
+    loss = torch.relu(b - growth * a - 0.03) + torch.relu(a - b)
+    worst = ((b - 0.03) / a.clamp(min=1e-3)).max()
+    return loss.sum(dim=1).mean(), float(worst.detach())
+
+
 @torch.no_grad()
 def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConfig) -> dict:
     """hipADE (m) over the recordings, hip travel error at their ends (m), and the mean hip
@@ -249,6 +313,10 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
     size = max(1, -(-len(group_fit) // 2))
     groups = [ArtistBatch(group_fit[i : i + size], cfg.extra_steps)
               for i in range(0, len(group_fit), size)]  # fmt: skip
+    sweep = None
+    if cfg.sweep_weight > 0:
+        sweep = SweepBatch(list(fit)[: cfg.sweep_people], cfg.sweep_impulses, cfg.sweep_steps)
+    growth = None
     val_batches = {"single": ArtistBatch(val, max(cfg.extra_steps, 60))}
     if group_val:
         val_batches["group"] = ArtistBatch(list(group_val), max(cfg.extra_steps, 60))
@@ -278,6 +346,9 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
             batch = batches[(it - cfg.iterations - 1) % len(batches)]
             horizon = cfg.horizons[-1]
         loss, hip = artist_loss(nets, batch, horizon, cfg)
+        if sweep is not None:
+            extra, growth = sweep_loss(nets, sweep, cfg)
+            loss = loss + cfg.sweep_weight * extra
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(list(nets.parameters()), cfg.grad_clip)
@@ -294,6 +365,7 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
                 f"[artist] it {it}/{total} loss {history['loss'][-1]:.4f} "
                 f"train hip {float(hip.detach()):.4f} val {_fmt(v)} presets N: {presets} "
                 f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
+                + ("" if growth is None else f"; sweep growth {growth:.2f}")
             )
     nets.load_state_dict(best[2])
     history.update(best_iteration=best[1], best=best[3], seconds=time.time() - start,

@@ -108,3 +108,38 @@ def test_model_set_with_artist_stage_is_checked(tmp_path, data_dir):
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(ModelError, match="changed after it was written"):
         read_model_set(tmp_path / "m")
+
+
+def test_the_no_cliff_penalty_counts_jumps_and_drops_only():
+    """``cliff_penalty``: travels that grow by at most 1.8× (+3 cm) per ×1.5 push cost
+    nothing; a jump costs its excess, a drop its size."""
+    from ldp_core.training.train_artist import cliff_penalty
+
+    smooth = torch.tensor([[0.02, 0.04, 0.07, 0.12, 0.2]])
+    loss, worst = cliff_penalty(smooth, 1.8)
+    assert float(loss) == 0.0 and worst <= 1.8
+    cliff = torch.tensor([[0.1, 0.15, 0.6]])
+    loss, worst = cliff_penalty(cliff, 1.8)
+    assert float(loss) == pytest.approx(0.6 - 1.8 * 0.15 - 0.03)
+    assert worst == pytest.approx((0.6 - 0.03) / 0.15)
+    drop = torch.tensor([[0.3, 0.25]])
+    assert float(cliff_penalty(drop, 1.8)[0]) == pytest.approx(0.05)
+
+
+def test_the_sweep_term_reaches_the_network(data_dir):
+    """``sweep_loss`` on the first poses of two fit trials: finite, differentiable in the
+    network's weights."""
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import ArtistTrainConfig, SweepBatch, sweep_loss
+
+    trials = load_trials(data_dir, "single", "train")[:2]
+    cfg = replace(ArtistTrainConfig(), sweep_steps=40)
+    nets = random_artist(hidden=8)
+    sweep = SweepBatch(trials, cfg.sweep_impulses, cfg.sweep_steps)
+    loss, worst = sweep_loss(nets, sweep, cfg)
+    loss.backward()
+    grads = [p.grad for p in nets.self_force.parameters() if p.grad is not None]
+    assert np.isfinite(float(loss)) and np.isfinite(worst) and grads
+    assert all(torch.isfinite(g).all() for g in grads)

@@ -876,13 +876,14 @@ def render(record: dict) -> str:
             "## (f) Sampled variations (the scene's `seed`)",
             "",
             "The single trials' artist scenes with another seed (docs/SCENES.md, `seed`: a "
-            "smooth sampled offset of the restoration's latent codes; seed 0 = the table "
-            f"above, MPJPE {v['seed0_mpjpe']:.3f} m). The pendulum is the same; the body "
+            "smooth sampled offset of the restoration's latent codes; seed 0 = the artist "
+            f"column above, whose MPJPE averaged per trial is {v['seed0_mpjpe']:.3f} m; the "
+            "MPJPE below is averaged the same way). The pendulum is the same; the body "
             "varies. Hops, floor and crossing over the recordings' length; the standing pose "
             "at the end of a 6 s shot.",
             "",
-            "| seed | MPJPE m | joint from seed 0, largest / median per trial m | hops | "
-            "foot under floor | crossed legs | natural end |",
+            "| seed | MPJPE m, per-trial mean | joint from seed 0, largest / median per trial m "
+            "| hops | foot under floor | crossed legs | natural end |",
             "|---|---|---|---|---|---|---|",
         ]
         for r in v["rows"]:

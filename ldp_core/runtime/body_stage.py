@@ -250,37 +250,41 @@ class BodyStage:
         """The restoration of a group. In artist scenes each person's restoration starts at
         the step before their pendulum first moves (frames before: the first pose): a shot
         that starts earlier, with people standing still first, gives the same bodies, and
-        a bystander whose pendulum never moves costs nothing."""
+        a person whose pendulum never moves is not restored at all (the first pose)."""
         frames = q.shape[1]
-        first = [p.first for p in group]
         start = np.array([0 if p.protocol else first_move(q[j], rod[j])
                           for j, p in enumerate(group)])  # fmt: skip
-        span = frames - int(start.min())  # frames the batch restores
-        idx = np.minimum(start[:, None] + np.arange(span)[None], frames - 1)
-        rows = np.arange(len(group))[:, None]
+        movers = np.flatnonzero(start < frames - 1)
+        out = [_still(p.first, frames) for p in group]
+        if len(movers) == 0:
+            tick(len(group) * frames)
+            return out
+        span = frames - int(start[movers].min())  # frames the batch restores
+        idx = np.minimum(start[movers, None] + np.arange(span)[None], frames - 1)
+        rows = movers[:, None]
         offsets = None
-        if any(p.variation is not None for p in group):
+        if any(group[j].variation is not None for j in movers):
             sizes = self.restorer.latent_sizes
-            offsets = [np.zeros((len(group), max(span - 1, 0), z)) for z in sizes]
-            for j, p in enumerate(group):
-                if p.variation is not None:
-                    seed, key = p.variation
+            offsets = [np.zeros((len(movers), max(span - 1, 0), z)) for z in sizes]
+            for k, j in enumerate(movers):
+                if group[j].variation is not None:
+                    seed, key = group[j].variation
                     low, up = latent_variation(seed, [key], span - 1, sizes, VARIATION_SCALE)
-                    offsets[0][j], offsets[1][j] = low[0], up[0]
-        motions = self.restorer.restore(first, q[rows, idx], rod[rows, idx], height,
+                    offsets[0][k], offsets[1][k] = low[0], up[0]
+        motions = self.restorer.restore([group[j].first for j in movers], q[rows, idx],
+                                        rod[rows, idx], height[movers],
                                         on_frame=lambda t: tick(len(group)),
                                         latent_offsets=offsets)  # fmt: skip
         tick(len(group) * (frames - span + 1))  # frame 0 and the frames nobody restores
-        out = []
-        for j, motion in enumerate(motions):
+        for j, motion in zip(movers, motions, strict=True):
             s = int(start[j])
             if s == 0 and span == frames:
-                out.append(motion)
+                out[j] = motion
                 continue
             # Frame t of the shot is restored frame t − s (frames before: the first pose).
             pick = np.clip(np.arange(frames) - s, 0, span - 1)
-            out.append(Motion(motion.offsets, motion.root_positions[pick],
-                              motion.rotations[pick], frame_time=motion.frame_time))  # fmt: skip
+            out[j] = Motion(motion.offsets, motion.root_positions[pick],
+                            motion.rotations[pick], frame_time=motion.frame_time)  # fmt: skip
         return out
 
     def _person(self, person: BodyInput, restored: Motion, q, rod, settle, blend) -> Motion:
@@ -535,6 +539,13 @@ def _heel_rise(ankle: np.ndarray, toe: np.ndarray, hip: np.ndarray, reach: float
     result = ankle.copy()
     result[far] = place(hi)
     return result
+
+
+def _still(first: Motion, frames: int) -> Motion:
+    """The first frame of ``first`` held for ``frames`` frames."""
+    return Motion(first.offsets, np.repeat(first.root_positions[:1], frames, axis=0),
+                  np.repeat(first.rotations[:1], frames, axis=0),
+                  frame_time=first.frame_time)  # fmt: skip
 
 
 def _hold(x: np.ndarray, frames: int) -> np.ndarray:

@@ -141,5 +141,5 @@ def test_the_sweep_term_reaches_the_network(data_dir):
     loss, worst = sweep_loss(nets, sweep, cfg)
     loss.backward()
     grads = [p.grad for p in nets.self_force.parameters() if p.grad is not None]
-    assert np.isfinite(float(loss)) and np.isfinite(worst) and grads
+    assert np.isfinite(float(loss.detach())) and np.isfinite(worst) and grads
     assert all(torch.isfinite(g).all() for g in grads)

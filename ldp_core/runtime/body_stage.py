@@ -263,26 +263,22 @@ class BodyStage:
         idx = np.minimum(start[movers, None] + np.arange(span)[None], frames - 1)
         rows = movers[:, None]
         offsets = None
-        if any(group[j].variation is not None for j in movers):
+        varied = [k for k, j in enumerate(movers) if group[j].variation is not None]
+        if varied:
             sizes = self.restorer.latent_sizes
             offsets = [np.zeros((len(movers), max(span - 1, 0), z)) for z in sizes]
-            for k, j in enumerate(movers):
-                if group[j].variation is not None:
-                    seed, key = group[j].variation
-                    low, up = latent_variation(seed, [key], span - 1, sizes, VARIATION_SCALE)
-                    offsets[0][k], offsets[1][k] = low[0], up[0]
+            drawn = latent_variation([group[movers[k]].variation for k in varied], span - 1,
+                                     sizes, VARIATION_SCALE)  # fmt: skip
+            for part, values in zip(offsets, drawn, strict=True):
+                part[varied] = values
         motions = self.restorer.restore([group[j].first for j in movers], q[rows, idx],
                                         rod[rows, idx], height[movers],
                                         on_frame=lambda t: tick(len(group)),
                                         latent_offsets=offsets)  # fmt: skip
         tick(len(group) * (frames - span + 1))  # frame 0 and the frames nobody restores
         for j, motion in zip(movers, motions, strict=True):
-            s = int(start[j])
-            if s == 0 and span == frames:
-                out[j] = motion
-                continue
             # Frame t of the shot is restored frame t − s (frames before: the first pose).
-            pick = np.clip(np.arange(frames) - s, 0, span - 1)
+            pick = np.clip(np.arange(frames) - int(start[j]), 0, span - 1)
             out[j] = Motion(motion.offsets, motion.root_positions[pick],
                             motion.rotations[pick], frame_time=motion.frame_time)  # fmt: skip
         return out

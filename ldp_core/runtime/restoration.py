@@ -106,18 +106,13 @@ class Restorer:
             sizes.append(int(spec[0]["shape"][1]))
         return sizes[0], sizes[1]
 
-    def _networks(self, offsets, step: list[int]) -> rf.Networks:
-        """The networks with ``offsets = (lower (N, T, Zl), upper (N, T, Zu))`` added to the
-        samplers' codes at step ``step[0]`` (None: the networks as they are)."""
-        if offsets is None:
-            return self.networks
-        low_off, up_off = offsets
+    def _shifted(self, low_off: np.ndarray, up_off: np.ndarray) -> rf.Networks:
+        """The networks with ``low_off`` (N, Zl) and ``up_off`` (N, Zu) added to the
+        samplers' latent codes (one step of a sampled variation)."""
         base = self.networks
         return base._replace(
-            lower_latent=lambda low, ipm: base.lower_latent(low, ipm) + low_off[:, step[0]],
-            upper_latent=lambda up, low_next, ipm: (
-                base.upper_latent(up, low_next, ipm) + up_off[:, step[0]]
-            ),
+            lower_latent=lambda low, ipm: base.lower_latent(low, ipm) + low_off,
+            upper_latent=lambda up, low_next, ipm: base.upper_latent(up, low_next, ipm) + up_off,
         )
 
     def restore(
@@ -173,10 +168,10 @@ class Restorer:
         rot_seq = np.empty((n, frames, *rotations.shape[1:]))  # (N, T, 22, 3, 3)
         root_seq = np.empty((n, frames, 3))
         rot_seq[:, 0], root_seq[:, 0] = rotations, roots
-        step = [0]
-        networks = self._networks(latent_offsets, step)
         for t in range(frames - 1):
-            step[0] = t
+            networks = self.networks
+            if latent_offsets is not None:
+                networks = self._shifted(latent_offsets[0][:, t], latent_offsets[1][:, t])
             new = rf.restoration_step(
                 state, q[:, t], rod[:, t], q[:, t + 1], rod[:, t + 1], networks
             )
@@ -197,23 +192,22 @@ VARIATION_TIME_S = 0.5
 
 
 def latent_variation(
-    seed: int,
-    keys: Sequence[str],
+    variations: Sequence[tuple[int, str]],
     steps: int,
     sizes: tuple[int, int],
     scale: float,
     fps: int = 60,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Latent offsets of N people's sampled variation: ``(lower (N, steps, Zl), upper (N,
+    """Latent offsets of N people's sampled variations: ``(lower (N, steps, Zl), upper (N,
     steps, Zu))``. Per code dimension a stationary, smooth Gaussian process: white noise
     through two first-order low-pass stages of time constant ``VARIATION_TIME_S`` (started
     ``12·VARIATION_TIME_S`` early, so frame 0 is already stationary), standard deviation
-    ``scale`` in the prior's N(0, I) units. Person k's draws come from ``seed`` and
-    ``keys[k]`` (their name) alone: the same seed gives the same variation whatever else is
-    in the scene or how people are batched."""
+    ``scale`` in the prior's N(0, I) units. Person k's draws come from ``variations[k] =
+    (seed, key)`` (the scene's seed and their name) alone: the same seed gives the same
+    variation whatever else is in the scene or how people are batched."""
     width, burn = sum(sizes), int(round(12 * VARIATION_TIME_S * fps))
-    noise = np.empty((len(keys), burn + max(steps, 1), width))
-    for k, key in enumerate(keys):
+    noise = np.empty((len(variations), burn + max(steps, 1), width))
+    for k, (seed, key) in enumerate(variations):
         tag = zlib.crc32(key.encode("utf-8", "surrogatepass"))
         noise[k] = np.random.default_rng([int(seed), tag]).standard_normal(noise.shape[1:])
     keep = float(np.exp(-1.0 / (VARIATION_TIME_S * fps)))

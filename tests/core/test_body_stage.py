@@ -161,13 +161,13 @@ def test_a_variation_is_drawn_from_the_seed_and_the_name_alone():
     drawn with it; another name or seed others; stationary with the asked scale."""
     from ldp_core.runtime.restoration import latent_variation
 
-    low, up = latent_variation(7, ["a", "b"], 600, (8, 16), 0.5)
-    solo_low, solo_up = latent_variation(7, ["a"], 600, (8, 16), 0.5)
+    low, up = latent_variation([(7, "a"), (7, "b")], 600, (8, 16), 0.5)
+    solo_low, solo_up = latent_variation([(7, "a")], 600, (8, 16), 0.5)
     assert low.shape == (2, 600, 8) and up.shape == (2, 600, 16)
     np.testing.assert_array_equal(low[0], solo_low[0])
     np.testing.assert_array_equal(up[0], solo_up[0])
     assert not np.allclose(low[0], low[1])
-    assert not np.allclose(latent_variation(8, ["a"], 600, (8, 16), 0.5)[0], solo_low)
+    assert not np.allclose(latent_variation([(8, "a")], 600, (8, 16), 0.5)[0], solo_low)
     assert 0.35 < np.concatenate([low, up], -1).std() < 0.65
     step = np.abs(np.diff(up, axis=1)).mean()
     assert step < 0.03, "smooth from frame to frame (white noise: 0.56)"

@@ -137,26 +137,20 @@ class ArtistBatch:
 def artist_rollout(nets: ArtistNets, batch: ArtistBatch, steps: int, physics: PhysicsConfig):
     """Roll the batch's artist scenes ``steps`` steps with the presets of ``nets``."""
     force = torch.exp(nets.log_preset)[batch.label]  # (B,)
-    active = batch.active[..., :steps]
-    push_force = torch.zeros((*active.shape, 3))
-    push_force = push_force + torch.stack(
-        [force[:, None, None] * active, 0 * active, 0 * active], dim=-1
-    )
-    distance = (PUSH_HEIGHT - batch.height)[..., None].clamp(min=0.05) + 0 * active
-    b, n = batch.q0.shape[:2]
-    zeros = torch.zeros((b, n, steps, 4))
-    inp = RolloutInput(
-        q0=batch.q0,
-        qd0=0 * batch.q0,
-        rod0=batch.rod0,
-        mass=batch.mass,
-        push=zeros,
-        replace=zeros[..., 0],
-        present=batch.present,
-        push_force=push_force,
-        push_distance=distance,
-    )
-    return rollout(inp, steps, TorchArtistForces(nets), physics)
+    return push_rollout(nets, batch.q0, batch.rod0, batch.mass, batch.height, batch.present,
+                        force, batch.active[..., :steps], physics)  # fmt: skip
+
+
+def push_rollout(nets, q0, rod0, mass, height, present, force, active, physics):
+    """Artist rollout from rest of (B, N) people: row b pushed from behind (+x) with
+    ``force[b]`` N at ``PUSH_HEIGHT`` on the steps where ``active`` (B, N, S) is 1."""
+    push_force = torch.stack([force[:, None, None] * active, 0 * active, 0 * active], dim=-1)
+    distance = (PUSH_HEIGHT - height)[..., None].clamp(min=0.05) + 0 * active
+    zeros = torch.zeros((*active.shape, 4))
+    inp = RolloutInput(q0=q0, qd0=0 * q0, rod0=rod0, mass=mass, push=zeros,
+                       replace=zeros[..., 0], present=present, push_force=push_force,
+                       push_distance=distance)  # fmt: skip
+    return rollout(inp, active.shape[-1], TorchArtistForces(nets), physics)
 
 
 def _hip_speed(q, qd, rod):
@@ -223,17 +217,10 @@ def sweep_loss(nets: ArtistNets, sweep: SweepBatch, cfg: ArtistTrainConfig):
     end of the sweep's rollouts; penalised ``relu(d_(k+1) − g·d_k − 0.03) + relu(d_k −
     d_(k+1))`` (m) for consecutive impulses, g = ``sweep_growth``. Returns (loss, worst
     growth (d_(k+1) − 0.03) / d_k)."""
-    steps = sweep.steps
-    active = torch.zeros((sweep.q0.shape[0], 1, steps))
+    active = torch.zeros((sweep.q0.shape[0], 1, sweep.steps))
     active[..., :SWEEP_FRAMES] = 1.0
-    zero = 0 * active
-    push_force = torch.stack([sweep.force[:, None, None] * active, zero, zero], dim=-1)
-    distance = (PUSH_HEIGHT - sweep.height)[..., None].clamp(min=0.05) + zero
-    zeros = torch.zeros((*active.shape, 4))
-    inp = RolloutInput(q0=sweep.q0, qd0=0 * sweep.q0, rod0=sweep.rod0, mass=sweep.mass,
-                       push=zeros, replace=zeros[..., 0], present=torch.ones_like(sweep.mass),
-                       push_force=push_force, push_distance=distance)  # fmt: skip
-    out = rollout(inp, steps, TorchArtistForces(nets), cfg.physics)
+    out = push_rollout(nets, sweep.q0, sweep.rod0, sweep.mass, sweep.height,
+                       torch.ones_like(sweep.mass), sweep.force, active, cfg.physics)  # fmt: skip
     h = sweep.height[..., None]
     hip = pendulum_to_hip(out.q[:, 0], out.rod[:, 0], h[:, 0])  # (R, T, 3)
     travel = torch.linalg.norm(hip[:, -1, :2] - hip[:, 0, :2], dim=-1)

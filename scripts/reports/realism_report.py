@@ -421,37 +421,36 @@ def bystanders(predictor: ScenePredictor) -> dict:
 VARIATION_SEEDS = (1, 2, 3)
 
 
-def variations(predictor: ScenePredictor, trials: list, seed0: list) -> dict:
+def variations(predictor: ScenePredictor, trials: list, seed0: list, scored0: dict) -> dict:
     """The single trials' artist scenes with seeds ``VARIATION_SEEDS`` (sampled variations
-    of the body, docs/SCENES.md ``seed``) against seed 0 (``seed0``: their positions):
+    of the body, docs/SCENES.md ``seed``) against seed 0 (``seed0``: their positions,
+    ``scored0``: their ``score_column``):
     MPJPE against the recording, how far a joint moves from seed 0, hops, floor, rest and
     the standing pose at the end of a 6 s shot."""
+
+    def per_trial_mpjpe(scored):
+        return float(np.mean([r["mpjpe"] for r in scored["trials"]]))
+
     rows = []
     for seed in VARIATION_SEEDS:
         scenes = [dict(trial_scene(t), seed=seed) for t in trials]
         positions = predict_scenes(predictor, scenes)
         longs = predict_scenes(predictor, [dict(trial_scene(t, LONG_FRAMES), seed=seed)
                                            for t in trials])  # fmt: skip
-        err = [np.linalg.norm(p[:, 1:] - t.positions[:, 1:], axis=-1).mean()
-               for p, t in zip(positions, trials, strict=True)]  # fmt: skip
+        scored = score_column(trials, positions, "single")
         apart = [float(np.linalg.norm(p - b, axis=-1).max())
                  for p, b in zip(positions, seed0, strict=True)]  # fmt: skip
-        people = [realism.person_stats(p) for pos in positions for p in pos]
         stands = [realism.standing_pose(p) for pos in longs for p in pos]
         rows.append({
             "seed": seed,
-            "mpjpe": float(np.mean(err)),
+            "mpjpe": per_trial_mpjpe(scored),
             "max_from_seed0_m": max(apart),
             "median_max_from_seed0_m": float(np.median(apart)),
-            "hops": sum(x["hop"] for p in people for x in p["steps"]),
-            "under_floor_people": sum(p["under_floor"] for p in people),
-            "crossed_people": sum(p["crossed_frames"] > 0 for p in people),
+            **{k: scored["summary"][k] for k in ("hops", "under_floor_people", "crossed_people")},
             "natural": sum(s["natural"] for s in stands),
             "people": len(stands),
         })  # fmt: skip
-    base = [np.linalg.norm(b[:, 1:] - t.positions[:, 1:], axis=-1).mean()
-            for b, t in zip(seed0, trials, strict=True)]  # fmt: skip
-    return {"seed0_mpjpe": float(np.mean(base)), "rows": rows}
+    return {"seed0_mpjpe": per_trial_mpjpe(scored0), "rows": rows}
 
 
 def _hip_xy(scene, n: int) -> list[float]:
@@ -1000,7 +999,8 @@ def run(args: argparse.Namespace) -> dict:
         if "single" in trials:
             clock = time.perf_counter()
             seed0 = table["single"]["_positions"]["artist"]
-            extras["variations"] = variations(predictor, trials["single"], seed0)
+            extras["variations"] = variations(predictor, trials["single"], seed0,
+                                              table["single"]["artist"])  # fmt: skip
             timings["variations"] = time.perf_counter() - clock
             log(f"(f) sampled variations: {timings['variations']:.1f} s")
         clock = time.perf_counter()

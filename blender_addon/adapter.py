@@ -399,7 +399,7 @@ def _swings(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     opposite)."""
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    v, c = np.cross(a, b), np.sum(a * b, axis=-1)
+    v, c = retarget.cross(a, b), np.sum(a * b, axis=-1)
     k = np.zeros(a.shape + (3,))
     k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
     k -= np.swapaxes(k, -1, -2)
@@ -632,13 +632,27 @@ def _restore_switches(obj) -> None:
             bone[item.prop] = item.value
 
 
-def _key(curves, data_path: str, index: int, group: str, frames, values) -> None:
-    fcurve = curves.new(data_path, index, group)
-    points = fcurve.keyframe_points
-    points.add(len(frames))
-    points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
-    points.foreach_set("interpolation", np.full(len(frames), _LINEAR, dtype=np.int32))
-    fcurve.update()
+class _Keys:
+    """Writes F-curves into one action (``action_api.CurveSet``), all keyed LINEAR on the same
+    ``frames`` ``(T,)``, the bulk way (``keyframe_points.add`` + ``foreach_set``). The
+    interpolation goes in as uint8, the type Blender stores it in, so it is copied in one go
+    rather than converted key by key (8× faster)."""
+
+    def __init__(self, curves, frames: np.ndarray):
+        self._curves = curves
+        self._co = np.empty((len(frames), 2), dtype=np.float32)
+        self._co[:, 0] = frames
+        self._linear = np.full(len(frames), _LINEAR, dtype=np.uint8)
+
+    def add(self, data_path: str, index: int, group: str, values: np.ndarray) -> None:
+        """One F-curve ``data_path[index]`` in channel group ``group`` with ``values`` ``(T,)``."""
+        fcurve = self._curves.new(data_path, index, group)
+        points = fcurve.keyframe_points
+        points.add(len(self._co))
+        self._co[:, 1] = values
+        points.foreach_set("co", self._co.ravel())
+        points.foreach_set("interpolation", self._linear)
+        fcurve.update()
 
 
 def _rotation_channels(obj, basis: dict, start: dict) -> dict[str, tuple[str, np.ndarray]]:
@@ -688,10 +702,16 @@ def write_bake(
     ``clear_bake`` restores it.
     """
     obj = rig.obj
-    if rig.controls is not None:
+    if rig.controls is not None:  # warm-started frame by frame: every frame is solved
         location, basis = solve_controls(rig, motion)
-    else:
-        location, basis = basis_keys(rig, motion)
+        first, inverse = np.arange(motion.num_frames), np.arange(motion.num_frames)
+        positions = motion_positions(motion)
+    else:  # a frame equal to the one before gets the same keys: computed once
+        first, inverse = retarget.distinct_frames(motion)
+        part = Motion(motion.offsets, motion.root_positions[first], motion.rotations[first],
+                      motion.frame_time)  # fmt: skip
+        location, basis = basis_keys(rig, part)
+        positions = motion_positions(part)
     if obj.ldp.baked:
         clear_bake(obj)
     settings = obj.ldp
@@ -706,22 +726,25 @@ def write_bake(
     frames = frame_start + np.arange(motion.num_frames, dtype=np.float64)
     action = action_api.new_action(obj, f"{obj.name}.LDP")
     slot = action_api.slot_identifier(obj)
-    curves = action_api.CurveSet(obj, action)
-    rotations = _rotation_channels(obj, basis, rig.start_values or {})
+    keys = _Keys(action_api.CurveSet(obj, action), frames)
+    rotations = {
+        name: (prop, values[inverse])
+        for name, (prop, values) in _rotation_channels(obj, basis, rig.start_values or {}).items()
+    }
     for name, (prop, values) in rotations.items():
         path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(values.shape[1]):
-            _key(curves, path, i, name, frames, values[:, i])
+            keys.add(path, i, name, values[:, i])
     hip = obj.pose.bones[rig.root]
     for i in range(3):
-        _key(curves, hip.path_from_id("location"), i, hip.name, frames, location[:, i])
+        keys.add(hip.path_from_id("location"), i, hip.name, location[inverse, i])
     for bone, prop, value, _ in switches:
         path = f'pose.bones["{bpy.utils.escape_identifier(bone)}"]["{prop}"]'
-        _key(curves, path, 0, bone, frames, np.full(len(frames), value))
+        keys.add(path, 0, bone, np.full(len(frames), value))
     for k, (prop, description) in enumerate(FORCE_PROPS):
         obj[prop] = float(net_force[0, k])
         obj.id_properties_ui(prop).update(description=description)
-        _key(curves, f'["{prop}"]', 0, _FORCE_GROUP, frames, net_force[:, k])
+        keys.add(f'["{prop}"]', 0, _FORCE_GROUP, net_force[:, k])
     action_api.assign(obj, None)
     scene = bpy.context.scene
     if user is not None:
@@ -729,7 +752,8 @@ def write_bake(
         action_api.add_strip(obj, USER_TRACK, user, settings.previous_slot, span)
     span, fade, onset = (frames[0], frames[-1]), None, 0
     if user is not None:  # the reaction strip starts early, at influence 0 until it moves
-        onset = retarget.first_motion_frame(motion_positions(motion))
+        onset = retarget.first_motion_frame(positions)
+        onset = None if onset is None else int(first[onset])
         first = frame_start + max((onset or 0) - 1, 0)
         span = (min(scene.frame_start, frame_start), frames[-1])
         fade = (first, first + max(int(blend_in), 0))
@@ -739,7 +763,7 @@ def write_bake(
     settings.baked = True
     settings.back_frame = 0
     if blend_back > 0 and user is not None and onset is not None:
-        rest = retarget.rest_frame(motion_positions(motion), motion.frame_time, onset)
+        rest = retarget.rest_frame(positions[inverse], motion.frame_time, onset)
         if rest is not None:
             add_blend_back(rig, motion, frame_start, rest, int(blend_back), rotations)
 
@@ -818,8 +842,7 @@ def add_blend_back(
                                                            / (2 * np.pi))  # fmt: skip
     back = action_api.new_action(obj, f"{obj.name}.LDP back")
     slot = action_api.slot_identifier(obj)
-    curves = action_api.CurveSet(obj, back)
-    keyed = np.arange(frame, end + 1, dtype=np.float64)
+    keys = _Keys(action_api.CurveSet(obj, back), np.arange(frame, end + 1, dtype=np.float64))
     for name, (prop, values) in rotations.items():
         track_values = own[name]
         if prop == "rotation_quaternion":
@@ -828,28 +851,28 @@ def add_blend_back(
                 track_values = -track_values
         path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(track_values.shape[1]):
-            _key(curves, path, i, name, keyed, track_values[:, i])
+            keys.add(path, i, name, track_values[:, i])
     if mover.name not in own and mover.rotation_mode == "QUATERNION":  # Rigify's root
         quats = retarget.quaternions(moved_rot)
         if quats[0] @ np.array(mover.rotation_quaternion) < 0:
             quats = -quats
         path = mover.path_from_id("rotation_quaternion")
         for i in range(4):
-            _key(curves, path, i, mover.name, keyed, quats[:, i])
+            keys.add(path, i, mover.name, quats[:, i])
     elif mover.name not in own and mover.rotation_mode in _EULER:
         euler = retarget.matrix_to_euler(moved_rot, mover.rotation_mode)
         path = mover.path_from_id("rotation_euler")
         for i in range(3):
-            _key(curves, path, i, mover.name, keyed, euler[:, i])
+            keys.add(path, i, mover.name, euler[:, i])
     located = {root.name: (root, own_root)}
     located[mover.name] = (mover, moved[:, :3, 3])  # the root itself on most rigs
     for bone, values in located.values():
         path = bone.path_from_id("location")
         for i in range(3):
-            _key(curves, path, i, bone.name, keyed, values[:, i])
+            keys.add(path, i, bone.name, values[:, i])
     for k, (bone, prop, _, _) in enumerate(switches):  # the user's IK/FK settings again
         path = f'pose.bones["{bpy.utils.escape_identifier(bone)}"]["{prop}"]'
-        _key(curves, path, 0, bone, keyed, own_switch[:, k])
+        keys.add(path, 0, bone, own_switch[:, k])
     action_api.assign(obj, None)
     action_api.add_strip(obj, OFFSET_TRACK, back, slot, (frame, end), (frame, frame + frames))
     settings.back_action = back

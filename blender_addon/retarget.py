@@ -27,6 +27,8 @@ its FZJ joint does.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ldp_core.bvh import Motion
@@ -54,9 +56,28 @@ def mass_from_height(head_joint_height_m: float) -> float:
     return DEFAULT_BMI * stature * stature
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` of vectors ``(..., 3)``: ``np.cross``'s arithmetic (each component one
+    product minus another, so the same bits) without its overhead (~30 µs a call)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.shape == b.shape == (3,):
+        (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+        return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    out = np.empty(np.broadcast(a, b).shape)
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        out[..., i] = a[..., j] * b[..., k] - a[..., k] * b[..., j]
+    return out
+
+
+def _length(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of one vector ``(3,)`` (its arithmetic, a fifth of its time)."""
+    return math.sqrt(v.dot(v))
+
+
 def _unit(v: np.ndarray, what: str) -> np.ndarray:
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
-    if np.any(norm < 1e-9):
+    norm = np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))  # np.linalg.norm's sum
+    if (norm < 1e-9).any():
         raise ValueError(f"{what}: zero-length vector (two mapped joints at the same place)")
     return v / norm
 
@@ -68,7 +89,7 @@ def body_frame(heads: np.ndarray) -> np.ndarray:
     up = _unit(heads[4] - 0.5 * (heads[16] + heads[20]), "body up (ankles to neck)")
     left = heads[18] - heads[14]
     left = _unit(left - (left @ up) * up, "body left (right hip to left hip)")
-    return np.column_stack([np.cross(left, up), left, up])
+    return np.column_stack([cross(left, up), left, up])
 
 
 def snap_to_axes(rotation: np.ndarray) -> np.ndarray:
@@ -100,23 +121,23 @@ def own_reference(rest_offsets: np.ndarray) -> np.ndarray:
 def swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The shortest rotation ``(3, 3)`` taking direction ``a`` onto direction ``b``."""
     a, b = _unit(a, "swing from"), _unit(b, "swing to")
-    axis = np.cross(a, b)
-    sin, cos = np.linalg.norm(axis), float(a @ b)
+    axis = cross(a, b)
+    sin, cos = _length(axis), float(a @ b)
     if sin < 1e-12:
         if cos > 0:
             return np.eye(3)
         helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        axis = _unit(np.cross(a, helper), "swing axis")
+        axis = _unit(cross(a, helper), "swing axis")
         return 2.0 * np.outer(axis, axis) - np.eye(3)  # 180° about an axis perpendicular to a
     k = axis / sin
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + sin * cross + (1.0 - cos) * cross @ cross
+    skew = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + sin * skew + (1.0 - cos) * skew @ skew
 
 
 def _about(axis: np.ndarray, angle: float) -> np.ndarray:
-    k = axis / np.linalg.norm(axis)
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * cross @ cross
+    k = axis / _length(axis)
+    skew = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * skew + (1.0 - np.cos(angle)) * skew @ skew
 
 
 def swing_keeping(a: np.ndarray, b: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -127,9 +148,9 @@ def swing_keeping(a: np.ndarray, b: np.ndarray, keep: np.ndarray) -> np.ndarray:
     b = _unit(b, "swing to")
     moved = base @ keep
     u, v = moved - (moved @ b) * b, keep - (keep @ b) * b
-    if np.linalg.norm(u) < 1e-6 or np.linalg.norm(v) < 1e-6:
+    if _length(u) < 1e-6 or _length(v) < 1e-6:
         return base
-    angle = np.arctan2(np.cross(u, v) @ b, u @ v)
+    angle = np.arctan2(cross(u, v) @ b, u @ v)
     return _about(b, angle) @ base
 
 
@@ -193,6 +214,17 @@ def source_motion(pose_heads, pose_rotations, align, frame_time: float) -> Motio
 def target_rotations(motion: Motion, align: np.ndarray) -> np.ndarray:
     """World rotations ``(T, 22, 3, 3)`` of the mapped bones following ``motion``."""
     return global_rotations(motion.rotations) @ align[None]
+
+
+def distinct_frames(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """The frames of ``motion`` that differ from the frame before, bit for bit (frame 0
+    always), ``(U,)``, and per frame the index among those of the one it equals ``(T,)``:
+    ``x[first][inverse]`` is ``x`` for anything computed frame by frame from the motion, so a
+    character standing still (most of a crowd's bystanders) is computed on one frame."""
+    rot, root = motion.rotations, motion.root_positions
+    changed = np.ones(len(root), dtype=bool)
+    changed[1:] = (rot[1:] != rot[:-1]).any(axis=(1, 2, 3)) | (root[1:] != root[:-1]).any(axis=1)
+    return np.flatnonzero(changed), np.cumsum(changed) - 1
 
 
 def first_motion_frame(positions: np.ndarray, tolerance_m: float = 5e-4) -> int | None:

@@ -28,6 +28,12 @@ CONTACT_DAMPING = 800.0
 #: Depth (m) over which the contact damping grows from 0 to full: the force is continuous
 #: in the people's positions (a hard onset made a 1 mm move change a line's motion by cm).
 CONTACT_RAMP = 0.02
+#: Friction between people in contact (N·s/m): a damper on the contact points' relative
+#: sliding across the contact normal. Without it a line is laterally unstable (a 1 mm
+#: sideways offset turned the normal and changed the line's motion by 1.8 cm); chosen on
+#: the validation group trials (artist group MPJPE 0.119 m without, 0.113 at 150, 0.110 at
+#: 400, 0.109 at 800, where a step flip made the 1 mm continuity check jump by 28 cm).
+CONTACT_TANGENTIAL_DAMPING = 400.0
 #: Contact points above the hip along the rod (m): the hip itself and the chest (the neck
 #: is ~0.5 m above the hip), so that leaning torsos do not pass into each other.
 CONTACT_OFFSETS = (0.0, 0.4)

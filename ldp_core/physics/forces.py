@@ -238,6 +238,7 @@ def contact(
     reach=K.CONTACT_DISTANCE,
     stiffness=K.CONTACT_STIFFNESS,
     damping=K.CONTACT_DAMPING,
+    tangential=K.CONTACT_TANGENTIAL_DAMPING,
     ramp=K.CONTACT_RAMP,
     offsets=K.CONTACT_OFFSETS,
 ):
@@ -247,7 +248,9 @@ def contact(
 
     A spring-damper per contact point on the horizontal distance d of the two people's
     points below ``reach`` (m): ``F = (k·δ + c·min(1, δ / ramp)·max(0, −ḋ))·û`` at the point,
-    δ = reach − d > 0, û from j to n, ḋ the points' closing speed, times ``gate`` (the
+    δ = reach − d > 0, û from j to n, ḋ the points' closing speed, plus friction between the
+    bodies ``−c_t·min(1, δ / ramp)·v_⊥`` on the points' relative sliding velocity v_⊥
+    (across û; ``tangential`` = c_t N·s/m), all times ``gate`` (the
     relative-speed gate: people at rest never push each other). Continuous in positions and
     speeds. Returned as generalized force ``Σ Jᵀ F`` (..., N, 4). Cart heights are taken
     equal (people on one floor); rods (..., N, 1) / (..., 1, N).
@@ -271,7 +274,12 @@ def contact(
         depth = xp.clip(reach - d, 0.0, None)
         engaged = xp.clip(depth / ramp, None, 1.0)
         magnitude = stiffness * depth + damping * engaged * xp.clip(-closing, 0.0, None)
-        f = xp.sum((mask * gate * magnitude)[..., None] * u_hat, axis=-2)  # (..., N, 2)
+        # Friction between the bodies: a damper on the points' relative sliding (the
+        # velocity across û), as deep in as the normal damping.
+        sliding = v - closing[..., None] * u_hat
+        normal = (mask * gate * magnitude)[..., None] * u_hat
+        drag = (mask * gate * tangential * engaged)[..., None] * sliding
+        f = xp.sum(normal - drag, axis=-2)  # (..., N, 2)
         z = xp.zeros_like(f[..., 0])
         force = xp.stack([f[..., 0], f[..., 1], z], axis=-1)
         total = total + push_to_generalized(force, rod_n[..., 0] + offset, q)

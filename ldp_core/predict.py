@@ -44,9 +44,10 @@ from .kinematics import motion_positions
 from .physics.frames import heading_from_pose, rotate_xy, state_in_frame
 from .physics.mapping import pendulum_to_hip, skeleton_to_pendulum
 from .physics.rollout import COMPONENTS, RolloutInput, rollout
-from .runtime.body_stage import BodyConfig, BodyInput, BodyStage
+from .runtime.body_stage import BodyConfig, BodyInput, BodyStage, moving
+from .runtime.clearance import clear_upper_bodies
 from .runtime.predictor import LDPTrialPredictor
-from .scene import Push, Scene, check_push_limits
+from .scene import Limits, Push, Scene, check_push_limits
 from .skeleton import FPS
 
 REST_SPEED = 0.05  # m/s: below this hip speed a person is at rest
@@ -298,12 +299,22 @@ class ScenePredictor:
     people (1 = all in the calling thread). The output does not depend on ``threads``: each
     person's body depends on their own pendulum only, and the networks' rows on their own
     inputs.
+    limits: what ``predict`` checks the pushes against with this model set's presets
+    (``scene.check_push_limits``; None = ``scene.LIMITS``, ``Limits.unbounded()`` for the
+    sweeps of ``scripts/studies/derive_limits.py``).
     ``last_timings`` holds the seconds spent per stage by the last prediction.
     """
 
-    def __init__(self, model_dir=None, foot_contact: bool = True, threads: int = 1):
+    def __init__(
+        self,
+        model_dir=None,
+        foot_contact: bool = True,
+        threads: int = 1,
+        limits: Limits | None = None,
+    ):
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise LDPError(f"threads must be an integer >= 1, got {threads!r}")
+        self.limits = limits
         self.model_dir = Path(model_dir) if model_dir is not None else default_model_dir()
         self.core = LDPTrialPredictor(self.model_dir, foot_contact=foot_contact)
         self.foot_contact = bool(foot_contact)
@@ -376,7 +387,7 @@ class ScenePredictor:
         clock = time.perf_counter()
         presets = self.presets()
         for scene in scenes:  # the push limits with this model set's presets (scene.py)
-            check_push_limits(scene, presets)
+            check_push_limits(scene, presets, self.limits)
         inputs = [build_inputs(scene, presets) for scene in scenes]
         timings["build"] += time.perf_counter() - clock
         batches: dict[tuple, list[int]] = {}
@@ -385,7 +396,9 @@ class ScenePredictor:
             key = (scenario, protocol, None if protocol else scene.friction)
             batches.setdefault(key, []).append(i)
         steps = [inp.push.shape[2] for inp, *_ in inputs]
-        total = sum(max(steps[i] for i in b) for b in batches.values()) + max(steps) + 1
+        chunks = [world_chunks(len(scene.people)) for scene in scenes]
+        total = sum(max(steps[i] for i in b) for b in batches.values()) + sum(chunks)
+        total += max(steps) + 1
         done = 0
 
         def report(count: int) -> None:
@@ -407,8 +420,11 @@ class ScenePredictor:
                 on_step=lambda t, start=done: report(start + t + 1),
             )
             done += inp.push.shape[2]
-            for i, (a, b) in zip(members, span, strict=True):
-                outs[i] = _scene_output(out, a, b, steps[i], inputs[i][1])
+            for i, (a, b) in zip(members, span, strict=True):  # world axes, as they go
+                outs[i] = _scene_output(
+                    out, a, b, steps[i], inputs[i][1], lambda k, start=done: report(start + k)
+                )
+                done += chunks[i]
             timings["rollout"] += time.perf_counter() - clock
         clock = time.perf_counter()
         motions = self._bodies(scenes, inputs, outs, lambda frac: report(done + frac))
@@ -436,16 +452,26 @@ class ScenePredictor:
         frame (unused: the stage works in world axes), rod (N, S+1) m, q_world (N, S+1, 4),
         cart_height (N,) m → one ``Motion`` per person. A scene that holds only some of the
         people restores those (a body depends on its own pendulum only; the Ray engine
-        restores in batches). ``progress(fraction)``: optional, as the body stage goes."""
+        restores in batches), without the clearance between people (``clear_bodies`` on
+        everybody's, afterwards). ``progress(fraction)``: optional, as the body stage
+        goes."""
         built = (None, None, cart_height, protocol)
         out = (q_local, qd_local, rod, None, q_world, None)
         steps = max(np.shape(q_local)[1] - 1, 1)
         report = (lambda k: progress(k / steps)) if progress is not None else (lambda _: None)
-        return self._bodies([scene], [built], [out], report)[0]
+        return self._bodies([scene], [built], [out], report, clear=False)[0]
 
-    def _bodies(self, scenes, inputs, outs, report_fraction) -> list[list[Motion]]:
+    @staticmethod
+    def clear_bodies(motions, q_world, rod, protocol):
+        """Everybody's ``Motion`` of one scene with the upper bodies of an artist scene
+        leant apart (``runtime.clearance``); q_world (N, S+1, 4), rod (N, S+1)."""
+        return list(motions) if protocol else clear_upper_bodies(motions, moving(q_world, rod))
+
+    def _bodies(self, scenes, inputs, outs, report_fraction, clear=True) -> list[list[Motion]]:
         """The body stage of every person of every scene; ``report_fraction(k)`` with k in
-        [0, frames − 1] as it goes (every restored frame of a group)."""
+        [0, frames − 1] as it goes (every restored frame of a group). ``clear``: then the
+        upper bodies of artist scenes are leant apart (``runtime.clearance``; it needs
+        everybody of a scene, so batches of people leave it to their caller)."""
         people = [
             BodyInput(
                 person.pose,
@@ -463,9 +489,10 @@ class ScenePredictor:
         frames = max(out[0].shape[1] for out in outs)
         motions = self.body.run(people, lambda f: report_fraction(int((frames - 1) * f)))
         result, start = [], 0
-        for scene in scenes:
-            result.append(motions[start : start + len(scene.people)])
+        for scene, built, out in zip(scenes, inputs, outs, strict=True):
+            part = motions[start : start + len(scene.people)]
             start += len(scene.people)
+            result.append(self.clear_bodies(part, out[4], out[2], built[3]) if clear else part)
         return result
 
 
@@ -492,13 +519,49 @@ def _join_inputs(parts: list[RolloutInput]) -> tuple[RolloutInput, list[tuple[in
     return RolloutInput(**fields), [(int(e - s), int(e)) for s, e in zip(sizes, ends, strict=True)]
 
 
-def _scene_output(out, a: int, b: int, steps: int, heading: np.ndarray):
+def world_states(q_local, qd_local, heading, on_chunk=None):
+    """IPM states local to each person's frame → world axes: q_local, qd_local (N, T, 4),
+    heading (N,) rad → q, qd (N, T, 4). The same bits as ``state_in_frame`` on the whole
+    arrays (it works element by element, with exact transcendental functions: about 1 µs
+    per value, so 1000 people × 10 s take seconds): a person whose state never changes is
+    turned once and held, the others ``WORLD_CHUNK`` people at a time, ``on_chunk(k)``
+    after the k-th of ``world_chunks(N)`` (progress; it may raise to stop)."""
+    q_local, qd_local = np.asarray(q_local), np.asarray(qd_local)
+    psi = np.asarray(heading, dtype=np.float64)[:, None]
+    q, qd = np.empty(q_local.shape), np.empty(qd_local.shape)
+    same = (q_local == q_local[:, :1]) & (qd_local == qd_local[:, :1])
+    still = same.all(axis=(1, 2))
+    if still.any():
+        first = state_in_frame(q_local[still, :1], qd_local[still, :1], psi[still], 0 * psi[still])
+        q[still], qd[still] = first
+    moving = np.flatnonzero(~still)
+    for k in range(world_chunks(len(q_local))):
+        rows = moving[k * WORLD_CHUNK : (k + 1) * WORLD_CHUNK]
+        if rows.size:
+            part = q_local[rows]
+            q[rows], qd[rows] = state_in_frame(
+                part, qd_local[rows], psi[rows] + 0 * part[..., 0], 0 * psi[rows]
+            )
+        if on_chunk is not None:
+            on_chunk(k + 1)
+    return q, qd
+
+
+#: People turned into world axes at once by ``world_states`` (one progress report each).
+WORLD_CHUNK = 64
+
+
+def world_chunks(people: int) -> int:
+    """How many progress reports ``world_states`` gives for ``people`` people (≥ 1)."""
+    return max(1, -(-people // WORLD_CHUNK))
+
+
+def _scene_output(out, a: int, b: int, steps: int, heading: np.ndarray, on_chunk=None):
     """One scene's part of a joined rollout: (q, qd (N, S+1, 4) local to each person's
-    frame, rod (N, S+1), forces, q, qd in world axes)."""
+    frame, rod (N, S+1), forces, q, qd in world axes); ``on_chunk`` as in ``world_states``."""
     n = b - a
     q_local, qd_local = out.q[0, a:b, : steps + 1], out.qd[0, a:b, : steps + 1]
-    psi = heading[:, None]
-    q, qd = state_in_frame(q_local, qd_local, psi + 0 * q_local[..., 0], 0 * psi)
+    q, qd = world_states(q_local, qd_local, heading, on_chunk)
     forces = {k: v[0, a:b, :steps] for k, v in (out.components or {}).items()}
     forces["net"] = out.force[0, a:b, :steps] if out.force is not None else np.zeros((n, 0, 4))
     for name in COMPONENTS:

@@ -23,7 +23,8 @@ Nothing of the user's is ever lost:
   their temporary folders are removed, and a stranded ``.<name>.old-<pid>`` is renamed back
   to ``out_dir`` when ``out_dir`` is missing, else removed.
 * ``check_prediction`` refuses a prediction whose motion is not finite or not bounded,
-  naming the person, before anything is written.
+  naming the person, before anything is written (``write_outputs`` checks each person
+  before their BVH, in the temporary folder, so the check reports progress too).
 
 Also ``scene_from_trial`` (a dataset trial as a scene with ``generalized`` pushes).
 """
@@ -249,32 +250,39 @@ def check_prediction(prediction: Prediction) -> None:
     """Refuse a prediction whose motion is not finite or not bounded (no joint more than
     ``FLOOR_TOLERANCE_M`` under the floor, hip speed ≤ ``MAX_HIP_SPEED_M_S``), naming the
     first such person. The scene limits (``scene.LIMITS``) are meant to make this never
-    happen; it is the last line of defence before anything is written."""
-    fps = prediction.scene.fps
+    happen; it is the last line of defence before anything is written (``write_outputs``
+    checks each person just before their BVH, into its temporary folder)."""
     for name in prediction.names:
-        pos = prediction.positions(name)
-        problem = None
-        if not np.all(np.isfinite(pos)):
-            frame = int(np.flatnonzero(~np.all(np.isfinite(pos), axis=(1, 2)))[0])
-            problem = f"its motion is not finite from frame {frame}"
-        else:
-            low = pos[..., 2].min(axis=1)
-            speed = np.linalg.norm(np.diff(pos[:, 0], axis=0), axis=-1) * fps
-            if low.min() < -FLOOR_TOLERANCE_M:
-                frame = int(np.argmin(low))
-                problem = f"a joint is {-low[frame]:.3f} m under the floor at frame {frame}"
-            elif speed.size and speed.max() > MAX_HIP_SPEED_M_S:
-                frame = int(np.argmax(speed)) + 1
-                problem = (
-                    f"the hip moves at {speed.max():.3g} m/s at frame {frame} "
-                    f"(a person reaches at most {MAX_HIP_SPEED_M_S:g} m/s)"
-                )
-        if problem:
-            raise LDPError(
-                f"prediction of {name!r}: {problem}; the scene asks more than the physics "
-                'can honour (softer pushes, more space; docs/SCENES.md "Limits"); '
-                "nothing was written"
+        check_person(prediction, name)
+
+
+def check_person(prediction: Prediction, name: str) -> None:
+    """``check_prediction`` of one person (their forward kinematics: about 1 ms per 100
+    frames). Raises ``LDPError`` naming them."""
+    fps = prediction.scene.fps
+    pos = prediction.positions(name)
+    problem = None
+    if not np.all(np.isfinite(pos)):
+        frame = int(np.flatnonzero(~np.all(np.isfinite(pos), axis=(1, 2)))[0])
+        problem = f"its motion is not finite from frame {frame}"
+    else:
+        low = pos[..., 2].min(axis=1)
+        speed = np.linalg.norm(np.diff(pos[:, 0], axis=0), axis=-1) * fps
+        if low.min() < -FLOOR_TOLERANCE_M:
+            frame = int(np.argmin(low))
+            problem = f"a joint is {-low[frame]:.3f} m under the floor at frame {frame}"
+        elif speed.size and speed.max() > MAX_HIP_SPEED_M_S:
+            frame = int(np.argmax(speed)) + 1
+            problem = (
+                f"the hip moves at {speed.max():.3g} m/s at frame {frame} "
+                f"(a person reaches at most {MAX_HIP_SPEED_M_S:g} m/s)"
             )
+    if problem:
+        raise LDPError(
+            f"prediction of {name!r}: {problem}; the scene asks more than the physics "
+            'can honour (softer pushes, more space; docs/SCENES.md "Limits"); '
+            "nothing was written"
+        )
 
 
 def forces_arrays(prediction: Prediction) -> dict:
@@ -310,7 +318,6 @@ def write_outputs(
         with reserve_output(out_dir, overwrite) as held:
             return write_outputs(prediction, out_dir, overwrite, plot, held, progress)
     out_dir = reservation.out_dir
-    check_prediction(prediction)
     if plot:
         from .plots import require_matplotlib
 
@@ -326,6 +333,7 @@ def write_outputs(
         files = [f"{name}.bvh" for name in prediction.names]
         count = len(files) + 2
         for k, name in enumerate(prediction.names, 1):
+            check_person(prediction, name)  # a refusal removes tmp: nothing is written
             write_bvh(tmp / f"{name}.bvh", prediction.motions[name])
             written(k, count)
         np.savez_compressed(tmp / "forces.npz", **forces_arrays(prediction))

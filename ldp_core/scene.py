@@ -295,7 +295,7 @@ def place_pose(pose: Motion, heading_deg: float = 0.0, position_m=None, frame: i
     then moved so that the hip is at ``position_m`` (x, y) m (None keeps it)."""
     root = pose.root_positions[frame]
     rot = pose.rotations[frame].copy()
-    hip = motion_positions(Motion(pose.offsets, root[None], rot[None]))[0, 0]
+    hip = root + pose.offsets[0]  # joint 0's position (forward kinematics, the same bits)
     turn = _rot_z(math.radians(heading_deg))
     rot[0] = turn @ rot[0]
     new_root = hip + turn @ (root - hip)
@@ -597,7 +597,7 @@ def _check_overlap(people: tuple[Person, ...], radius: float) -> None:
         return
     from .physics.neighbours import find_neighbours
 
-    hips = np.stack([motion_positions(p.pose)[0, 0, :2] for p in people])
+    hips = np.stack([(p.pose.root_positions[0] + p.pose.offsets[0])[:2] for p in people])
     pairs = find_neighbours(hips, radius=radius).pairs
     if len(pairs):
         dist = np.linalg.norm(hips[pairs[:, 0]] - hips[pairs[:, 1]], axis=-1)

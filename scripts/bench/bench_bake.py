@@ -21,7 +21,6 @@ module (or Blender).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import statistics
 import sys
@@ -33,20 +32,12 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="ldp_ben
 
 import bpy  # noqa: E402
 
+from ldp_core.fileio import module_from_path  # noqa: E402
 from ldp_core.provenance import machine_line  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ROWS = (4, 3, 3, 3)
 SPOTS = [(-0.7 * r, 0.7 * (c - (n - 1) / 2)) for r, n in enumerate(ROWS) for c in range(n)]
-
-
-def _load(name: str, path: Path):
-    """The module at ``path`` (the add-on loader of a checkout, the test rigs)."""
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def _empty_scene(frames: int):
@@ -70,7 +61,7 @@ def build_own(addon, people: int, frames: int) -> None:
 
 def build_retargeted(addon, people: int, frames: int) -> None:
     """``people`` rigs of other conventions with idle animations, the back one pushed."""
-    rigs = _load("ldp_test_rigs", ROOT / "tests" / "blender" / "rigs.py")
+    rigs = module_from_path("ldp_test_rigs", ROOT / "tests" / "blender" / "rigs.py")
     scene = _empty_scene(frames)
     kinds = ("mixamo", "ue5", "smpl")
     for i, (x, y) in enumerate(SPOTS[:people]):
@@ -170,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--people must be 1 … {len(SPOTS)}, --frames ≥ 2 and --repeats ≥ 1")
     if args.rigs == "rigify" and args.people != 1:
         parser.error("--rigs rigify bakes one generated rig: give --people 1")
-    addon = _load("bake_blend", ROOT / "scripts" / "bake_blend.py").load_addon()
+    addon = module_from_path("bake_blend", ROOT / "scripts" / "bake_blend.py").load_addon()
     build = {"own": build_own, "retargeted": build_retargeted, "rigify": build_rigify}
     build[args.rigs](addon, args.people, args.frames)
     parts = time_bakes(addon, args.repeats)

@@ -16,7 +16,6 @@ bake's first frame), baked through the add-on's Bake operator (blend-in 4 frames
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import os
 import sys
@@ -29,6 +28,8 @@ import bpy  # noqa: E402
 import mathutils  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ldp_core.fileio import module_from_path  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 RIGS = (  # preset, label, height m, legs, arms, arm lift deg, spot x m
     ("mixamo", "Mixamo (FBX) 1.85 m", 1.85, 1.0, 1.0, 80.0, -6.0),
@@ -37,14 +38,6 @@ RIGS = (  # preset, label, height m, legs, arms, arm lift deg, spot x m
 )
 RIGIFY_X = 6.0
 PUSH_FRAME = 20
-
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def _skin(addon, obj, bones: list[str], scale: float, deform: list[str] | None = None) -> None:
@@ -151,8 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, nargs="+", default=[20, 40, 70],
                         help="frames to render (default 20 40 70)")  # fmt: skip
     args = parser.parse_args(argv)
-    addon = _load("bake_blend", ROOT / "scripts" / "bake_blend.py").load_addon()
-    rigs = _load("ldp_test_rigs", ROOT / "tests" / "blender" / "rigs.py")
+    addon = module_from_path("bake_blend", ROOT / "scripts" / "bake_blend.py").load_addon()
+    rigs = module_from_path("ldp_test_rigs", ROOT / "tests" / "blender" / "rigs.py")
     build(addon, rigs)
     for path in render(Path(args.out), args.frames):
         print(f"[render_rigs] wrote {path}", flush=True)

@@ -407,9 +407,26 @@ def _swings(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def solve_controls(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Control values that make the rig's joint bones follow the world ``motion``: the root
+    """``solving_controls`` run to the end: (root location ``(T, 3)``, control → basis
+    rotations ``(T, 3, 3)``)."""
+    return _finish(solving_controls(rig, motion))
+
+
+def _finish(steps):
+    """The return value of a generator, its yields ignored."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def solving_controls(rig: Rig, motion: Motion):
+    """Control values that make the rig's joint bones follow the world ``motion``, as a
+    generator: it yields the number of frames solved after each frame and returns the root
     control's basis location ``(T, 3)`` and the basis rotation ``(T, 3, 3)`` of every control
-    (held controls: their pose at the first frame).
+    (held controls: their pose at the first frame). Between its yields the rig shows the
+    solve's pose; closing it early (``close()``) puts every value back, as finishing does.
 
     The controls hang from bones that Blender's constraints drive (Rigify's MCH bones), and
     a joint bone may follow its control only in part (Rigify's FK spine bones bend half way
@@ -477,6 +494,7 @@ def solve_controls(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.n
                     )
                     layer.update()
                 location[t] = root.location
+                yield t + 1
     finally:
         _set_bone_values(obj, before)
         for (bone, prop, _, _), value in zip(ctl.switches, props, strict=True):
@@ -632,7 +650,7 @@ def _restore_switches(obj) -> None:
             bone[item.prop] = item.value
 
 
-class _Keys:
+class _CurveWriter:
     """Writes F-curves into one action (``action_api.CurveSet``), all keyed LINEAR on the same
     ``frames`` ``(T,)``, the bulk way (``keyframe_points.add`` + ``foreach_set``). The
     interpolation goes in as uint8, the type Blender stores it in, so it is copied in one go
@@ -684,6 +702,38 @@ def _rotation_channels(obj, basis: dict, start: dict) -> dict[str, tuple[str, np
     return out
 
 
+@dataclass
+class Keys:
+    """The values a bake keys, computed before anything is written (``keys_for``).
+
+    location: the root's basis location ``(U, 3)``; basis: keyed bone → basis rotations
+    ``(U, 3, 3)``; positions: the motion's world joints ``(U, 22, 3)`` m; all on the frames
+    ``first`` ``(U,)`` of the motion (``retarget.distinct_frames``), ``inverse`` ``(T,)``
+    giving every frame's row.
+    """
+
+    location: np.ndarray
+    basis: dict
+    positions: np.ndarray
+    first: np.ndarray
+    inverse: np.ndarray
+
+
+def keys_for(rig: Rig, motion: Motion):
+    """The keys that make ``rig`` follow the world ``motion``, as a generator returning
+    ``Keys``: a rig keyed through its controls (``solving_controls``) yields the frames solved
+    so far after each frame (closing it early changes nothing); other rigs never yield."""
+    if rig.controls is not None:  # warm-started frame by frame: every frame is solved
+        location, basis = yield from solving_controls(rig, motion)
+        every = np.arange(motion.num_frames)
+        return Keys(location, basis, motion_positions(motion), every, every)
+    first, inverse = retarget.distinct_frames(motion)  # a repeated frame is computed once
+    part = Motion(motion.offsets, motion.root_positions[first], motion.rotations[first],
+                  motion.frame_time)  # fmt: skip
+    location, basis = basis_keys(rig, part)
+    return Keys(location, basis, motion_positions(part), first, inverse)
+
+
 def write_bake(
     rig: Rig,
     motion: Motion,
@@ -691,27 +741,22 @@ def write_bake(
     frame_start: int,
     blend_in: int = 0,
     blend_back: int = 0,
+    keys: Keys | None = None,
 ) -> None:
     """Bake ``motion`` (world, one frame per Blender frame from ``frame_start``) and the
     net force ``(T, 4)`` [F_x N, F_y N, τ_θ N·m, τ_φ N·m] into a reaction action on an NLA
     track of ``rig.obj``, blending in over ``blend_in`` frames from the user's animation;
     with ``blend_back`` > 0 the user's animation takes over again over that many frames
-    once the character is at rest (``add_blend_back``).
+    once the character is at rest (``add_blend_back``). ``keys``: from ``keys_for`` (computed
+    here when None).
 
     A previous LDP bake is cleared first; what was there is kept in ``obj.ldp`` so that
     ``clear_bake`` restores it.
     """
     obj = rig.obj
-    if rig.controls is not None:  # warm-started frame by frame: every frame is solved
-        location, basis = solve_controls(rig, motion)
-        first, inverse = np.arange(motion.num_frames), np.arange(motion.num_frames)
-        positions = motion_positions(motion)
-    else:  # a frame equal to the one before gets the same keys: computed once
-        first, inverse = retarget.distinct_frames(motion)
-        part = Motion(motion.offsets, motion.root_positions[first], motion.rotations[first],
-                      motion.frame_time)  # fmt: skip
-        location, basis = basis_keys(rig, part)
-        positions = motion_positions(part)
+    if keys is None:
+        keys = _finish(keys_for(rig, motion))
+    location, basis, inverse = keys.location, keys.basis, keys.inverse
     if obj.ldp.baked:
         clear_bake(obj)
     settings = obj.ldp
@@ -726,7 +771,7 @@ def write_bake(
     frames = frame_start + np.arange(motion.num_frames, dtype=np.float64)
     action = action_api.new_action(obj, f"{obj.name}.LDP")
     slot = action_api.slot_identifier(obj)
-    keys = _Keys(action_api.CurveSet(obj, action), frames)
+    curves = _CurveWriter(action_api.CurveSet(obj, action), frames)
     rotations = {
         name: (prop, values[inverse])
         for name, (prop, values) in _rotation_channels(obj, basis, rig.start_values or {}).items()
@@ -734,17 +779,17 @@ def write_bake(
     for name, (prop, values) in rotations.items():
         path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(values.shape[1]):
-            keys.add(path, i, name, values[:, i])
+            curves.add(path, i, name, values[:, i])
     hip = obj.pose.bones[rig.root]
     for i in range(3):
-        keys.add(hip.path_from_id("location"), i, hip.name, location[inverse, i])
+        curves.add(hip.path_from_id("location"), i, hip.name, location[inverse, i])
     for bone, prop, value, _ in switches:
         path = f'pose.bones["{bpy.utils.escape_identifier(bone)}"]["{prop}"]'
-        keys.add(path, 0, bone, np.full(len(frames), value))
+        curves.add(path, 0, bone, np.full(len(frames), value))
     for k, (prop, description) in enumerate(FORCE_PROPS):
         obj[prop] = float(net_force[0, k])
         obj.id_properties_ui(prop).update(description=description)
-        keys.add(f'["{prop}"]', 0, _FORCE_GROUP, net_force[:, k])
+        curves.add(f'["{prop}"]', 0, _FORCE_GROUP, net_force[:, k])
     action_api.assign(obj, None)
     scene = bpy.context.scene
     if user is not None:
@@ -752,8 +797,8 @@ def write_bake(
         action_api.add_strip(obj, USER_TRACK, user, settings.previous_slot, span)
     span, fade, onset = (frames[0], frames[-1]), None, 0
     if user is not None:  # the reaction strip starts early, at influence 0 until it moves
-        onset = retarget.first_motion_frame(positions)
-        onset = None if onset is None else int(first[onset])
+        onset = retarget.first_motion_frame(keys.positions)
+        onset = None if onset is None else int(keys.first[onset])
         first = frame_start + max((onset or 0) - 1, 0)
         span = (min(scene.frame_start, frame_start), frames[-1])
         fade = (first, first + max(int(blend_in), 0))
@@ -763,7 +808,7 @@ def write_bake(
     settings.baked = True
     settings.back_frame = 0
     if blend_back > 0 and user is not None and onset is not None:
-        rest = retarget.rest_frame(positions[inverse], motion.frame_time, onset)
+        rest = retarget.rest_frame(keys.positions[inverse], motion.frame_time, onset)
         if rest is not None:
             add_blend_back(rig, motion, frame_start, rest, int(blend_back), rotations)
 
@@ -842,7 +887,8 @@ def add_blend_back(
                                                            / (2 * np.pi))  # fmt: skip
     back = action_api.new_action(obj, f"{obj.name}.LDP back")
     slot = action_api.slot_identifier(obj)
-    keys = _Keys(action_api.CurveSet(obj, back), np.arange(frame, end + 1, dtype=np.float64))
+    keyed = np.arange(frame, end + 1, dtype=np.float64)
+    curves = _CurveWriter(action_api.CurveSet(obj, back), keyed)
     for name, (prop, values) in rotations.items():
         track_values = own[name]
         if prop == "rotation_quaternion":
@@ -851,28 +897,28 @@ def add_blend_back(
                 track_values = -track_values
         path = f'pose.bones["{bpy.utils.escape_identifier(name)}"].{prop}'
         for i in range(track_values.shape[1]):
-            keys.add(path, i, name, track_values[:, i])
+            curves.add(path, i, name, track_values[:, i])
     if mover.name not in own and mover.rotation_mode == "QUATERNION":  # Rigify's root
         quats = retarget.quaternions(moved_rot)
         if quats[0] @ np.array(mover.rotation_quaternion) < 0:
             quats = -quats
         path = mover.path_from_id("rotation_quaternion")
         for i in range(4):
-            keys.add(path, i, mover.name, quats[:, i])
+            curves.add(path, i, mover.name, quats[:, i])
     elif mover.name not in own and mover.rotation_mode in _EULER:
         euler = retarget.matrix_to_euler(moved_rot, mover.rotation_mode)
         path = mover.path_from_id("rotation_euler")
         for i in range(3):
-            keys.add(path, i, mover.name, euler[:, i])
+            curves.add(path, i, mover.name, euler[:, i])
     located = {root.name: (root, own_root)}
     located[mover.name] = (mover, moved[:, :3, 3])  # the root itself on most rigs
     for bone, values in located.values():
         path = bone.path_from_id("location")
         for i in range(3):
-            keys.add(path, i, bone.name, values[:, i])
+            curves.add(path, i, bone.name, values[:, i])
     for k, (bone, prop, _, _) in enumerate(switches):  # the user's IK/FK settings again
         path = f'pose.bones["{bpy.utils.escape_identifier(bone)}"]["{prop}"]'
-        keys.add(path, 0, bone, own_switch[:, k])
+        curves.add(path, 0, bone, own_switch[:, k])
     action_api.assign(obj, None)
     action_api.add_strip(obj, OFFSET_TRACK, back, slot, (frame, end), (frame, frame + frames))
     settings.back_action = back

@@ -13,6 +13,8 @@ first change to the file, so a failed bake leaves the file unchanged.
 from __future__ import annotations
 
 import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +22,7 @@ import numpy as np
 from ldp_core.bvh import Motion
 from ldp_core.errors import LDPError, SceneError
 from ldp_core.kinematics import motion_positions
+from ldp_core.predict import Cancelled
 from ldp_core.scene import LIMITS, load_scene
 
 from . import adapter, bone_maps, pushes, retarget
@@ -151,21 +154,79 @@ def prepare(scene) -> Prepared:
     return Prepared(chars, load_scene(data), start, rigs, *blend, scaled, clamped)
 
 
-def apply(prepared: Prepared, prediction) -> str:
-    """Write ``prediction`` onto the characters; returns a one-line summary."""
+#: A bake's progress callback: ``progress(fraction, stage)`` with the fraction 0 … 1 of the
+#: whole bake done and what it does now ("predicting", or which rig's controls it solves);
+#: returning False cancels the bake (``Cancelled``), leaving the file as it was.
+Progress = Callable[[float, str], object]
+#: The share of a bake's time a control solve (Rigify) gets in its progress, per rig, as a
+#: multiple of the prediction's: a solved frame takes about 7× as long as a predicted one
+#: (``scripts/bench/bench_bake.py --rigs rigify --people 1``: ~50 ms against ~7 ms a frame).
+SOLVE_COST = 7.0
+
+
+def solve_share(prepared: Prepared) -> float:
+    """The fraction of the bake's progress that the control solves take (0 without any)."""
+    solved = sum(prepared.rigs[o.name].controls is not None for o in prepared.characters)
+    return SOLVE_COST * solved / (1.0 + SOLVE_COST * solved)
+
+
+def applying(prepared: Prepared, prediction):
+    """``apply`` as a generator: while rigs keyed through their controls are solved (Blender
+    evaluates them frame by frame, ~30 ms a frame on Rigify's human rig), it yields
+    (fraction of the solves done, stage) after each frame; it returns the summary. Nothing
+    is written before every solve is done, so closing it early leaves the file unchanged."""
     scaled = prepared.scaled or {}
-    for obj in prepared.characters:
+    motions, keys = {}, {}
+    solving = [o for o in prepared.characters if prepared.rigs[o.name].controls is not None]
+    total = max(1, sum(prediction.motions[o.name].num_frames for o in solving))
+    done = 0
+    for obj in (*solving, *(o for o in prepared.characters if o not in solving)):
         motion = prediction.motions[obj.name]
         if obj.name in scaled:
             motion = from_stature_range(motion, *scaled[obj.name])
+        motions[obj.name] = motion
+        rig = prepared.rigs[obj.name]
+        steps = adapter.keys_for(rig, motion)
+        stage = f"keying '{obj.name}' on its {_map_label(rig)} controls"
+        while True:
+            try:
+                frames = next(steps)
+            except StopIteration as finished:
+                keys[obj.name] = finished.value
+                break
+            yield (done + frames) / total, f"{stage}, frame {frames} of {motion.num_frames}"
+        if rig.controls is not None:
+            done += motion.num_frames
+    for obj in prepared.characters:
         adapter.write_bake(
             prepared.rigs[obj.name],
-            motion,
+            motions[obj.name],
             prediction.net_force(obj.name),
             prepared.frame_start,
             prepared.blend_in,
             prepared.blend_back,
+            keys[obj.name],
         )
+    return _summary(prepared)
+
+
+def apply(prepared: Prepared, prediction, progress: Progress | None = None) -> str:
+    """Write ``prediction`` onto the characters; returns a one-line summary. ``progress``
+    (fraction of the control solves done, stage) is called after each solved frame;
+    returning False stops before anything is written and raises ``Cancelled``."""
+    steps = applying(prepared, prediction)
+    while True:
+        try:
+            fraction, stage = next(steps)
+        except StopIteration as finished:
+            return finished.value
+        if progress is not None and progress(fraction, stage) is False:
+            steps.close()
+            raise Cancelled(f"bake cancelled while {stage}; nothing was changed")
+
+
+def _summary(prepared: Prepared) -> str:
+    scaled = prepared.scaled or {}
     scene = prepared.blender_scene
     scene.frame_set(scene.frame_current)  # show the baked pose now
     count, frames = len(prepared.characters), prepared.scene.frames
@@ -182,24 +243,41 @@ def apply(prepared: Prepared, prediction) -> str:
     return f"LDP: baked {count} character{'s' * (count != 1)} over {frames} frames{notes}"
 
 
+def _map_label(rig) -> str:
+    preset = bone_maps.with_controls(rig.map_name)
+    return preset.name if preset is not None else rig.map_name
+
+
 def _controls_note(rig, frame_start: int) -> str:
     """What a bake through controls changed besides the motion (the IK/FK switches)."""
     if rig.controls is None:
         return ""
-    preset = bone_maps.with_controls(rig.map_name)
-    name = preset.name if preset is not None else rig.map_name
-    note = f"; '{rig.obj.name}' keyed on its {name} controls"
+    note = f"; '{rig.obj.name}' keyed on its {_map_label(rig)} controls"
     if rig.controls.switches:
         labels = ", ".join(label for _, _, _, label in rig.controls.switches)
         note += f" with its switches set to FK from frame {frame_start} (keyed: {labels})"
     return note
 
 
-def bake(scene, predictor, progress=None) -> str:
-    """Prepare, predict and apply in one go (background mode, scripts, the sync button)."""
+def bake(scene, predictor, progress: Progress | None = None) -> str:
+    """Prepare, predict and apply in one go (background mode, scripts, the sync button);
+    ``progress`` (``Progress``) sees the prediction, then the control solves."""
     prepared = prepare(scene)
-    prediction = predictor.predict(prepared.scene, progress=progress)
-    return apply(prepared, prediction)
+    share = solve_share(prepared)
+    predicting = None
+    if progress is not None:
+
+        def predicting(done: int, total: int) -> object:
+            return progress((1.0 - share) * done / max(total, 1), "predicting")
+
+    prediction = predictor.predict(prepared.scene, progress=predicting)
+    solving = None
+    if progress is not None:
+
+        def solving(fraction: float, stage: str) -> object:
+            return progress(1.0 - share + share * fraction, stage)
+
+    return apply(prepared, prediction, solving)
 
 
 def clear(scene) -> int:
@@ -211,26 +289,32 @@ def clear(scene) -> int:
 
 
 class BakeJob:
-    """A bake whose prediction runs in a worker thread (no Blender data is touched there);
-    ``cancel`` makes the prediction's progress callback return False."""
+    """A bake whose prediction runs in a worker thread (no Blender data is touched there),
+    then its control solves (if any) in steps on the main thread (``advance``, from a modal
+    operator's timer); ``cancel`` stops either before anything is written."""
 
     def __init__(self, scene, predictor):
         self.prepared = prepare(scene)
         self._predictor = predictor
         self._cancel = threading.Event()
+        self._share = solve_share(self.prepared)
+        #: Fraction 0 … 1 of the whole bake done, and what it does now.
         self.fraction = 0.0
+        self.stage = "predicting"
         self._result = None
         self._error: BaseException | None = None
+        self._steps = None
+        self._summary: str | None = None
         self._thread = threading.Thread(target=self._run, name="ldp-bake", daemon=True)
 
     def _progress(self, done: int, total: int) -> bool:
-        self.fraction = done / max(total, 1)
+        self.fraction = (1.0 - self._share) * done / max(total, 1)
         return not self._cancel.is_set()
 
     def _run(self) -> None:
         try:
             self._result = self._predictor.predict(self.prepared.scene, progress=self._progress)
-        except BaseException as exc:  # handed to the main thread by finish()
+        except BaseException as exc:  # handed to the main thread by advance() / finish()
             self._error = exc
 
     def start(self) -> None:
@@ -240,14 +324,48 @@ class BakeJob:
         self._cancel.set()
 
     @property
-    def done(self) -> bool:
+    def predicted(self) -> bool:
+        """The prediction is over (done, failed or cancelled)."""
         return not self._thread.is_alive()
 
+    @property
+    def done(self) -> bool:
+        """Nothing is left but ``finish``."""
+        return self.predicted and (self._error is not None or self._summary is not None)
+
+    def advance(self, seconds: float = 0.1) -> bool:
+        """Main thread, after the prediction: run the control solves and then the writing
+        for about ``seconds`` (one solved frame at least); returns ``done``. A cancel or an
+        error stops the solves with the file unchanged (``finish`` raises it)."""
+        if not self.predicted or self.done:
+            return self.done
+        if self._steps is None:
+            if self._result is None:
+                self._error = LDPError("the bake ended without a prediction")
+                return True
+            self._steps = applying(self.prepared, self._result)
+        until = time.perf_counter() + seconds
+        try:
+            while not self._cancel.is_set():
+                fraction, self.stage = next(self._steps)
+                self.fraction = 1.0 - self._share + self._share * fraction
+                if time.perf_counter() >= until:
+                    return False
+            self._steps.close()
+            self._error = Cancelled(f"bake cancelled while {self.stage}; nothing was changed")
+        except StopIteration as finished:
+            self._summary, self.fraction = finished.value, 1.0
+        except BaseException as exc:
+            self._steps.close()
+            self._error = exc
+        return True
+
     def finish(self) -> str:
-        """Apply the prediction (main thread); re-raises the worker's error."""
+        """Finish the bake on the main thread (``advance`` to the end) and return its
+        summary; re-raises the prediction's or the solve's error (``Cancelled`` too)."""
         self._thread.join()
+        while not self.advance(float("inf")):
+            pass
         if self._error is not None:
             raise self._error
-        if self._result is None:
-            raise LDPError("the bake ended without a prediction")
-        return apply(self.prepared, self._result)
+        return self._summary

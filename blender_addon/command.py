@@ -243,11 +243,11 @@ def prepare_blend(
 def _progress(log):
     state = {"last": -10, "t0": time.perf_counter()}
 
-    def report(done: int, total: int) -> bool:
-        percent = int(100 * done / max(total, 1))
-        if percent >= state["last"] + 10 or done == total:
+    def report(fraction: float, stage: str) -> bool:
+        percent = int(100 * fraction)
+        if percent >= state["last"] + 10 or fraction >= 1.0:
             state["last"] = percent
-            log(f"predicting {percent:3d}% ({time.perf_counter() - state['t0']:.1f} s)")
+            log(f"{stage} {percent:3d}% ({time.perf_counter() - state['t0']:.1f} s)")
         return True
 
     return report

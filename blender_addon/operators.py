@@ -182,8 +182,8 @@ class LDP_OT_bake(bpy.types.Operator):
 
     @staticmethod
     def _progress(wm):
-        def progress(done: int, total: int) -> bool:
-            wm.progress_update(done / max(total, 1))
+        def progress(fraction: float, _stage: str) -> bool:
+            wm.progress_update(fraction)
             return True
 
         return progress
@@ -205,12 +205,18 @@ class LDP_OT_bake(bpy.types.Operator):
     def modal(self, context, event):
         if event.type == "ESC":
             self._job.cancel()
+        elif event.type == "TIMER":
+            self._job.advance(0.08)  # the control solves (Rigify) run here, in slices
         wm = context.window_manager
         wm.progress_update(self._job.fraction)
+        context.workspace.status_text_set(
+            f"LDP: {self._job.stage} ({100 * self._job.fraction:.0f}%), Esc cancels"
+        )
         if not self._job.done:
             return {"RUNNING_MODAL"}
         wm.event_timer_remove(self._timer)
         wm.progress_end()
+        context.workspace.status_text_set(None)
         try:
             summary = self._job.finish()
         except LDPError as exc:

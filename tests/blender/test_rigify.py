@@ -5,6 +5,8 @@ the same proportions. Rigify is generated once for the module (about 6 s) and sa
 
 from __future__ import annotations
 
+import time
+
 import bpy
 import numpy as np
 import pytest
@@ -155,7 +157,13 @@ def test_the_bake_report_names_the_switches(fresh, rigify_blend, tmp_path):
     _push(rig)
     prepared = fresh.bake.prepare(bpy.context.scene)
     predictor = fresh.runtime.predictor(bpy.context)
-    summary = fresh.bake.apply(prepared, predictor.predict(prepared.scene))
+    seen = []
+    summary = fresh.bake.apply(prepared, predictor.predict(prepared.scene),
+                               lambda fraction, stage: seen.append((fraction, stage)))  # fmt: skip
+    # The control solve reports every frame, named, up to the whole.
+    frames = END - START + 1
+    assert [f for f, _ in seen] == pytest.approx([(k + 1) / frames for k in range(frames)])
+    assert seen[-1][1] == f"keying 'rig' on its Rigify controls, frame {frames} of {frames}"
     assert summary.startswith(f"LDP: baked 1 character over {END - START + 1} frames; 'rig' "
                               "keyed on its Rigify controls with its switches set to FK from "
                               f"frame {START} (keyed: right arm IK/FK, left arm IK/FK, right "
@@ -187,3 +195,61 @@ def test_rigify_blends_back_into_its_ik_animation(fresh, rigify_blend):
     assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
     after = data_rows()
     assert [r for r in after if r not in before] == [] and len(after) == len(before)
+
+
+def test_esc_in_the_control_solve_leaves_the_file_as_it_was(fresh, rigify_blend):
+    """The modal Bake runs the Rigify solve after the prediction in slices on its timer
+    (``BakeJob.advance``): the progress goes on from the prediction's share frame by frame,
+    the rig shows the solve's pose meanwhile, and Esc (``cancel``) in the middle stops it
+    with the file as it was: nothing keyed, the pose, switches and animation back."""
+    rig = _open(rigify_blend)
+    _push(rig)
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    before = data_rows()
+    job = fresh.bake.BakeJob(scene, fresh.runtime.predictor(bpy.context))
+    job.start()
+    while not job.predicted:
+        time.sleep(0.01)
+    predicted = 1.0 - fresh.bake.solve_share(job.prepared)
+    assert 0.0 < predicted < 0.2, "a Rigify solve takes most of the bake's progress"
+    assert job.fraction == pytest.approx(predicted) and job.stage == "predicting"
+    seen = []
+    for _ in range(4):
+        assert job.advance(0.0) is False  # no time budget: one frame a call
+        seen.append(job.fraction)
+    assert predicted < seen[0] < seen[1] < seen[2] < seen[3] < 1.0
+    assert job.stage == f"keying 'rig' on its Rigify controls, frame 4 of {END - START + 1}"
+    assert data_rows() != before, "mid-solve the rig shows the solve's pose (FK, muted)"
+    job.cancel()
+    assert job.advance() is True and job.done
+    with pytest.raises(fresh.runtime.LDPError, match="cancelled while keying 'rig'"):
+        job.finish()
+    assert data_rows() == before
+    assert not rig.ldp.baked
+
+
+def test_a_background_bake_stops_in_the_control_solve_when_asked(fresh, rigify_blend):
+    """``bake.bake``'s progress (the Bake button without a window, ``ldp_bake``) sees the
+    prediction and then the solve; returning False in the solve raises ``Cancelled`` before
+    anything is written."""
+    rig = _open(rigify_blend)
+    _push(rig)
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    before = data_rows()
+    seen = []
+    solving = [f"keying 'rig' on its Rigify controls, frame {k} of {END - START + 1}"
+               for k in (1, 2, 3)]  # fmt: skip
+
+    def progress(fraction: float, stage: str) -> bool:
+        seen.append((fraction, stage))
+        return stage != solving[-1]
+
+    with pytest.raises(fresh.runtime.LDPError, match="cancelled while keying 'rig'"):
+        fresh.bake.bake(scene, fresh.runtime.predictor(bpy.context), progress)
+    stages = [stage for _, stage in seen]
+    assert stages[-3:] == solving and set(stages[:-3]) == {"predicting"}
+    fractions = [f for f, _ in seen]
+    assert fractions == sorted(fractions) and fractions[-1] < 1.0
+    assert data_rows() == before

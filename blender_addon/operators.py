@@ -115,7 +115,11 @@ class LDP_OT_add_push(bpy.types.Operator):
         name="Start", default=-1, description="First Blender frame; -1 uses the current frame."
     )
     duration_frames: IntProperty(
-        name="Duration", default=12, min=1, description="Length of the push in Blender frames."
+        name="Duration",
+        default=0,
+        min=0,
+        description="Length of the push in Blender frames; 0 lasts 0.2 s at the scene's frame "
+        "rate (12 frames at 60 fps, 6 at 30, 5 at 24).",
     )
 
     def invoke(self, context, event):
@@ -132,12 +136,14 @@ class LDP_OT_add_push(bpy.types.Operator):
     def execute(self, context):
         scene = context.scene
         start = scene.frame_current if self.start_frame < 0 else self.start_frame
+        fps = scene.render.fps / scene.render.fps_base
         values = self.as_keywords(ignore=("start_frame",))
+        values["duration_frames"] = self.duration_frames or pushes.default_duration(fps)
         try:
             push = pushes.add_push(scene.ldp, context.active_object, start_frame=start, **values)
         except LDPError as exc:
             return _failed(self, exc)
-        push.fps = scene.render.fps / scene.render.fps_base
+        push.fps = fps
         self.report({"INFO"}, f"LDP: added {push.name} on '{push.target.name}' at frame {start}")
         return {"FINISHED"}
 

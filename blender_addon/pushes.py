@@ -17,6 +17,15 @@ from ldp_core.errors import SceneError
 PRESET_ARROW_M = {"weak": 0.45, "medium": 0.65, "strong": 0.9}
 ARROW_M_PER_N = 0.0015
 ARROW_RANGE_M = (0.25, 1.5)
+#: How long a new push lasts unless given, s: 12 frames at 60 fps. A preset is a force level
+#: held for the push's duration, so a push of so many frames at 24 fps would carry 2.5× the
+#: impulse of the same frames at 60 fps.
+DEFAULT_PUSH_S = 0.2
+
+
+def default_duration(fps: float) -> int:
+    """Frames ``DEFAULT_PUSH_S`` lasts at ``fps`` (at least 1)."""
+    return max(1, round(DEFAULT_PUSH_S * fps))
 
 
 def add_push(settings, target, **values):

@@ -191,6 +191,19 @@ def test_save_and_reopen_keeps_masses_pushes_and_keys(fresh, tmp_path):
     np.testing.assert_allclose(world_joints(a, [1, 40, 120]), joints, atol=1e-6)
 
 
+def test_a_new_push_lasts_a_fifth_of_a_second_at_any_frame_rate(fresh):
+    """A preset is a force held for the push's duration: Add Push without a duration gives
+    0.2 s at the scene's rate, not 12 frames whatever the rate (0.5 s at 24 fps)."""
+    a = _add("A", (0.0, 0.0))
+    scene = bpy.context.scene
+    for fps, frames in ((60, 12), (30, 6), (24, 5)):
+        scene.render.fps = fps
+        _push(a, kind="PRESET", start_frame=5)
+        assert (scene.ldp.pushes[-1].duration_frames, scene.ldp.pushes[-1].fps) == (frames, fps)
+    _push(a, kind="PRESET", start_frame=5, duration_frames=9)
+    assert scene.ldp.pushes[-1].duration_frames == 9
+
+
 def test_cancelled_bake_changes_nothing(fresh, predictor):
     a = _add("A", (0.0, 0.0))
     _push(a, kind="PRESET", start_frame=5)

@@ -85,3 +85,29 @@ def forward_kinematics(
 def motion_positions(motion: Motion) -> np.ndarray:
     """World joint positions ``(T, 22, 3)`` (m) of one ``Motion``."""
     return forward_kinematics(motion.offsets, motion.root_positions, motion.rotations)
+
+
+def segment_distances(a0, a1, b0, b1) -> np.ndarray:
+    """Smallest distance (...) m between 3-D segments a0–a1 and b0–b1 (arrays (..., 3))."""
+    a0, a1, b0, b1 = (np.asarray(x, dtype=np.float64) for x in (a0, a1, b0, b1))
+    u, v, w0 = a1 - a0, b1 - b0, a0 - b0
+    a = np.sum(u * u, -1)
+    b = np.sum(u * v, -1)
+    c = np.sum(v * v, -1)
+    d = np.sum(u * w0, -1)
+    e = np.sum(v * w0, -1)
+    den = a * c - b * b
+    eps = 1e-12
+    # closest point parameters, clamped (Ericson, Real-Time Collision Detection, 5.1.9)
+    s_line = np.clip((b * e - c * d) / np.maximum(den, eps), 0.0, 1.0)
+    s_point = np.where(a > eps, np.clip(-d / np.maximum(a, eps), 0.0, 1.0), 0.0)
+    s = np.where((den > eps) & (c > eps), s_line, np.where(c > eps, 0.0, s_point))
+    t = np.where(c > eps, (b * s + e) / np.maximum(c, eps), 0.0)
+    t_clamped = np.clip(t, 0.0, 1.0)
+    s = np.where(
+        t != t_clamped,
+        np.where(a > eps, np.clip((b * t_clamped - d) / np.maximum(a, eps), 0.0, 1.0), 0.0),
+        s,
+    )
+    diff = (a0 + s[..., None] * u) - (b0 + t_clamped[..., None] * v)
+    return np.linalg.norm(diff, axis=-1)

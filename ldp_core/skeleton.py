@@ -23,6 +23,7 @@ UPPER_BODY: tuple[int, ...] = tuple(range(14))
 BONES: tuple[tuple[int, int], ...] = tuple((PARENTS[c], c) for c in range(1, NUM_JOINTS))
 
 HIP = 0
+NECK = 4
 HEAD = 5
 HANDS = (9, 13)
 ANKLES = (16, 20)

@@ -35,7 +35,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LDPError
-from ..predict import Cancelled, Prediction, build_inputs, default_model_dir, model_presets
+from ..predict import (
+    Cancelled,
+    Prediction,
+    ScenePredictor,
+    build_inputs,
+    default_model_dir,
+    model_presets,
+)
 from ..runtime.model_set import read_model_set
 from .actor import RestoreProgress, TileActor, num_returns
 from .assemble import forces_dict, gather, initial_world_xy, route, split_inputs, world_states
@@ -172,6 +179,7 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info,
     motions = []
     for c, job in enumerate(jobs):
         motions += _get(ray, [job], [c % k])[0]
+    motions = ScenePredictor.clear_bodies(motions, q_world, out.rod[0], protocol)
     seconds["restore"] = time.perf_counter() - clock
     sampled = dict(zip(scene.names, motions, strict=True))
     forces = forces_dict(out)

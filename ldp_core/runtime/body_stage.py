@@ -135,6 +135,11 @@ def first_move(q: np.ndarray, rod: np.ndarray) -> int:
     return int(hits[0]) - 1 if len(hits) else len(q) - 1
 
 
+def moving(q: np.ndarray, rod: np.ndarray) -> np.ndarray:
+    """Whose pendulum moves at all: ``(N, T, 4)`` q, ``(N, T)`` rod → ``(N,)`` bool."""
+    return np.array([first_move(q[k], rod[k]) < len(q[k]) - 1 for k in range(len(q))], bool)
+
+
 def activity(
     q: np.ndarray, rod: np.ndarray, cart_height: np.ndarray, scale: float = 1.0
 ) -> np.ndarray:

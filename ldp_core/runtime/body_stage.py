@@ -360,9 +360,12 @@ def place_feet(
     rot = body.rotations.copy()
     if stand and _square_pelvis(rot, pos, plan, cfg.min_gap_m / 2.0):
         pos, glob = _lower_body(body.offsets, body.root_positions, rot)
-    # A leg may always stretch as far as it is in the first pose (a straight standing leg).
+    # A leg stretches at most to ``cfg.reach`` of its length, less if it is bent more in
+    # the first pose: the hip drops a little rather than a knee locking straight (near full
+    # stretch a knee moves centimetres for a millimetre of the hip: a 1 % stronger push
+    # moved a standing knee by 1.3 cm).
     stand_reach = np.linalg.norm(first_pos[[16, 20]] - first_pos[[14, 18]], axis=-1)
-    reach = np.maximum(cfg.reach * legs, stand_reach)
+    reach = np.minimum(cfg.reach * legs, stand_reach)
     drop = _hip_drop(pos, plan, reach, cfg)
     root = body.root_positions.copy()
     root[:, 2] -= drop

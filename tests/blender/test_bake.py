@@ -264,7 +264,7 @@ def test_a_file_baked_before_the_nla_tracks_rebakes_and_clears(fresh, tmp_path):
     before = data_rows()
     user_joints = world_joints(rig, [1, 3, 20])
     # The old layout, as the add-on before the NLA tracks left it.
-    recorded, slot = rig.animation_data.action, rig.animation_data.action_slot.identifier
+    recorded, slot = rig.animation_data.action, fresh.action_api.slot_identifier(rig)
     settings = rig.ldp
     settings.had_animation_data, settings.previous_action = True, recorded
     settings.previous_slot = slot

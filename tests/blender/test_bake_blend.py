@@ -277,5 +277,6 @@ def test_a_rerun_bakes_the_same_motion_into_other_bytes(fresh, tmp_path):
         keys.append({(c.data_path, c.array_index): [tuple(k.co) for k in c.keyframe_points]
                      for c in curves})  # fmt: skip
     assert keys[0] == keys[1] and len(keys[0]) > 20
-    assert raw[0][:4] == b"\x28\xb5\x2f\xfd", "zstd frame magic: Blender compresses by default"
+    if bpy.app.version >= (5, 0, 0):  # 4.x writes uncompressed files by default
+        assert raw[0][:4] == b"\x28\xb5\x2f\xfd", "zstd frame magic: 5.x compresses by default"
     assert raw[0] != raw[1]

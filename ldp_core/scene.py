@@ -13,6 +13,7 @@ the scene's frames; frame k is at time k / fps s. Pushes count scene frames too,
 
 from __future__ import annotations
 
+import difflib
 import functools
 import json
 import math
@@ -55,17 +56,17 @@ class Limits:
     #: Physics (derived): body mass kg; the speed the pushes on one person would give their
     #: body alone, Σ impulse / mass (m/s); their summed impulse (N·s); the sum of their
     #: forces acting at once (N); hips at frame 0 (m); floor friction μ (N·s/m).
-    min_mass_kg: float = 35.0
+    min_mass_kg: float = 40.0
     max_mass_kg: float = 120.0
-    max_delta_v_m_s: float = 2.5
+    max_delta_v_m_s: float = 3.5
     max_impulse_ns: float = 150.0
     max_force_n: float = 9000.0
     min_hip_distance_m: float = 0.33
     #: The body's stature: its head joint (joint_5) above its lowest joint (m).
     min_height_m: float = 1.385
     max_height_m: float = 1.782
-    min_friction: float = 1.0
-    max_friction: float = 200.0
+    min_friction: float = 5.0
+    max_friction: float = 120.0
     #: Dataset-protocol scenes (``generalized`` rows: recorded trials, other physics): hips
     #: at frame 0 (m; the recordings stand down to 0.25 m apart), and the torques of a row
     #: (N·m: the strongest force at the highest push point). Rows count towards neither
@@ -261,9 +262,11 @@ def _vector(value, field: str, size: int) -> np.ndarray:
 def _check_keys(obj, allowed: set[str], field: str) -> None:
     if not isinstance(obj, dict):
         raise _fail(field, "expected an object", obj)
-    unknown = sorted(set(obj) - allowed)
+    unknown = sorted(set(obj) - allowed, key=str)
     if unknown:
-        raise _fail(field, f"unknown key {unknown[0]!r}; allowed: {sorted(allowed)}")
+        close = difflib.get_close_matches(str(unknown[0]), sorted(allowed), n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise _fail(field, f"unknown key {unknown[0]!r}; {hint}allowed: {sorted(allowed)}")
 
 
 @functools.lru_cache(maxsize=1)

@@ -11,11 +11,13 @@ a grid from the safe end, predicts every variant scene at each value and stops a
 value where any variant is unbounded; the limit is the last bounded value. In this order,
 each sweep at the limits found before it:
 
-1. ``max_delta_v_m_s``, Σ impulse / mass of the pushes on one person (the speed they alone
-   would give the body): the light and middle required masses, alone and at the back of a
-   line of five 0.33 m apart (the closest in the recordings), one push of 1 and 10 frames
-   at 1.3 m and at 1.55 m;
-2. ``max_impulse_ns``, Σ impulse on one person: the same at the heaviest required mass;
+1. ``max_impulse_ns``, Σ impulse on one person: the heaviest required mass, alone and at
+   the back of a line of five 0.33 m apart (the closest in the recordings), one push of 1
+   and 10 frames at 1.3 m and at 1.55 m;
+2. ``max_delta_v_m_s``, Σ impulse / mass of the pushes on one person (the speed they alone
+   would give the body): the same at the light and middle required masses, the impulse at
+   most the limit of step 1 (both bind together: a scene is refused by the first it
+   breaks; swept alone, 2.5 m/s failed only as 187.5 N·s on 75 kg, beyond that limit);
 3. ``max_force_n``, the force acting at once: one-frame pushes at 1.3 m and 1.55 m on the
    heaviest required mass;
 4. ``min_mass_kg`` / ``max_mass_kg``: one person alone and the line of five, the back one
@@ -24,10 +26,15 @@ each sweep at the limits found before it:
 5. ``min_height_m`` / ``max_height_m``: the default body scaled (head joint height), one
    person standing still and pushed at the limits, outwards from the shipped 1.58 m; the
    limit is reported as the body's head joint above its lowest joint;
-6. ``min_hip_distance_m``: that line at the lightest and heaviest mass, closer and closer;
+6. ``min_hip_distance_m``: that line at the lightest and heaviest mass, closer and closer,
+   each on the learned floor friction and 10 % off it (``ROBUST_FRICTION``);
 7. ``min_friction`` / ``max_friction``: the lightest and the heaviest alone and in the
-   closest line, pushed at the limits for 10 frames at 1.3 m, outwards from the model's
-   learned μ ≈ 100 N·s/m.
+   closest line, pushed at the limits for 10 frames at 1.3 m and for one at 1.55 m (the
+   corner that failed at μ = 300 when only the first was swept), outwards from the model's
+   learned μ ≈ 100 N·s/m; the step between the last bounded and the first unbounded grid
+   value is then walked in tenths (``sweep``'s ``refine``: a walk, not a bisection; in a
+   line too close the motion is not monotone in μ: 0.30 m apart, 118.6 was bounded, 120
+   not, 121.8 again).
 
 Then every combination of the extremes (lightest / heaviest, the closest line, the model's
 / the lowest / the highest friction, a push at 0.3 m / 1.55 m, as one frame / 60 frames at
@@ -67,6 +74,10 @@ CLOSE = 0.33
 #: Push heights of the sweeps (m): the default upper back and the shipped body's head (a
 #: push may act at most at the pushed person's head joint height, ``load_scene``).
 HEIGHTS = (1.3, 1.55)
+#: The spacing must hold on floors a little off the learned friction too (factors of μ): at
+#: the learned μ alone a line 0.30 m apart was bounded by chance (μ = 100: NaN; 0.9 μ: a
+#: joint 19 cm under the floor; 0.33 m apart: bounded at all three).
+ROBUST_FRICTION = (0.9, 1.0, 1.1)
 
 
 def scene(people, pushes, friction=None) -> dict:
@@ -88,8 +99,19 @@ def push(force: float, frames: int, person: str = "p0", height: float = 1.3) -> 
             "force_N": [force, 0.0, 0.0], "height_m": height}  # fmt: skip
 
 
+_CHECKED: dict[str, tuple[bool, str]] = {}
+
+
 def check(predictor: ScenePredictor, data: dict) -> tuple[bool, str]:
-    """(bounded?, what was measured) of one scene."""
+    """(bounded?, what was measured) of one scene (each scene predicted once: a capped push
+    repeats scenes along a sweep)."""
+    key = json.dumps(data, sort_keys=True)
+    if key not in _CHECKED:
+        _CHECKED[key] = _check(predictor, data)
+    return _CHECKED[key]
+
+
+def _check(predictor: ScenePredictor, data: dict) -> tuple[bool, str]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -110,21 +132,48 @@ def check(predictor: ScenePredictor, data: dict) -> tuple[bool, str]:
     return ok, f"lowest joint {low:+.3f} m, hip speed {fastest:.2f} m/s"
 
 
-def sweep(label: str, grid, variants, predictor) -> float:
+def sweep(label: str, grid, variants, predictor, refine: bool = False) -> float:
     """The last grid value before the first one at which any variant is unbounded (the grid
-    runs from the safe end); ``variants(value)`` → scenes."""
-    last = None
-    for value in grid:
+    runs from the safe end); ``variants(value)`` → scenes. With ``refine`` the step between
+    that value and the first unbounded one is then walked the same way in about ten steps
+    (of 1, 2 or 5 × 10^k, ``fine_step``), from the bounded end — a walk, not a bisection:
+    the motion need not be monotone in the value — so that the limit is the physics', not
+    the grid's step."""
+
+    def bounded(value) -> bool:
         results = [check(predictor, data) for data in variants(value)]
         bad = [info for ok, info in results if not ok]
         worst = bad[0] if bad else max((info for _, info in results), key=len)
         print(f"  {label} {value:g}: {'UNBOUNDED' if bad else 'ok'} ({worst})", flush=True)
-        if bad:
+        return not bad
+
+    last, first_bad = None, None
+    for value in grid:
+        if not bounded(value):
+            first_bad = value
             break
         last = value
     if last is None:
         raise SystemExit(f"{label}: even the safest value {grid[0]} is unbounded")
+    if refine and first_bad is not None:
+        step = fine_step(abs(first_bad - last))
+        up = first_bad > last
+        k = math.floor(last / step) + 1 if up else math.ceil(last / step) - 1
+        while (k * step < first_bad) if up else (k * step > first_bad):
+            if not bounded(k * step):
+                break
+            last = k * step
+            k += 1 if up else -1
     return float(last)
+
+
+def fine_step(span: float) -> float:
+    """A round step (1, 2 or 5 × 10^k) of about a tenth of ``span``."""
+    exponent = math.floor(math.log10(span / 10))
+    for mantissa in (1, 2, 5, 10):
+        if mantissa * 10.0**exponent >= span / 10 * 0.99:
+            return mantissa * 10.0**exponent
+    return 10.0 ** (exponent + 1)
 
 
 def stature(height_m: float, outwards: int) -> float:
@@ -155,7 +204,8 @@ def main(argv=None) -> int:
     known = json.loads(Path(args.resume).read_text())["limits"] if args.resume else {}
     if args.from_step > 1 and not known:
         parser.error("--from-step needs --resume")
-    predictor = ScenePredictor(args.models)
+    # Unbounded: predict() checks the pushes against these limits, not the current ones.
+    predictor = ScenePredictor(args.models, limits=Limits.unbounded())
     limits = dict(known)
 
     def step(number: int, title: str, keys: tuple, derive) -> tuple:
@@ -169,44 +219,44 @@ def main(argv=None) -> int:
         limits.update(zip(keys, values, strict=True))
         return values
 
-    def run(label, grid, variants):
-        return sweep(label, grid, variants, predictor)
+    def run(label, grid, variants, refine=False):
+        return sweep(label, grid, variants, predictor, refine)
 
-    (dv,) = step(
+    learned = float(predictor.core.forces["group"].friction_coefficient())
+
+    (impulse,) = step(
         1,
-        f"delta_v (m/s): {LIGHT:g} and {MIDDLE:g} kg, alone and at the back of a line",
-        ("max_delta_v_m_s",),
+        f"impulse (N·s): {HEAVY:g} kg, alone and at the back of a line",
+        ("max_impulse_ns",),
         lambda: run(
-            "delta_v",
-            [0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4, 5, 6, 8],
-            lambda v: [
-                pushed_line(n, CLOSE, m, f, h, v)
+            "impulse",
+            [50, 100, 125, 150, 175, 200, 250, 300, 400],
+            lambda j: [
+                pushed_line(n, CLOSE, HEAVY, f, h, math.inf, j)
                 for n in (1, 5)
-                for m in (LIGHT, MIDDLE)
                 for f in (1, 10)
                 for h in HEIGHTS
             ],
         ),
     )
 
-    def derive_impulse():
-        grid = [j for j in (50, 100, 125, 150, 175, 200, 250, 300, 400) if j < dv * HEAVY]
-        return run(
-            "impulse",
-            grid + [dv * HEAVY],
-            lambda j: [
-                pushed_line(n, CLOSE, HEAVY, f, h, dv, j)
+    (dv,) = step(
+        2,
+        f"delta_v (m/s): {LIGHT:g} and {MIDDLE:g} kg, alone and at the back of a line, "
+        "at most the impulse limit",
+        ("max_delta_v_m_s",),
+        lambda: run(
+            "delta_v",  # up to where the light mass reaches the impulse limit
+            [v for v in (0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4, 5, 6, 8) if v < impulse / LIGHT]
+            + [impulse / LIGHT],
+            lambda v: [
+                pushed_line(n, CLOSE, m, f, h, v, impulse)
                 for n in (1, 5)
+                for m in (LIGHT, MIDDLE)
                 for f in (1, 10)
                 for h in HEIGHTS
             ],
-        )
-
-    (impulse,) = step(
-        2,
-        f"impulse (N·s): {HEAVY:g} kg, alone and at the back of a line",
-        ("max_impulse_ns",),
-        derive_impulse,
+        ),
     )
 
     def derive_force():
@@ -272,23 +322,24 @@ def main(argv=None) -> int:
             "spacing",
             [CLOSE, 0.3, 0.27, 0.25, 0.22, 0.2, 0.17, 0.15],
             lambda d: [
-                pushed_line(5, d, m, f, 1.3, dv, impulse, force)
+                pushed_line(5, d, m, f, 1.3, dv, impulse, force, learned * k)
                 for m in (min_mass, max_mass)
                 for f in (1, 10)
+                for k in ROBUST_FRICTION
             ],
         ),
     )
 
     def by_friction(mu):
-        return [pushed_line(n, spacing, m, 10, 1.3, dv, impulse, force, mu)
-                for n in (1, 5) for m in (min_mass, max_mass)]  # fmt: skip
+        return [pushed_line(n, spacing, m, f, h, dv, impulse, force, mu)
+                for n in (1, 5) for m in (min_mass, max_mass)
+                for f, h in ((10, HEIGHTS[0]), (1, HEIGHTS[1]))]  # fmt: skip
 
     def derive_friction():
-        learned = float(predictor.core.forces["group"].friction_coefficient())
         grid = [learned] + [mu for mu in (50, 30, 10, 3, 1, 0.3, 0.1, 0.03, 0.01) if mu < learned]
-        low = run("friction", grid, by_friction)
+        low = run("friction", grid, by_friction, refine=True)
         grid = [learned] + [mu for mu in (150, 200, 300, 500, 700, 1000, 2000) if mu > learned]
-        high = run("friction", grid, by_friction)
+        high = run("friction", grid, by_friction, refine=True)
         return low, high
 
     min_friction, max_friction = step(

@@ -77,6 +77,12 @@ def test_huge_integers_are_refused_not_a_value_error(tmp_path):
     refused(scene(friction=10**400), "friction")
 
 
+def test_an_unknown_key_names_the_one_meant():
+    refused(person(0, masss=80), "people[0]", "unknown key 'masss'", "did you mean 'mass_kg'?")
+    text = refused(scene(zzzz=1), "scene", "unknown key 'zzzz'", "allowed: [")
+    assert "did you mean" not in text  # nothing close: no guess
+
+
 def test_version_true_is_refused():
     refused(scene(version=True), "version")
     refused(scene(version=1.0), "version")

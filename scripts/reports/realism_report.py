@@ -348,12 +348,13 @@ def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -
             person["pose"]["bvh"] = str((scene_path.parent / person["pose"]["bvh"]).resolve())
     fps = base.get("fps", 60)
     loaded = load_scene(base)
+    presets = predictor.presets() if hasattr(predictor, "presets") else None
     for k, push in enumerate(loaded.pushes):  # presets as forces, so that they can be scaled
-        if push.preset is not None:
+        if push.preset is not None:  # the model's own force levels, as `ldp predict` uses
             spec = base["pushes"][k]
             spec.pop("preset")
             spec.pop("direction_deg", None)
-            spec["force_N"] = [float(v) for v in preset_force(push, fps)]
+            spec["force_N"] = [float(v) for v in preset_force(push, fps, presets)]
     variants, shifts = [("base", base)], [None]
     for n, person in enumerate(base["people"]):
         for axis in (0, 1):

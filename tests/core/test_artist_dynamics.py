@@ -55,29 +55,50 @@ def test_a_push_to_the_left_mirrors_one_to_the_right(predictor):
 
 def line5(predictor, scale=1.0, moved=0.0):
     """examples/line5.json with its preset as a Cartesian force × ``scale`` and p1 moved
-    ``moved`` m along y → hip paths (N, S+1, 3)."""
+    ``moved`` m along y → every joint of everybody (N, T, 22, 3)."""
     scene = json.loads((EXAMPLES / "line5.json").read_text())
     push = scene["pushes"][0]
     force = scale * predictor.presets()["force_N"][push.pop("preset")]
     push.pop("direction_deg", None)
     push["force_N"] = [force, 0.0, 0.0]
     scene["people"][1]["position_m"][1] += moved
-    return predictor.predict(load_scene(scene)).hip_path()
+    prediction = predictor.predict(load_scene(scene))
+    return np.stack([prediction.positions(name) for name in prediction.names])
+
+
+#: Measured: the pushed person's third step (a backward catch step after the line pushes
+#: back) lands 2.5 cm further for a 1 % stronger push: its strength and landing blend
+#: ``smoothstep(excess / ramp_m)`` of the capture point's excess over the support (3 cm, on
+#: a 4 cm ramp) move 0.35 m per unit, and the excess grows by ~3 mm. A wider ramp changes
+#: which steps are taken (tried: 8 cm gives an extra step); REALISM.md, (c).
+STEP_BLEND_GAIN = pytest.mark.xfail(strict=True, reason="a catch step's blend: 2.5 cm")
+
+
+def _joint_change(predictor, change):
+    base = line5(predictor)
+    other = line5(predictor, moved=0.001) if "aside" in change else line5(predictor, 1.01)
+    if "aside" in change:
+        other[1, ..., 1] -= 0.001  # p1's own shift taken out
+    return np.linalg.norm(other - base, axis=-1).max(axis=(1, 2))  # (N,) m
+
+
+@pytest.mark.parametrize(
+    "change", ["p1 1 mm aside", pytest.param("push 1 % stronger", marks=STEP_BLEND_GAIN)]
+)
+def test_a_small_change_changes_every_joint_by_at_most_1_cm(predictor, change):
+    """examples/line5.json: one person 1 mm aside, or the push 1 % stronger, moves no
+    joint of anybody by more than 1 cm at any frame (issue 14's target; REALISM.md, (c),
+    checks every person and both directions)."""
+    change_m = _joint_change(predictor, change)
+    assert change_m.max() <= 0.01, change_m
 
 
 @pytest.mark.parametrize("change", ["p1 1 mm aside", "push 1 % stronger"])
-def test_a_small_change_changes_the_pendulums_a_little(predictor, change):
-    """examples/line5.json: one person 1 mm aside, or the push 1 % stronger, moves every
-    hip (pendulum) by less than 2.5 cm. Issue 14 asks ≤ 1 cm on every joint; the shipped
-    pendulums reach ~1.8 cm (a learned reaction that follows the capture point amplifies a
-    deflection in a collision), the body stage adds more: REALISM.md, (c). A regression
-    guard, not the target."""
-    base = line5(predictor)
-    other = line5(predictor, moved=0.001) if "aside" in change else line5(predictor, 1.01)
-    shift = np.abs(other - base).max(axis=(1, 2))
-    if "aside" in change:
-        shift[1] -= 0.001
-    assert shift.max() < 0.025, shift
+def test_a_small_change_never_jumps(predictor, change):
+    """The regression guard beside the target: no joint of anybody moves by more than 3 cm
+    (a flip of a discrete choice moves a foot by a whole step, 20-50 cm)."""
+    change_m = _joint_change(predictor, change)
+    assert change_m.max() < 0.03, change_m
 
 
 def test_a_strong_push_travels_down_a_line(predictor):

@@ -15,7 +15,7 @@ import numpy as np
 
 from ldp_core.bvh import read_bvh
 from ldp_core.kinematics import motion_positions
-from ldp_core.scene import load_scene
+from ldp_core.scene import LIMITS, load_scene
 
 from . import USER_DIR
 from .helpers import REPO, load_script, world_joints
@@ -189,7 +189,7 @@ def test_bake_blend_blends_back_and_bakes_a_short_character(fresh, tmp_path):
     assert done.returncode == 0, done.stderr
     assert "'Kid' back to its animation from frame" in done.stdout
     assert "'Kid' is outside the model's statures and was predicted 1.2" in done.stdout
-    assert "'Kid' weighs 30.0 kg, predicted at 35 kg" in done.stdout
+    assert f"'Kid' weighs 30.0 kg, predicted at {LIMITS.min_mass_kg:g} kg" in done.stdout
     bpy.ops.wm.open_mainfile(filepath=str(out))
     kid = bpy.data.objects["Kid"]
     tracks = [t.name for t in kid.animation_data.nla_tracks]

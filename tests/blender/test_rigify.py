@@ -44,25 +44,37 @@ SWITCHES = ["upper_arm_parent.R", "upper_arm_parent.L", "thigh_parent.R", "thigh
 UNMAPPED = ["f_index.01.L", "hand_ik.L", "tweak_spine.001"]
 
 
-@pytest.fixture(scope="module")
-def rigify_blend(addon, tmp_path_factory):
-    """A .blend with the human meta-rig and the rig Rigify generates from it ("rig")."""
+def _generate(tmp_path_factory, metarig: str):
+    """A .blend with a Rigify meta-rig (``bpy.ops.object.<metarig>``) and the rig Rigify
+    generates from it ("rig")."""
     import addon_utils
 
     bpy.ops.wm.read_homefile(use_empty=True)
     enabled = addon_utils.enable("rigify", default_set=True) is not None
     assert enabled, "Rigify (bundled with Blender) could not be enabled"
     try:
-        assert bpy.ops.object.armature_human_metarig_add() == {"FINISHED"}
+        assert getattr(bpy.ops.object, metarig)() == {"FINISHED"}
         assert bpy.ops.pose.rigify_generate() == {"FINISHED"}
     finally:
         if bpy.context.mode != "OBJECT":
             bpy.ops.object.mode_set(mode="OBJECT")
         addon_utils.disable("rigify", default_set=True)
     assert "rig_id" in bpy.data.objects["rig"].data
-    path = tmp_path_factory.mktemp("rigify") / "rigify.blend"
+    path = tmp_path_factory.mktemp("rigify") / f"{metarig}.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     return path
+
+
+@pytest.fixture(scope="module")
+def rigify_blend(addon, tmp_path_factory):
+    """The rig Rigify generates from its Human meta-rig (face and fingers included)."""
+    return _generate(tmp_path_factory, "armature_human_metarig_add")
+
+
+@pytest.fixture(scope="module")
+def basic_rigify_blend(addon, tmp_path_factory):
+    """The rig Rigify generates from its Basic Human meta-rig (no face, no fingers)."""
+    return _generate(tmp_path_factory, "armature_basic_human_metarig_add")
 
 
 def _open(path):
@@ -72,7 +84,8 @@ def _open(path):
     rig = bpy.data.objects["rig"]
     # An idle of its own: spine sway on the FK spine, an IK hand drifting, a finger curl.
     rigs.key_rotation(rig, "spine_fk.002", [(1, (0, 0, 0)), (30, (3, 2, 0)), (60, (0, 0, 0))])
-    rigs.key_rotation(rig, "f_index.01.L", [(1, (0, 0, 0)), (30, (25, 0, 0)), (60, (5, 0, 0))])
+    if "f_index.01.L" in rig.pose.bones:  # the Basic Human has no fingers
+        rigs.key_rotation(rig, "f_index.01.L", [(1, (0, 0, 0)), (30, (25, 0, 0)), (60, (5, 0, 0))])
     rigs.key_rotation(rig, "tweak_spine.001", [(1, (0, 0, 0)), (60, (0, 4, 0))])
     hand = rig.pose.bones["hand_ik.L"]
     for frame, dz in ((1, 0.0), (30, 0.03), (60, 0.0)):
@@ -92,14 +105,16 @@ def _switch_values(rig, frames) -> np.ndarray:
     return np.array(out)
 
 
-def test_bake_onto_rigify_fk_controls(fresh, rigify_blend):
-    rig = _open(rigify_blend)
+@pytest.mark.parametrize("blend", ["rigify_blend", "basic_rigify_blend"])
+def test_bake_onto_rigify_fk_controls(fresh, blend, request):
+    rig = _open(request.getfixturevalue(blend))
     assert fresh.adapter.bone_map(rig)[0] == "rigify"
     _push(rig)
     bpy.context.scene.frame_set(1)
     before = data_rows()
     user = _state(rig, ORG, FRAMES)
-    user_unmapped = _basis(rig, UNMAPPED, FRAMES)
+    unmapped = [name for name in UNMAPPED if name in rig.pose.bones]
+    user_unmapped = _basis(rig, unmapped, FRAMES)
     assert np.all(_switch_values(rig, FRAMES) == 0.0), "the limbs start in IK"
     bpy.context.scene.frame_set(START)
     source = fresh.adapter.read_pose(rig, 1.0 / 60.0)
@@ -113,7 +128,7 @@ def test_bake_onto_rigify_fk_controls(fresh, rigify_blend):
     # The pose at the push is the rig's own (from IK, now shown in FK: snapped within 1 mm).
     np.testing.assert_allclose(got[0][START - 1], user[0][START - 1], atol=2e-3)
     np.testing.assert_allclose(got[0][: START - 1], user[0][: START - 1], atol=1e-5)
-    np.testing.assert_allclose(_basis(rig, UNMAPPED, FRAMES), user_unmapped, atol=1e-5)
+    np.testing.assert_allclose(_basis(rig, unmapped, FRAMES), user_unmapped, atol=1e-5)
     assert np.all(switches[START - 1 :] == 1.0) and np.all(switches[: START - 1] == 0.0)
     rotation_keys = [p for p in _paths(rig.ldp.baked_action) if "rotation" in p]
     assert any('"upper_arm_fk.L"' in p for p in rotation_keys)

@@ -62,10 +62,17 @@ def add_parsers(commands) -> None:
 class _Progress:
     """Progress lines on stderr, ``[stage] pct% (done/total)``: at most two a second, and
     always the last of each stage. ``progress(done, total)`` reports the prediction;
-    ``progress.stage(stage, done, total)`` the files and pictures (``write_outputs``)."""
+    ``progress.stage(stage, done, total)`` the files and pictures (``write_outputs``);
+    ``progress.load(done, total)`` the people as the scene loads, once that has taken 0.5 s
+    (a large crowd; a small scene loads silently)."""
 
     def __init__(self) -> None:
         self.last = 0.0
+        self.start = time.monotonic()
+
+    def load(self, done: int, total: int) -> None:
+        if time.monotonic() - self.start > 0.5:
+            self.stage("load", done, total)
 
     def __call__(self, done: int, total: int) -> bool:
         self.stage("predict", done, total)
@@ -100,7 +107,7 @@ def _predict(args: argparse.Namespace) -> int:
         require_matplotlib()
     progress = _Progress()
     with reserve_output(out, args.overwrite) as held:
-        scene = load_scene(args.scene)
+        scene = load_scene(args.scene, progress=progress.load)
         if args.engine == "ray":
             from .distributed.engine import predict_ray
 

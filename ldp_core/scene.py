@@ -27,7 +27,7 @@ import numpy as np
 
 from .bvh import Motion, read_bvh
 from .errors import LDPError, SceneError
-from .kinematics import motion_positions
+from .kinematics import forward_kinematics, motion_positions
 
 SCENE_VERSION = 1
 SUPPORTED_FPS = (24, 25, 30, 50, 60)
@@ -93,6 +93,8 @@ class Limits:
                    max_torque_nm=inf)  # fmt: skip
 
 
+#: People ``load_scene`` checks at once (their poses in one forward kinematics) and reports.
+LOAD_CHUNK = 1024
 #: The limits ``load_scene`` enforces (rederive with ``scripts/studies/derive_limits.py``).
 LIMITS = Limits()
 #: Two people closer than this at frame 0 overlap (m); an alias of ``LIMITS``.
@@ -362,35 +364,63 @@ def _load_person(obj, i: int, base_dir: Path | None, limits: Limits) -> Person:
         for k, x in enumerate(position):
             if abs(x) > bound:
                 raise _fail(f"{field}.position_m[{k}]", f"must be within ±{bound:g} m", x)
-    placed = place_pose(pose, heading, position)
-    pos = motion_positions(placed)[0]
-    if not np.all(np.isfinite(pos)):
-        raise _fail(f"{field}.pose", "is not finite")
-    if np.abs(pos[0, :2]).max() > bound:
-        raise _fail(
-            f"{field}.pose",
-            f"its hip is at ({pos[0, 0]:.6g}, {pos[0, 1]:.6g}) m; give position_m within "
-            f"±{bound:g} m",
+    return Person(name=name, mass_kg=mass, pose=place_pose(pose, heading, position))
+
+
+def _check_bodies(people: list[Person], first: int, limits: Limits) -> None:
+    """The placed poses of ``people`` (``people[first]`` … of the scene) are finite, near the
+    origin, standing on the floor and of a stature the physics honours; raises for the first
+    that is not. One forward kinematics for all of them (a crowd of 10,000 in a fraction of a
+    second, not one Python loop over the joints per person)."""
+    if not people:
+        return
+    positions = forward_kinematics(
+        np.stack([p.pose.offsets for p in people]),
+        np.stack([p.pose.root_positions for p in people]),
+        np.stack([p.pose.rotations for p in people]),
+    )[:, 0]
+    bound = limits.max_position_m
+    with np.errstate(invalid="ignore"):  # NaN poses: refused below as not finite
+        lowest = positions[..., 2].min(axis=1)
+        stature = positions[:, 5, 2] - lowest
+        hip_above_ankles = positions[:, 0, 2] - 0.5 * (positions[:, 16, 2] + positions[:, 20, 2])
+        fine = (
+            np.isfinite(positions).all(axis=(1, 2))
+            & (np.abs(positions[:, 0, :2]).max(axis=1) <= bound)
+            & (np.abs(lowest) <= limits.max_floor_offset_m)
+            & (limits.min_height_m <= stature)
+            & (stature <= limits.max_height_m)
+            & (hip_above_ankles >= 0.3)
         )
-    lowest = float(pos[:, 2].min())
-    if abs(lowest) > limits.max_floor_offset_m:
-        raise _fail(
-            f"{field}.pose",
-            f"its lowest joint is {lowest:+.3f} m from the floor z = 0; a standing pose has "
-            f"it within ±{limits.max_floor_offset_m:g} m (is the BVH in millimetres, z up?)",
-        )
-    stature = float(pos[5, 2] - pos[:, 2].min())
-    if not limits.min_height_m <= stature <= limits.max_height_m:
-        raise _fail(
-            f"{field}.pose",
-            f"the body is {stature:.3f} m tall (head joint above its lowest joint); the "
-            f"physics is bounded for {limits.min_height_m:g}-{limits.max_height_m:g} m",
-        )
-    if pos[0, 2] - 0.5 * (pos[16, 2] + pos[20, 2]) < 0.3:
-        raise _fail(
-            f"{field}.pose", "is not a standing pose: the hip is less than 0.3 m above the ankles"
-        )
-    return Person(name=name, mass_kg=mass, pose=placed)
+    for k in np.flatnonzero(~fine)[:1]:  # the first person who fails: say why
+        pos = positions[k]
+        field = f"people[{first + k}].pose"
+        if not np.all(np.isfinite(pos)):
+            raise _fail(field, "is not finite")
+        if np.abs(pos[0, :2]).max() > bound:
+            raise _fail(
+                field,
+                f"its hip is at ({pos[0, 0]:.6g}, {pos[0, 1]:.6g}) m; give position_m within "
+                f"±{bound:g} m",
+            )
+        lowest = float(pos[:, 2].min())
+        if abs(lowest) > limits.max_floor_offset_m:
+            raise _fail(
+                field,
+                f"its lowest joint is {lowest:+.3f} m from the floor z = 0; a standing pose has "
+                f"it within ±{limits.max_floor_offset_m:g} m (is the BVH in millimetres, z up?)",
+            )
+        stature = float(pos[5, 2] - pos[:, 2].min())
+        if not limits.min_height_m <= stature <= limits.max_height_m:
+            raise _fail(
+                field,
+                f"the body is {stature:.3f} m tall (head joint above its lowest joint); the "
+                f"physics is bounded for {limits.min_height_m:g}-{limits.max_height_m:g} m",
+            )
+        if pos[0, 2] - 0.5 * (pos[16, 2] + pos[20, 2]) < 0.3:
+            raise _fail(
+                field, "is not a standing pose: the hip is less than 0.3 m above the ankles"
+            )
 
 
 def _load_push(obj, i: int, names: dict, frames: int, limits: Limits) -> Push:
@@ -687,12 +717,14 @@ def load_scene(
     scene: str | os.PathLike | dict,
     base_dir: str | os.PathLike | None = None,
     limits: Limits | None = None,
+    progress=None,
 ):
     """Read and validate a scene (a JSON file path or a dict) → ``Scene``.
 
     Relative BVH paths resolve against the scene file's folder (or ``base_dir`` for a dict).
-    ``limits``: what the scene may ask (default ``LIMITS``). Raises ``SceneError`` naming the
-    field and value of the first problem.
+    ``limits``: what the scene may ask (default ``LIMITS``). ``progress(done, total)``:
+    optional, after every ``LOAD_CHUNK`` people loaded (a crowd of 100,000 takes seconds).
+    Raises ``SceneError`` naming the field and value of the first problem.
     """
     limits = LIMITS if limits is None else limits
     if isinstance(scene, dict):
@@ -719,16 +751,26 @@ def load_scene(
         raise _fail("people", "expected a non-empty list of people", people_data)
     if len(people_data) > limits.max_people:
         raise _fail("people", f"{len(people_data)} people; at most {limits.max_people}")
-    people, names = [], {}
+    people, names, checked = [], {}, 0
     for i, obj in enumerate(people_data):
-        person = _load_person(obj, i, base, limits)
+        try:
+            person = _load_person(obj, i, base, limits)
+        except SceneError:
+            _check_bodies(people[checked:], checked, limits)  # an earlier person's first
+            raise
         key = _file_key(person.name)
         if key in names:
             other = people[names[key]].name
             same = "this name" if other == person.name else f"the same file name as {other!r}"
+            _check_bodies(people[checked:], checked, limits)
             raise _fail(f"people[{i}].name", f"two people have {same}", person.name)
         names[key] = i
         people.append(person)
+        if len(people) - checked == LOAD_CHUNK or i == len(people_data) - 1:
+            _check_bodies(people[checked:], checked, limits)
+            checked = len(people)
+            if progress is not None:
+                progress(checked, len(people_data))
     people = tuple(people)
     by_name = {p.name: i for i, p in enumerate(people)}
     pushes_data = data.get("pushes", [])

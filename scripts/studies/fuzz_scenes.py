@@ -2,7 +2,9 @@
 
     .venv/bin/python scripts/studies/fuzz_scenes.py [--count 2200] [--seed 0] [--cli-every 5]
 
-Every case is a small valid scene (1-4 people, 2-30 frames) with one to three mutations:
+Every case is a small valid scene (1-4 people, 2-30 frames; 2 s for half of the pushes
+inside the limits, so that their reaction is predicted, not only its start) with one to
+three mutations:
 numbers at and beyond the limits (masses, positions, forces, frictions, frame counts,
 spacings, stacked pushes), wrong types, missing and unknown keys, unsafe person names,
 broken JSON text (duplicate keys, deep nesting, huge integers) and bad BVH poses (far from
@@ -202,6 +204,8 @@ def _mutate(data: dict, rng: np.random.Generator, bvh: dict[str, str]) -> str:
         mass = person.get("mass_kg")
         if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not 1 < mass < 1e3:
             mass = 70.0
+        if data["frames"] == frames and rng.random() < 0.5:  # 2 s: the reaction, not its start
+            data["frames"] = frames = max(frames, 2 * fps)
         start = int(rng.integers(0, frames))
         duration = int(rng.integers(1, frames - start + 1))
         impulse = float(rng.uniform(0.3, 1.0)) * min(
@@ -327,7 +331,7 @@ def run_cli(path: Path, work: Path) -> str | None:
         except Exception as exc:  # noqa: BLE001
             status, trace = -1, traceback.format_exc(limit=3)
             err.write(f"{type(exc).__name__}: {exc}\n{trace}")
-    lines = [line for line in err.getvalue().splitlines() if not line.startswith("[predict]")]
+    lines = [line for line in err.getvalue().splitlines() if not line.startswith("[")]  # progress
     problem = None
     if status == 0:
         marker = out / ".ldp-output.json"

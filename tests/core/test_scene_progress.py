@@ -12,7 +12,7 @@ import pytest
 
 from ldp_core import predict
 from ldp_core.bvh import Motion
-from ldp_core.errors import LDPError
+from ldp_core.errors import LDPError, SceneError
 from ldp_core.physics.frames import state_in_frame
 from ldp_core.predict import ScenePredictor, world_chunks, world_states
 from ldp_core.predict_io import write_outputs
@@ -73,3 +73,34 @@ def test_the_guard_checks_each_person_as_their_file_is_written(tmp_path):
         write_outputs(bad, tmp_path / "shot", progress=lambda *c: calls.append(c))
     assert [done for _, done, _ in calls] == [1, 2, 3]  # p0–p2 written, then the refusal
     assert list(tmp_path.iterdir()) == []  # and nothing of the run remains
+
+
+def test_a_crowd_reports_as_it_loads_and_is_checked_in_one_pass():
+    from ldp_core.crowd import crowd_scene
+    from ldp_core.scene import LOAD_CHUNK
+
+    data = crowd_scene(2 * LOAD_CHUNK + 100, 2)
+    calls = []
+    scene = load_scene(data, progress=lambda done, total: calls.append((done, total)))
+    total = 2 * LOAD_CHUNK + 100
+    assert calls == [(LOAD_CHUNK, total), (2 * LOAD_CHUNK, total), (total, total)]
+    assert len(scene.people) == total
+    # The batched pose checks still name the first person whose pose fails, in order.
+    data["people"][LOAD_CHUNK + 7]["pose"] = {"default": True, "height_m": 2.2}
+    data["people"][LOAD_CHUNK + 9]["mass_kg"] = 1.0
+    with pytest.raises(SceneError, match=rf"people\[{LOAD_CHUNK + 7}\]\.pose: .* tall"):
+        load_scene(data)
+
+
+def test_the_cli_shows_the_load_only_when_it_takes_a_while(capsys):
+    from ldp_core.predict_cli import _Progress
+
+    quick = _Progress()
+    quick.load(1024, 2048)
+    quick.load(2048, 2048)
+    assert capsys.readouterr().err == ""  # a small scene loads silently
+    slow = _Progress()
+    slow.start -= 1.0  # loading began a second ago
+    slow.load(1024, 2048)
+    slow.load(2048, 2048)
+    assert capsys.readouterr().err == "[load]  50% (1024/2048)\n[load] 100% (2048/2048)\n"

@@ -462,10 +462,13 @@ class ScenePredictor:
         return self._bodies([scene], [built], [out], report, clear=False)[0]
 
     @staticmethod
-    def clear_bodies(motions, q_world, rod, protocol):
+    def clear_bodies(motions, q_world, rod, protocol, progress=None):
         """Everybody's ``Motion`` of one scene with the upper bodies of an artist scene
-        leant apart (``runtime.clearance``); q_world (N, S+1, 4), rod (N, S+1)."""
-        return list(motions) if protocol else clear_upper_bodies(motions, moving(q_world, rod))
+        leant apart (``runtime.clearance``); q_world (N, S+1, 4), rod (N, S+1);
+        ``progress(done, total)`` as ``clear_upper_bodies`` reports it."""
+        if protocol:
+            return list(motions)
+        return clear_upper_bodies(motions, moving(q_world, rod), progress)
 
     def _bodies(self, scenes, inputs, outs, report_fraction, clear=True) -> list[list[Motion]]:
         """The body stage of every person of every scene; ``report_fraction(k)`` with k in

@@ -360,12 +360,14 @@ def place_feet(
     rot = body.rotations.copy()
     if stand and _square_pelvis(rot, pos, plan, cfg.min_gap_m / 2.0):
         pos, glob = _lower_body(body.offsets, body.root_positions, rot)
-    # A leg stretches at most to ``cfg.reach`` of its length, less if it is bent more in
-    # the first pose: the hip drops a little rather than a knee locking straight (near full
-    # stretch a knee moves centimetres for a millimetre of the hip: a 1 % stronger push
-    # moved a standing knee by 1.3 cm).
+    # Once the person has moved, a leg stretches at most to ``cfg.reach`` of its length,
+    # less if it is bent more in the first pose: the hip drops a little rather than a knee
+    # locking straight (near full stretch a knee moves centimetres for a millimetre of the
+    # hip: a 1 % stronger push moved a standing knee by 1.3 cm). Before that, as far as in
+    # the first pose (frame 0 is the person's own pose, straight legs included).
     stand_reach = np.linalg.norm(first_pos[[16, 20]] - first_pos[[14, 18]], axis=-1)
-    reach = np.minimum(cfg.reach * legs, stand_reach)
+    limit = np.minimum(cfg.reach * legs, stand_reach)
+    reach = stand_reach + _has_moved(weight)[:, None] * (limit - stand_reach)  # (T, 2)
     drop = _hip_drop(pos, plan, reach, cfg)
     root = body.root_positions.copy()
     root[:, 2] -= drop
@@ -376,7 +378,7 @@ def place_feet(
     for foot, leg in enumerate(LEGS):
         hip_j, knee_j, ankle_j, toe_j = leg
         ankle_t = _heel_rise(plan.ankles[:, foot], plan.toes[:, foot], pos[:, hip_j],
-                             reach[foot], cfg.max_heel_m)  # fmt: skip
+                             reach[:, foot], cfg.max_heel_m)  # fmt: skip
         if stand:  # while moving, a leg is never snapped straight (``_unlock``)
             soft = _soft_reach(ankle_t, pos[:, hip_j], legs[foot])
             ankle_t = ankle_t + unlock[:, None] * (soft - ankle_t)
@@ -401,6 +403,13 @@ SOFT_REACH = 0.94
 
 #: s over which straight knees unlock once a person moves (``_unlock``).
 UNLOCK_S = 0.25
+
+
+def _has_moved(weight: np.ndarray) -> np.ndarray:
+    """``(T,)`` in [0, 1], never decreasing: 0 until the activity ``weight`` ``(T,)`` after
+    frame 0 first adds up, 1 once it has added up to ``UNLOCK_S`` of full motion."""
+    moved = np.cumsum(weight) - weight[0]
+    return smoothstep(moved / (UNLOCK_S * FPS))
 
 
 def _unlock(weight: np.ndarray) -> np.ndarray:
@@ -493,14 +502,14 @@ def _lower_body(offsets: np.ndarray, root: np.ndarray, rot: np.ndarray):
 
 
 def _hip_drop(pos: np.ndarray, plan: FootPlan, reach: np.ndarray, cfg: StepConfig) -> np.ndarray:
-    """How far ``(T,)`` m to lower the root so that both legs (``reach`` ``(2,)`` m) reach
+    """How far ``(T,)`` m to lower the root so that both legs (``reach`` ``(T, 2)`` m) reach
     their planned ankles with the heel raised by up to ``cfg.max_heel_m``: a smooth envelope
     (rises 0.25 s ahead of the need, falls 0.25 s after), at most ``cfg.max_drop_m``."""
     need = np.zeros(len(pos))
     for foot, (hip_j, *_rest) in enumerate(LEGS):
         ankle = plan.ankles[:, foot]
         flat = np.linalg.norm(ankle[:, :2] - pos[:, hip_j, :2], axis=-1)
-        room = np.sqrt(np.maximum(reach[foot] ** 2 - flat**2, (0.3 * reach[foot]) ** 2))
+        room = np.sqrt(np.maximum(reach[:, foot] ** 2 - flat**2, (0.3 * reach[:, foot]) ** 2))
         need = np.maximum(need, pos[:, hip_j, 2] - ankle[:, 2] - cfg.max_heel_m - room)
     need = np.clip(need, 0.0, cfg.max_drop_m)
     if not np.any(need > 0.0):
@@ -515,10 +524,12 @@ def _hip_drop(pos: np.ndarray, plan: FootPlan, reach: np.ndarray, cfg: StepConfi
     return out
 
 
-def _heel_rise(ankle: np.ndarray, toe: np.ndarray, hip: np.ndarray, reach: float, most: float):
+def _heel_rise(ankle: np.ndarray, toe: np.ndarray, hip: np.ndarray, reach, most: float):
     """Ankle targets ``(T, 3)`` pivoted up about the toe (heel off the floor, toe planted)
-    where the hip joint ``(T, 3)`` is out of the leg's ``reach`` (m), the ankle raised by at
-    most ``most`` m; unchanged where the leg reaches (bisection on the pivot angle)."""
+    where the hip joint ``(T, 3)`` is out of the leg's ``reach`` (m, ``(T,)``), the ankle
+    raised by at most ``most`` m; unchanged where the leg reaches (bisection on the pivot
+    angle)."""
+    reach = np.broadcast_to(np.asarray(reach, dtype=np.float64), ankle.shape[:1])
     far = np.linalg.norm(ankle - hip, axis=-1) > reach
     if not np.any(far):
         return ankle
@@ -538,7 +549,7 @@ def _heel_rise(ankle: np.ndarray, toe: np.ndarray, hip: np.ndarray, reach: float
     lo, hi = start.copy(), np.maximum(top, start)
     for _ in range(20):
         mid = 0.5 * (lo + hi)
-        ok = np.linalg.norm(place(mid) - hip[far], axis=-1) <= reach
+        ok = np.linalg.norm(place(mid) - hip[far], axis=-1) <= reach[far]
         hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
     result = ankle.copy()
     result[far] = place(hi)

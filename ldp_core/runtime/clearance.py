@@ -45,20 +45,39 @@ PASSES = 3
 SPINE_BASE, MID_SPINE = 1, 2
 
 
-def clear_upper_bodies(motions: list[Motion], moving: np.ndarray) -> list[Motion]:
+#: People per progress report (forward kinematics of 32 people × 600 frames: ~0.1 s).
+REPORT_EVERY = 32
+
+
+def clearance_units(people: int) -> int:
+    """Progress units of ``clear_upper_bodies`` on ``people`` people (the most it reports)."""
+    return PASSES * (-(-people // REPORT_EVERY) + 1)
+
+
+def clear_upper_bodies(motions: list[Motion], moving: np.ndarray, progress=None) -> list[Motion]:
     """The ``motions`` (one per person, same frames) with the upper bodies of people who
     come too close leant apart (module docstring); ``moving``: ``(N,)`` bool, whose
     pendulum moves (a still person is never changed). Motions not changed are returned as
-    they are."""
+    they are. ``progress(done, total)``: called with units of ``clearance_units(N)`` as the
+    passes go (an exception it raises stops the step), last with done == total."""
     moving = np.asarray(moving, dtype=bool)
+    total = clearance_units(len(motions))
+    report = progress if progress is not None else (lambda done, total: None)
     pairs = _candidate_pairs(motions, moving)
     if not pairs:
+        report(total, total)
         return list(motions)
     people = sorted({k for pair in pairs for k in pair})
     out = list(motions)
+    done = 0
     for _ in range(PASSES):
-        pos = {k: forward_kinematics(out[k].offsets, out[k].root_positions, out[k].rotations)
-               for k in people}  # fmt: skip
+        pos = {}
+        for a in range(0, len(people), REPORT_EVERY):
+            for k in people[a : a + REPORT_EVERY]:
+                pos[k] = forward_kinematics(out[k].offsets, out[k].root_positions,
+                                            out[k].rotations)  # fmt: skip
+            done += 1
+            report(done, total)
         push = {k: np.zeros((out[k].num_frames, 2)) for k in people if moving[k]}
         for i, j in pairs:
             deficit, away = _deficit(pos[i], pos[j])
@@ -70,6 +89,9 @@ def clear_upper_bodies(motions: list[Motion], moving: np.ndarray) -> list[Motion
         for k, d in push.items():
             if np.any(d):
                 out[k] = _lean(out[k], pos[k], _smooth(d, round(SMOOTH_S / out[k].frame_time)))
+        done += 1
+        report(done, total)
+    report(total, total)
     return out
 
 

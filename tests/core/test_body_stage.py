@@ -171,3 +171,21 @@ def test_a_variation_is_drawn_from_the_seed_and_the_name_alone():
     assert 0.35 < np.concatenate([low, up], -1).std() < 0.65
     step = np.abs(np.diff(up, axis=1)).mean()
     assert step < 0.03, "smooth from frame to frame (white noise: 0.56)"
+
+
+def test_frame_0_is_the_pose_given_even_with_straight_legs(predictor):
+    """A push at frame 0 on the built-in body (legs nearly straight): frame 0 of the result
+    is the scene's pose (the add-on starts a character's reaction from its own pose), the
+    legs only then limited to 0.99 of their length."""
+    from ldp_core.kinematics import motion_positions
+
+    scene = {"version": 1, "fps": 60, "frames": 41,
+             "people": [{"name": "a", "mass_kg": 70, "pose": "default"}],
+             "pushes": [{"person": "a", "start_frame": 0, "duration_frames": 12,
+                         "preset": "strong"}]}  # fmt: skip
+    loaded = load_scene(scene)
+    pred = predictor.predict(loaded)
+    got = motion_positions(pred.motions["a"])
+    given = motion_positions(loaded.people[0].pose)[0]
+    np.testing.assert_allclose(got[0], given, atol=1e-9)
+    assert np.abs(got[1] - got[0]).max() < 0.01

@@ -1,6 +1,7 @@
 """Clearance between upper bodies (``runtime.clearance``), on the built-in body."""
 
 import numpy as np
+import pytest
 
 from ldp_core.bvh import Motion
 from ldp_core.kinematics import forward_kinematics
@@ -96,3 +97,20 @@ def test_continuous_in_the_positions():
     b = _positions(clear_upper_bodies(moved, np.array([True, False])))
     b[1] -= np.array([0.001, 0.0, 0.0])  # their own shift taken out
     assert np.abs(a - b).max() < 0.003
+
+
+def test_progress_runs_to_the_end_and_can_stop():
+    motions = _line()
+    calls = []
+    clear_upper_bodies(motions, np.array([True, False]), lambda d, t: calls.append((d, t)))
+    done = [d for d, _ in calls]
+    assert done == sorted(done) and calls[-1][0] == calls[-1][1] and len(calls) > 3
+
+    class Stop(Exception):
+        pass
+
+    def stop(done, total):
+        raise Stop
+
+    with pytest.raises(Stop):
+        clear_upper_bodies(motions, np.array([True, False]), stop)

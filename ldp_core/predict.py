@@ -235,6 +235,11 @@ def num_steps(scene: Scene) -> int:
     return -(-(scene.frames - 1) * FPS // scene.fps)
 
 
+def is_protocol(scene: Scene) -> bool:
+    """Whether a scene is in the dataset protocol (it has ``generalized`` push rows)."""
+    return any(p.generalized is not None for p in scene.pushes)
+
+
 def build_inputs(scene: Scene, presets: dict | None = None):
     """Rollout input (B = 1) of a scene, with each person's heading and cart height.
 
@@ -242,7 +247,7 @@ def build_inputs(scene: Scene, presets: dict | None = None):
     """
     n = len(scene.people)
     steps = num_steps(scene)
-    protocol = any(p.generalized is not None for p in scene.pushes)
+    protocol = is_protocol(scene)
     positions = np.stack([motion_positions(p.pose)[0] for p in scene.people])  # (N, 22, 3)
     pend = skeleton_to_pendulum(positions[:, None])
     q_world, rod0, height = pend.q[:, 0], pend.rod_length[:, 0], pend.cart_height
@@ -388,14 +393,13 @@ class ScenePredictor:
         presets = self.presets()
         for scene in scenes:  # the push limits with this model set's presets (scene.py)
             check_push_limits(scene, presets, self.limits)
-        inputs = [build_inputs(scene, presets) for scene in scenes]
-        timings["build"] += time.perf_counter() - clock
         batches: dict[tuple, list[int]] = {}
-        for i, (scene, (_, _, _, protocol)) in enumerate(zip(scenes, inputs, strict=True)):
+        for i, scene in enumerate(scenes):  # as build_inputs will see them (protocol, steps)
+            protocol = is_protocol(scene)
             scenario = "single" if len(scene.people) == 1 else "group"
             key = (scenario, protocol, None if protocol else scene.friction)
             batches.setdefault(key, []).append(i)
-        steps = [inp.push.shape[2] for inp, *_ in inputs]
+        steps = [num_steps(scene) for scene in scenes]
         chunks = [world_chunks(len(scene.people)) for scene in scenes]
         total = sum(max(steps[i] for i in b) for b in batches.values()) + sum(chunks)
         total += max(steps) + 1
@@ -405,7 +409,9 @@ class ScenePredictor:
             if progress is not None and progress(count, total) is False:
                 raise Cancelled("prediction cancelled")
 
-        report(0)
+        report(0)  # before the inputs are built (a crowd's take a while)
+        inputs = [build_inputs(scene, presets) for scene in scenes]
+        timings["build"] += time.perf_counter() - clock
         outs: list = [None] * len(scenes)
         for (scenario, protocol, friction), members in batches.items():
             clock = time.perf_counter()

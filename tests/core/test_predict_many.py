@@ -56,7 +56,7 @@ def scenes():
         load_scene(_scene(1, frames=25, seed=3)),
         load_scene(_scene(6, fps=24, frames=20, seed=4)),
         load_scene(_protocol_scene()),
-        load_scene(_scene(5, seed=5, friction=150.0)),
+        load_scene(_scene(5, seed=5, friction=110.0)),
         load_scene(_scene(9, frames=55, seed=6)),
     ]
 

@@ -1,4 +1,4 @@
-"""Random scenes (1–30 people, masses 40–150 kg, formations, headings, pushes, timings, frame
+"""Random scenes (1–30 people, masses 40–120 kg, formations, headings, pushes, timings, frame
 rates), within the scene limits (``scene.LIMITS``): the output is finite, bone lengths are
 the people's own, nobody passes through anybody, and the same scene gives the same bits."""
 

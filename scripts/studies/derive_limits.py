@@ -4,9 +4,11 @@
 
 Sweeps one quantity at a time on small scenes (120 frames at 60 fps) and predicts each with
 the model (``ScenePredictor.predict``: the IPM rollout of ``ScenePredictor.simulate`` plus the body,
-because the joints come from the restored body). A scene is *bounded* when every joint is
-finite, none is more than ``FLOOR_TOLERANCE_M`` under the floor and no hip is faster than
-``MAX_HIP_SPEED_M_S`` (in a scene without pushes: ``STILL_HIP_SPEED_M_S``). Each sweep walks
+because the joints come from the restored body), loaded and predicted with
+``Limits.unbounded()`` (the current limits must not cap a sweep). A scene is *bounded* when
+every joint is finite, none is more than ``FLOOR_TOLERANCE_M`` under the floor and no hip is
+faster than ``MAX_HIP_SPEED_M_S`` (in a scene without pushes: ``STILL_HIP_SPEED_M_S``).
+Each sweep walks
 a grid from the safe end, predicts every variant scene at each value and stops at the first
 value where any variant is unbounded; the limit is the last bounded value. In this order,
 each sweep at the limits found before it:

@@ -557,7 +557,7 @@ def world_states(q_local, qd_local, heading, on_chunk=None):
 
 
 #: People turned into world axes at once by ``world_states`` (one progress report each).
-WORLD_CHUNK = 64
+WORLD_CHUNK = 16
 
 
 def world_chunks(people: int) -> int:

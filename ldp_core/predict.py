@@ -45,7 +45,7 @@ from .physics.frames import heading_from_pose, rotate_xy, state_in_frame
 from .physics.mapping import pendulum_to_hip, skeleton_to_pendulum
 from .physics.rollout import COMPONENTS, RolloutInput, rollout
 from .runtime.body_stage import BodyConfig, BodyInput, BodyStage, moving
-from .runtime.clearance import clear_upper_bodies
+from .runtime.clearance import clear_upper_bodies, clearance_units
 from .runtime.predictor import LDPTrialPredictor
 from .scene import Limits, Push, Scene, check_push_limits
 from .skeleton import FPS
@@ -401,8 +401,10 @@ class ScenePredictor:
             batches.setdefault(key, []).append(i)
         steps = [num_steps(scene) for scene in scenes]
         chunks = [world_chunks(len(scene.people)) for scene in scenes]
+        clearing = [0 if is_protocol(scene) else clearance_units(len(scene.people))
+                    for scene in scenes]  # fmt: skip
         total = sum(max(steps[i] for i in b) for b in batches.values()) + sum(chunks)
-        total += max(steps) + 1
+        total += max(steps) + sum(clearing) + 1
         done = 0
 
         def report(count: int) -> None:
@@ -433,7 +435,9 @@ class ScenePredictor:
                 done += chunks[i]
             timings["rollout"] += time.perf_counter() - clock
         clock = time.perf_counter()
-        motions = self._bodies(scenes, inputs, outs, lambda frac: report(done + frac))
+        body_end = done + max(steps)
+        motions = self._bodies(scenes, inputs, outs, lambda frac: report(done + frac),
+                               report_clear=lambda k: report(body_end + k))  # fmt: skip
         timings["body"] += time.perf_counter() - clock
         report(total)
         self.last_timings = timings
@@ -476,11 +480,14 @@ class ScenePredictor:
             return list(motions)
         return clear_upper_bodies(motions, moving(q_world, rod), progress)
 
-    def _bodies(self, scenes, inputs, outs, report_fraction, clear=True) -> list[list[Motion]]:
+    def _bodies(
+        self, scenes, inputs, outs, report_fraction, clear=True, report_clear=None
+    ) -> list[list[Motion]]:
         """The body stage of every person of every scene; ``report_fraction(k)`` with k in
         [0, frames − 1] as it goes (every restored frame of a group). ``clear``: then the
         upper bodies of artist scenes are leant apart (``runtime.clearance``; it needs
-        everybody of a scene, so batches of people leave it to their caller)."""
+        everybody of a scene, so batches of people leave it to their caller), reported by
+        ``report_clear(k)``, k in [0, Σ ``clearance_units`` of the artist scenes]."""
         people = [
             BodyInput(
                 person.pose,
@@ -497,11 +504,18 @@ class ScenePredictor:
         ]
         frames = max(out[0].shape[1] for out in outs)
         motions = self.body.run(people, lambda f: report_fraction(int((frames - 1) * f)))
-        result, start = [], 0
+        result, start, cleared = [], 0, 0
         for scene, built, out in zip(scenes, inputs, outs, strict=True):
             part = motions[start : start + len(scene.people)]
             start += len(scene.people)
-            result.append(self.clear_bodies(part, out[4], out[2], built[3]) if clear else part)
+            if not clear:
+                result.append(part)
+                continue
+            progress = None
+            if report_clear is not None:  # the clearance's units after the scenes before
+                progress = lambda done, _, base=cleared: report_clear(base + done)  # noqa: E731
+            result.append(self.clear_bodies(part, out[4], out[2], built[3], progress))
+            cleared += 0 if built[3] else clearance_units(len(scene.people))
         return result
 
 

@@ -16,6 +16,7 @@ from ldp_core.errors import LDPError, SceneError
 from ldp_core.physics.frames import state_in_frame
 from ldp_core.predict import ScenePredictor, world_chunks, world_states
 from ldp_core.predict_io import write_outputs
+from ldp_core.runtime.clearance import clearance_units
 from ldp_core.scene import load_scene
 
 SCENE = {
@@ -49,12 +50,15 @@ def test_the_prediction_reports_while_turning_states_into_world_axes(monkeypatch
     calls = []
     prediction = ScenePredictor().predict(scene, lambda done, total: calls.append((done, total)))
     steps = 22  # (12 - 1) frames at 30 fps = 22 steps of 60 Hz
-    total = steps + len(SCENE["people"]) + steps + 1
+    clearing = clearance_units(len(SCENE["people"]))  # after the body stage
+    total = steps + len(SCENE["people"]) + steps + clearing + 1
     assert {t for _, t in calls} == {total}
     done = [d for d, _ in calls]
     assert done == sorted(done) and done[-1] == total
     turned = [d for d in done if steps < d <= steps + len(SCENE["people"])]
     assert sorted(set(turned)) == list(range(steps + 1, steps + 6)), done  # one per person
+    body_end = 2 * steps + len(SCENE["people"])
+    assert any(body_end < d <= body_end + clearing for d in done), done  # the clearance's
     monkeypatch.setattr(predict, "WORLD_CHUNK", 64)
     again = ScenePredictor().predict(scene)
     for name in scene.names:  # the chunking does not change the motion

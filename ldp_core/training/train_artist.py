@@ -87,6 +87,10 @@ class ArtistTrainConfig:
     sweep_people: int = 2  # fit trials whose first poses are swept
     sweep_steps: int = 240  # 4 s: travel measured at the end
     seed: int = 0
+    #: weight of the squared end-travel error (m²) of each fit trial's pushed person once
+    #: the horizon covers the recordings (the mean of the travels, where the L1 state loss
+    #: fits their median); 0 = off, as in the shipped recipe (tried at 1: docs/TRAINING.md)
+    travel_weight: float = 0.0
     physics: PhysicsConfig = field(default_factory=lambda: ARTIST_PHYSICS)
 
     @classmethod
@@ -186,7 +190,13 @@ def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistT
     cart = torch.linalg.norm(out.qd[..., :2], dim=-1)
     rest = speed + cart + lean + 0.1 * torch.abs(out.qd[..., 2:]).sum(-1)
     rest_term = (ramp * rest).sum() / ramp.gt(0).float().sum().clamp(min=1.0)
-    return data + cfg.rest_weight * rest_term, hip_err
+    loss = data + cfg.rest_weight * rest_term
+    if cfg.travel_weight > 0 and steps + 1 >= batch.t_max:
+        last = (batch.lengths - 1).long()[:, None, None, None].expand(-1, 1, 1, 3)
+        end = hip.gather(2, last)[:, 0, 0, :2] - hip[:, 0, 0, :2]
+        end_true = hip_t.gather(2, last)[:, 0, 0, :2] - hip_t[:, 0, 0, :2]
+        loss = loss + cfg.travel_weight * ((end - end_true) ** 2).sum(-1).mean()
+    return loss, hip_err
 
 
 SWEEP_FRAMES = 12  # 0.2 s pushes of the sweep (the plausibility sweep's duration)

@@ -68,3 +68,47 @@ class OnnxLearnedForces:
 
     def friction_coefficient(self):
         return self.mu
+
+
+class EnsembleForces:
+    """The mean of several ``OnnxLearnedForces`` (IPM seeds) inside the step: every force,
+    rod-length change and friction μ is the members' mean, each member keeping its own LSTM
+    state. The state is the members' ``(h, c)`` side by side along the feature axis —
+    ``(rows, K·H)`` each, the single set's layout with K times the width — so that code that
+    splits it by people (the Ray engine's tiles) works unchanged."""
+
+    def __init__(self, members):
+        members = list(members)
+        if not members:
+            raise ValueError("EnsembleForces needs at least one member")
+        self.members = members
+        self.widths = [int(m.hidden) for m in members]
+        self.hidden = sum(self.widths)
+        self.rod_model = members[0].rod_model
+        self.interaction_model = members[0].interaction_model
+
+    def _split(self, x):
+        return np.split(x, np.cumsum(self.widths)[:-1], axis=-1)
+
+    def initial_hidden(self, like, batch):
+        z = np.zeros((math.prod(batch), self.hidden), dtype=np.float32)
+        return (z, z)
+
+    def self_force(self, features, hidden):
+        forces, hs, cs = [], [], []
+        for member, h, c in zip(self.members, self._split(hidden[0]), self._split(hidden[1]),
+                                strict=True):  # fmt: skip
+            force, (h_next, c_next) = member.self_force(features, (h, c))
+            forces.append(force)
+            hs.append(h_next)
+            cs.append(c_next)
+        return np.mean(forces, axis=0), (np.concatenate(hs, -1), np.concatenate(cs, -1))
+
+    def rod_delta(self, features):
+        return np.mean([m.rod_delta(features) for m in self.members], axis=0)
+
+    def interaction(self, features):
+        return np.mean([m.interaction(features) for m in self.members], axis=0)
+
+    def friction_coefficient(self):
+        return float(np.mean([m.friction_coefficient() for m in self.members]))

@@ -5,8 +5,10 @@
 
 Each argument is a model set (e.g. the seed sets of ``scripts/studies/seeds.py``). For the
 single-person validation trials carved from the training split (never the eval split),
-prints hipADE and hipFDE (m) of every set's IPM rollout and of the ensemble that averages
-the sets' hip trajectories frame by frame. A study, not a shipped mode: the runtime
+prints hipADE and hipFDE (m) of every set's IPM rollout, of the ensemble that averages the
+sets' hip trajectories frame by frame, and of the one that averages their forces inside
+the step (``runtime.ipm_forces.EnsembleForces``: one rollout, each seed keeping its own LSTM
+state; the physics settings of the first set). A study, not a shipped mode: the runtime
 predicts with one IPM network set per scenario.
 """
 
@@ -17,7 +19,10 @@ import argparse
 import numpy as np
 
 from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
+from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.mapping import pendulum_to_hip
+from ldp_core.physics.rollout import rollout
+from ldp_core.runtime.ipm_forces import EnsembleForces
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.training.splits import carve_validation
 
@@ -34,7 +39,9 @@ def main(argv=None) -> int:
     data = resolve_data_dir(args.data)
     predictors = [load_predictor(m, foot_contact=False) for m in args.models]
     trials = carve_validation(load_trials(data, args.scenario, "train"))[1]
-    names = [*args.models, "ensemble (mean hip)"]
+    names = [*args.models, "ensemble (mean hip)", "ensemble (mean force in the step)"]
+    ensemble = EnsembleForces([p.forces[args.scenario] for p in predictors])
+    physics = predictors[0].physics(args.scenario)
     ade: dict[str, list] = {n: [] for n in names}
     fde: dict[str, list] = {n: [] for n in names}
     for trial in trials:
@@ -45,7 +52,12 @@ def main(argv=None) -> int:
             hips.append(
                 pendulum_to_hip(np.asarray(q), np.asarray(rod), np.asarray(height)[:, None])
             )
-        for name, hip in zip(names, [*hips, np.mean(hips, axis=0)], strict=True):
+        batch = batch_trials([trial])
+        out = rollout(batch.inputs, trial.num_frames - 1, ensemble, physics)
+        n = trial.num_people
+        height = np.asarray(batch.cart_height[0, :n])[:, None]
+        mixed = pendulum_to_hip(np.asarray(out.q[0, :n]), np.asarray(out.rod[0, :n]), height)
+        for name, hip in zip(names, [*hips, np.mean(hips, axis=0), mixed], strict=True):
             err = np.linalg.norm(hip - hip_true, axis=-1)
             ade[name].append(err[:, 1:].ravel())
             fde[name].append(err[:, -1])

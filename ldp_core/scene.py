@@ -65,7 +65,7 @@ class Limits:
     #: The body's stature: its head joint (joint_5) above its lowest joint (m).
     min_height_m: float = 1.385
     max_height_m: float = 1.782
-    min_friction: float = 5.0
+    min_friction: float = 7.0
     max_friction: float = 120.0
     #: Dataset-protocol scenes (``generalized`` rows: recorded trials, other physics): hips
     #: at frame 0 (m; the recordings stand down to 0.25 m apart), and the torques of a row

@@ -25,9 +25,10 @@ third track ``LDP back to animation`` hands back to the user's animation once th
 character is at rest (``add_blend_back``); ``clear_bake`` puts everything back.
 
 Rigs whose joints follow their controls through constraints (a map with ``controls``:
-Rigify) are read the same way, but keyed on the controls: ``solve_controls`` lets Blender
-evaluate the rig frame by frame to find the control values, with the map's switches (IK/FK)
-keyed for the bake. Characters outside the model's statures are scaled in ``bake``.
+Rigify) are read the same way, but keyed on the controls: ``solving_controls`` lets Blender
+evaluate the rig frame by frame to find the control values (a generator, so that the bake
+can show its progress and stop it), with the map's switches (IK/FK) keyed for the bake.
+Characters outside the model's statures are scaled in ``bake``.
 """
 
 from __future__ import annotations

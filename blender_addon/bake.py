@@ -6,8 +6,9 @@ built from the LDP characters' evaluated poses at F (their own animation there),
 masses (from their height when 0), the pushes, the friction override and the frame rate
 ``fps / fps_base``; scene frame k is Blender frame ``F + k`` and the scene has
 ``frame_end − F + 1`` frames. Before F every character plays its own animation.
-Everything that can fail (reading, validation, prediction, cancelling) happens before the
-first change to the file, so a failed bake leaves the file unchanged.
+Everything that can fail (reading, validation, prediction, a rig's control solve,
+cancelling) happens before the first change to the file, so a failed bake leaves the file
+unchanged.
 """
 
 from __future__ import annotations

@@ -43,6 +43,7 @@ from ..predict import (
     default_model_dir,
     model_presets,
 )
+from ..runtime.clearance import clearance_units
 from ..runtime.model_set import read_model_set
 from .actor import RestoreProgress, TileActor, num_returns
 from .assemble import forces_dict, gather, initial_world_xy, route, split_inputs, world_states
@@ -133,7 +134,8 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info,
     tiling = plan_tiles(initial_world_xy(inp), tiles)
     k = tiling.count
     chunks = k if restore else 0
-    report = _reporter(progress, steps + chunks * RESTORE_UNITS)
+    clearing = clearance_units(n) if restore and not protocol else 0
+    report = _reporter(progress, steps + chunks * RESTORE_UNITS + clearing)
     report(0)
     scenario = "single" if n == 1 else "group"
     remote = ray.remote(num_cpus=min(1.0, cluster_cpus / k), max_restarts=0)(TileActor)
@@ -179,7 +181,10 @@ def _run(ray, scene, model_dir, tiles, foot_contact, progress, actors, run_info,
     motions = []
     for c, job in enumerate(jobs):
         motions += _get(ray, [job], [c % k])[0]
-    motions = ScenePredictor.clear_bodies(motions, q_world, out.rod[0], protocol)
+    start = steps + chunks * RESTORE_UNITS
+    motions = ScenePredictor.clear_bodies(motions, q_world, out.rod[0], protocol,
+                                          lambda done, _total: report(start + done))  # fmt: skip
+    report(start + clearing)
     seconds["restore"] = time.perf_counter() - clock
     sampled = dict(zip(scene.names, motions, strict=True))
     forces = forces_dict(out)

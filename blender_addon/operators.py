@@ -8,7 +8,6 @@ import dataclasses
 import math
 
 import bpy
-import mathutils
 from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
@@ -125,9 +124,8 @@ class LDP_OT_add_push(bpy.types.Operator):
     def invoke(self, context, event):
         # The sidebar has no view of its own; the 3D view's main region has.
         view = context.region_data or getattr(context.space_data, "region_3d", None)
-        if view is not None:
-            forward = view.view_rotation @ mathutils.Vector((0.0, 0.0, -1.0))
-            self.direction_deg = math.degrees(math.atan2(forward.y, forward.x))
+        if view is not None:  # the top view pushes towards the screen's up, not +x
+            self.direction_deg = pushes.view_direction_deg(view.view_rotation)
             force = math.hypot(self.force_N[0], self.force_N[1])
             angle = math.radians(self.direction_deg)
             self.force_N = (force * math.cos(angle), force * math.sin(angle), self.force_N[2])

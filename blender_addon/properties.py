@@ -23,6 +23,8 @@ from bpy.props import (
     StringProperty,
 )
 
+from ldp_core.scene import LIMITS
+
 PRESETS = (
     ("weak", "Weak", "A weak push, calibrated on the data's weak trials"),
     ("medium", "Medium", "A medium push, calibrated on the data's medium trials"),
@@ -223,8 +225,11 @@ class LDP_PG_scene(bpy.types.PropertyGroup):
     friction: FloatProperty(
         name="Friction",
         default=100.0,
-        min=0.0,
-        description="Floor friction coefficient in N·s/m when Custom Friction is on.",
+        min=LIMITS.min_friction,
+        max=LIMITS.max_friction,
+        description=f"Floor friction coefficient in N·s/m when Custom Friction is on "
+        f"({LIMITS.min_friction:g}–{LIMITS.max_friction:g}, the range the physics is bounded "
+        "in).",
     )
     seed: IntProperty(
         name="Seed",

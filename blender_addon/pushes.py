@@ -28,6 +28,19 @@ def default_duration(fps: float) -> int:
     return max(1, round(DEFAULT_PUSH_S * fps))
 
 
+def view_direction_deg(rotation) -> float:
+    """The push direction (world azimuth, degrees) a 3D view points along: the horizontal
+    part of its forward axis plus its up axis (``rotation``: the view's rotation, a
+    ``mathutils.Quaternion`` or 3×3 matrix). Looking level, that is the forward axis;
+    looking straight down (the top view, whose forward axis has no horizontal part) it is
+    the screen's up; every tilt in between turns smoothly from one to the other."""
+    matrix = np.asarray(rotation.to_matrix() if hasattr(rotation, "to_matrix") else rotation,
+                        dtype=np.float64)  # fmt: skip
+    forward, up = matrix @ np.array([0.0, 0.0, -1.0]), matrix @ np.array([0.0, 1.0, 0.0])
+    along = forward + up
+    return math.degrees(math.atan2(along[1], along[0]))
+
+
 def add_push(settings, target, **values):
     """Append a push on ``target`` to ``settings.pushes`` with the given property values;
     it becomes the active push. Raises ``SceneError`` when ``target`` is not a character."""

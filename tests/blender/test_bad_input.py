@@ -122,3 +122,14 @@ def test_bvh_with_another_hierarchy(fresh, tmp_path):
     with pytest.raises(Exception, match="22-joint FZJ hierarchy"):
         read_bvh(bad)
     _fails(bpy.ops.ldp.import_bvh, r"not the 22-joint FZJ hierarchy", filepath=str(bad))
+
+
+def test_the_friction_field_keeps_to_the_range_the_physics_is_bounded_in():
+    from ldp_core.scene import LIMITS
+
+    settings = bpy.context.scene.ldp
+    prop = settings.bl_rna.properties["friction"]
+    assert prop.hard_min == pytest.approx(LIMITS.min_friction)
+    assert prop.hard_max == pytest.approx(LIMITS.max_friction)
+    settings.friction = 1000.0  # typed in: Blender clamps it into the field's range
+    assert settings.friction == pytest.approx(LIMITS.max_friction)

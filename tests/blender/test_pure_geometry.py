@@ -30,6 +30,7 @@ def _load(name: str):
 arrow = _load("arrow")
 retarget = _load("retarget")
 bone_maps = _load("bone_maps")
+pushes = _load("pushes")
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -292,3 +293,21 @@ def test_rest_frame_is_where_every_joint_stays_slow_to_the_end():
     pos[-1, 7, 2] += 0.01  # a jerk in the last frame: not at rest
     assert retarget.rest_frame(pos, dt) is None
     assert retarget.rest_frame(np.zeros((10, 22, 3)), dt) == 1
+
+
+def _view(pitch_deg: float, yaw_deg: float) -> np.ndarray:
+    """A view's rotation: Blender's camera looks along its −z with +y up; pitch 0 looks
+    straight down, 90 level; then turned by yaw about world z."""
+    p, y = np.radians(pitch_deg), np.radians(yaw_deg)
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(p), -np.sin(p)], [0.0, np.sin(p), np.cos(p)]])
+    turn = np.array([[np.cos(y), -np.sin(y), 0.0], [np.sin(y), np.cos(y), 0.0], [0.0, 0.0, 1.0]])
+    return turn @ tilt
+
+
+@pytest.mark.parametrize("yaw", [0.0, 35.0, 120.0, -150.0])
+def test_a_push_from_a_view_points_where_the_view_looks_even_from_straight_above(yaw):
+    # Level and tilted views push along their forward axis; the straight-down top view
+    # (no horizontal forward part: atan2(0, 0) used to give +x) towards the screen's up.
+    for pitch in (0.0, 1e-9, 30.0, 60.0, 90.0):
+        got = pushes.view_direction_deg(_view(pitch, yaw))
+        assert abs((got - (yaw + 90.0) + 180.0) % 360.0 - 180.0) < 1e-6, (pitch, got)

@@ -52,7 +52,8 @@ def test_scripts_import_only_the_package_or_their_own_room(path):
     siblings = {p.stem for p in path.parent.glob("*.py")} - {path.stem}
     others = {p.stem for p in SCRIPTS.rglob("*.py")} - siblings - {path.stem}
     for target in set(re.findall(r"""["'/](\w+)\.py["']""", text)) & (others | siblings):
-        loaded = re.search(rf"spec_from_file_location\([^)]*{target}", text, re.S)
+        loaded = re.search(rf"(?:spec_from_file_location|module_from_path)\([^)]*{target}",
+                           text, re.S)  # fmt: skip
         assert not loaded or f"{target}.py" in LOADED_BY_PATH, f"loads {target}.py by path"
     imported = set(re.findall(r"^(?:from|import) (\w+)", text, re.M))
     assert not imported & others, f"imports a script of another room: {imported & others}"

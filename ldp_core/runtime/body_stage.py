@@ -147,14 +147,24 @@ def activity(
     ``max(hip speed / 0.15 m/s, rod turn rate / 0.3 rad/s)`` (both speeds × ``scale``;
     rotation invariant). q: ``(N, T, 4)`` world, rod: ``(N, T)`` m, cart_height: ``(N,)``
     m."""
-    hip = pendulum_to_hip(q, rod, np.asarray(cart_height)[:, None])
-    d = rod_direction(q[..., 2], q[..., 3])
-    rate = np.zeros(q.shape[:2])
-    if q.shape[1] > 1:
-        speed = np.linalg.norm(np.diff(hip, axis=1), axis=-1) * FPS / (scale * ACTIVE_SPEED)
-        turn = np.linalg.norm(np.diff(d, axis=1), axis=-1) * FPS / (scale * ACTIVE_TURN_RATE)
-        rate[:, 1:] = np.maximum(speed, turn)
-    return smoothstep(rate)
+    return activities(q, rod, cart_height, (scale,))[0]
+
+
+def activities(q: np.ndarray, rod: np.ndarray, cart_height: np.ndarray, scales) -> list:
+    """``activity`` at each of ``scales``, the pendulums' speeds computed once and only for
+    the people whose pendulum moves (a still one's activity is 0): the same bits."""
+    rates = [np.zeros(q.shape[:2]) for _ in scales]
+    moved = np.flatnonzero(np.any(q != q[:, :1], axis=(1, 2)) | np.any(rod != rod[:, :1], axis=1))
+    if q.shape[1] > 1 and moved.size:
+        q_m, rod_m = q[moved], rod[moved]
+        hip = pendulum_to_hip(q_m, rod_m, np.asarray(cart_height)[moved, None])
+        d = rod_direction(q_m[..., 2], q_m[..., 3])
+        speed = np.linalg.norm(np.diff(hip, axis=1), axis=-1) * FPS
+        turn = np.linalg.norm(np.diff(d, axis=1), axis=-1) * FPS
+        for rate, scale in zip(rates, scales, strict=True):
+            rate[moved, 1:] = np.maximum(speed / (scale * ACTIVE_SPEED),
+                                         turn / (scale * ACTIVE_TURN_RATE))  # fmt: skip
+    return [smoothstep(rate) for rate in rates]
 
 
 def envelope(rate: np.ndarray, settle_frames: int) -> np.ndarray:
@@ -240,8 +250,9 @@ class BodyStage:
         height = np.array([float(p.cart_height) for p in group])
         restored = self._restore(group, q, rod, height, tick)
         width = round(self.config.settle_s * FPS)
-        settle = envelope(activity(q, rod, height), width)  # the feet's reaction
-        blend = envelope(activity(q, rod, height, BODY_SPEED_SCALE), width)  # the body's
+        feet, body = activities(q, rod, height, (1.0, BODY_SPEED_SCALE))
+        settle = envelope(feet, width)  # the feet's reaction
+        blend = envelope(body, width)  # the body's
         result = []
         for j, (person, motion) in enumerate(zip(group, restored, strict=True)):
             steps = len(person.q)

@@ -97,25 +97,23 @@ def clear_upper_bodies(motions: list[Motion], moving: np.ndarray, progress=None)
 
 def _candidate_pairs(motions: list[Motion], moving: np.ndarray) -> list[tuple[int, int]]:
     """Pairs (i < j), at least one moving, whose hips' paths come within ``NEAR_M``
-    (horizontally, at some common frame)."""
+    (horizontally, at some common frame). Only the moving people are searched from (a crowd
+    of 10,000 with a few pushed costs a few of them), against everybody's path boxes."""
     n = len(motions)
     if n < 2 or not moving.any():
         return []
     hips = [np.asarray(m.root_positions)[:, :2] for m in motions]
     lo = np.array([h.min(axis=0) for h in hips]) - NEAR_M / 2
     hi = np.array([h.max(axis=0) for h in hips]) + NEAR_M / 2
-    order = np.argsort(lo[:, 0], kind="stable")
-    pairs = []
-    for a, i in enumerate(order):  # sweep along x over the paths' bounding boxes
-        for j in order[a + 1 :]:
-            if lo[j, 0] > hi[i, 0]:
-                break
-            if not (moving[i] or moving[j]) or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]:
-                continue
+    pairs = set()
+    for i in np.flatnonzero(moving):
+        overlap = np.all((lo <= hi[i]) & (hi >= lo[i]), axis=1)
+        overlap[i] = False
+        for j in np.flatnonzero(overlap):
             frames = min(len(hips[i]), len(hips[j]))
             gap = np.linalg.norm(hips[i][:frames] - hips[j][:frames], axis=-1)
             if gap.min() < NEAR_M:
-                pairs.append((int(min(i, j)), int(max(i, j))))
+                pairs.add((int(min(i, j)), int(max(i, j))))
     return sorted(pairs)
 
 

@@ -129,7 +129,15 @@ def test_sigint_during_an_evaluation(data_dir):
     argv = [sys.executable, "-m", "ldp_core.cli", "evaluate", "--data", str(data_dir)]
     models = Path(__file__).parents[2] / "models"
     argv += ["--scenario", "group", "--model", str(models), "--split", "all"]  # ~0.3 s a trial
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    # A test run started in the background (`cmd &`, nohup) hands its children SIGINT
+    # ignored, and Python keeps an ignored SIGINT ignored: give the child the default, as
+    # a terminal's Ctrl-C finds it.
+    def default_sigint():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)  # fmt: skip
     lines = []
     for line in proc.stderr:
         lines.append(line)

@@ -13,7 +13,6 @@ with one line on stderr on failure.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -21,13 +20,6 @@ import bpy
 import mathutils
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _bake_blend():
-    spec = importlib.util.spec_from_file_location("bake_blend", ROOT / "scripts" / "bake_blend.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _material(name: str, color) -> bpy.types.Material:
@@ -108,18 +100,20 @@ def main(argv: list[str] | None = None) -> int:
         "--samples", type=int, default=16, help="Cycles samples per pixel (default: %(default)s)"
     )
     args = parser.parse_args(argv)
-    bake_blend = _bake_blend()
+    from ldp_core.fileio import module_from_path
+
+    addon = module_from_path("bake_blend", ROOT / "scripts" / "bake_blend.py").load_addon()
+    command = addon.command  # the extension's headless bake (blender -b --command ldp_bake)
     out_dir = Path(args.out)
     blend = out_dir / "demo.blend"
     from ldp_core.errors import LDPError
 
     try:
-        bake_blend.run(bake_blend._arguments(["--scene", args.scene, "--out", str(blend)]))
-        addon = bake_blend.load_addon()
+        command.run(command.arguments(["--scene", args.scene, "--out", str(blend)]))
         stage(addon.bake.characters(bpy.context.scene))
-        bake_blend.save_atomic(blend)
+        command.save_atomic(blend)
         render(out_dir, args.frames, args.samples)
-    except (bake_blend.BakeBlendError, LDPError) as exc:
+    except (command.BakeBlendError, LDPError) as exc:
         print(f"render_demo: error: {exc}", file=sys.stderr)
         return 2
     return 0

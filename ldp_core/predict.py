@@ -557,9 +557,9 @@ def world_states(q_local, qd_local, heading, on_chunk=None):
     if still.any():
         first = state_in_frame(q_local[still, :1], qd_local[still, :1], psi[still], 0 * psi[still])
         q[still], qd[still] = first
-    moving = np.flatnonzero(~still)
+    movers = np.flatnonzero(~still)
     for k in range(world_chunks(len(q_local))):
-        rows = moving[k * WORLD_CHUNK : (k + 1) * WORLD_CHUNK]
+        rows = movers[k * WORLD_CHUNK : (k + 1) * WORLD_CHUNK]
         if rows.size:
             part = q_local[rows]
             q[rows], qd[rows] = state_in_frame(

@@ -136,8 +136,13 @@ def first_move(q: np.ndarray, rod: np.ndarray) -> int:
 
 
 def moving(q: np.ndarray, rod: np.ndarray) -> np.ndarray:
-    """Whose pendulum moves at all: ``(N, T, 4)`` q, ``(N, T)`` rod → ``(N,)`` bool."""
-    return np.array([first_move(q[k], rod[k]) < len(q[k]) - 1 for k in range(len(q))], bool)
+    """Whose pendulum moves at all (``first_move`` before the last step): ``(N, T, 4)`` q,
+    ``(N, T)`` rod → ``(N,)`` bool."""
+    q, rod = np.asarray(q), np.asarray(rod)
+    if q.shape[1] == 0:
+        return np.zeros(len(q), bool)
+    turned = np.abs(q - q[:, :1]).max(axis=(1, 2)) > STILL_TOLERANCE
+    return turned | (np.abs(rod - rod[:, :1]).max(axis=1) > STILL_TOLERANCE)
 
 
 def activity(

@@ -70,12 +70,13 @@ def clear_upper_bodies(motions: list[Motion], moving: np.ndarray, progress=None)
     people = sorted({k for pair in pairs for k in pair})
     out = list(motions)
     done = 0
+    pos = {}  # a still person's positions never change: computed in the first pass only
     for _ in range(PASSES):
-        pos = {}
         for a in range(0, len(people), REPORT_EVERY):
             for k in people[a : a + REPORT_EVERY]:
-                pos[k] = forward_kinematics(out[k].offsets, out[k].root_positions,
-                                            out[k].rotations)  # fmt: skip
+                if moving[k] or k not in pos:
+                    pos[k] = forward_kinematics(out[k].offsets, out[k].root_positions,
+                                                out[k].rotations)  # fmt: skip
             done += 1
             report(done, total)
         push = {k: np.zeros((out[k].num_frames, 2)) for k in people if moving[k]}

@@ -84,8 +84,6 @@ class EnsembleForces:
         self.members = members
         self.widths = [int(m.hidden) for m in members]
         self.hidden = sum(self.widths)
-        self.rod_model = members[0].rod_model
-        self.interaction_model = members[0].interaction_model
 
     def _split(self, x):
         return np.split(x, np.cumsum(self.widths)[:-1], axis=-1)

@@ -75,10 +75,12 @@ class LDPTrialPredictor:
                 f"invalid physics settings for {scenario!r} in {MANIFEST}: {exc}"
             ) from None
 
-    def rollout_trial(self, trial):
-        """IPM states of a recorded trial: q (N, T, 4), rod (N, T), cart height (N,)."""
+    def rollout_trial(self, trial, forces=None):
+        """IPM states of a recorded trial: q (N, T, 4), rod (N, T), cart height (N,);
+        ``forces``: other learned forces in this set's physics (e.g. an ensemble of seeds,
+        ``ipm_forces.EnsembleForces``), None = the set's own."""
         batch = batch_trials([trial])
-        forces = self.forces[trial.scenario]
+        forces = self.forces[trial.scenario] if forces is None else forces
         out = rollout(batch.inputs, trial.num_frames - 1, forces, self.physics(trial.scenario))
         n = trial.num_people
         return out.q[0, :n], out.rod[0, :n], batch.cart_height[0, :n]

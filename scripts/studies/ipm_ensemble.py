@@ -19,9 +19,7 @@ import argparse
 import numpy as np
 
 from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
-from ldp_core.physics.inputs import batch_trials
 from ldp_core.physics.mapping import pendulum_to_hip
-from ldp_core.physics.rollout import rollout
 from ldp_core.runtime.ipm_forces import EnsembleForces
 from ldp_core.runtime.predictor import load_predictor
 from ldp_core.training.splits import carve_validation
@@ -41,22 +39,17 @@ def main(argv=None) -> int:
     trials = carve_validation(load_trials(data, args.scenario, "train"))[1]
     names = [*args.models, "ensemble (mean hip)", "ensemble (mean force in the step)"]
     ensemble = EnsembleForces([p.forces[args.scenario] for p in predictors])
-    physics = predictors[0].physics(args.scenario)
     ade: dict[str, list] = {n: [] for n in names}
     fde: dict[str, list] = {n: [] for n in names}
     for trial in trials:
         hip_true = trial.positions[:, :, 0]  # the recorded hip, as hipADE scores it
         hips = []
-        for p in predictors:
-            q, rod, height = p.rollout_trial(trial)
+        for p, forces in [*((p, None) for p in predictors), (predictors[0], ensemble)]:
+            q, rod, height = p.rollout_trial(trial, forces)
             hips.append(
                 pendulum_to_hip(np.asarray(q), np.asarray(rod), np.asarray(height)[:, None])
             )
-        batch = batch_trials([trial])
-        out = rollout(batch.inputs, trial.num_frames - 1, ensemble, physics)
-        n = trial.num_people
-        height = np.asarray(batch.cart_height[0, :n])[:, None]
-        mixed = pendulum_to_hip(np.asarray(out.q[0, :n]), np.asarray(out.rod[0, :n]), height)
+        mixed = hips.pop()  # the force ensemble's, in the first set's physics
         for name, hip in zip(names, [*hips, np.mean(hips, axis=0), mixed], strict=True):
             err = np.linalg.norm(hip - hip_true, axis=-1)
             ade[name].append(err[:, 1:].ravel())

@@ -380,47 +380,32 @@ def _check_bodies(people: list[Person], first: int, limits: Limits) -> None:
         np.stack([p.pose.rotations for p in people]),
     )[:, 0]
     bound = limits.max_position_m
-    with np.errstate(invalid="ignore"):  # NaN poses: refused below as not finite
+    with np.errstate(invalid="ignore"):  # NaN poses: refused first, as not finite
         lowest = positions[..., 2].min(axis=1)
         stature = positions[:, 5, 2] - lowest
         hip_above_ankles = positions[:, 0, 2] - 0.5 * (positions[:, 16, 2] + positions[:, 20, 2])
-        fine = (
-            np.isfinite(positions).all(axis=(1, 2))
-            & (np.abs(positions[:, 0, :2]).max(axis=1) <= bound)
-            & (np.abs(lowest) <= limits.max_floor_offset_m)
-            & (limits.min_height_m <= stature)
-            & (stature <= limits.max_height_m)
-            & (hip_above_ankles >= 0.3)
-        )
-    for k in np.flatnonzero(~fine)[:1]:  # the first person who fails: say why
-        pos = positions[k]
-        field = f"people[{first + k}].pose"
-        if not np.all(np.isfinite(pos)):
-            raise _fail(field, "is not finite")
-        if np.abs(pos[0, :2]).max() > bound:
-            raise _fail(
-                field,
-                f"its hip is at ({pos[0, 0]:.6g}, {pos[0, 1]:.6g}) m; give position_m within "
-                f"±{bound:g} m",
-            )
-        lowest = float(pos[:, 2].min())
-        if abs(lowest) > limits.max_floor_offset_m:
-            raise _fail(
-                field,
-                f"its lowest joint is {lowest:+.3f} m from the floor z = 0; a standing pose has "
-                f"it within ±{limits.max_floor_offset_m:g} m (is the BVH in millimetres, z up?)",
-            )
-        stature = float(pos[5, 2] - pos[:, 2].min())
-        if not limits.min_height_m <= stature <= limits.max_height_m:
-            raise _fail(
-                field,
-                f"the body is {stature:.3f} m tall (head joint above its lowest joint); the "
-                f"physics is bounded for {limits.min_height_m:g}-{limits.max_height_m:g} m",
-            )
-        if pos[0, 2] - 0.5 * (pos[16, 2] + pos[20, 2]) < 0.3:
-            raise _fail(
-                field, "is not a standing pose: the hip is less than 0.3 m above the ankles"
-            )
+        hip = positions[:, 0, :2]
+        # (holds for each person, what the first who fails it is told), in this order
+        rules = (
+            (np.isfinite(positions).all(axis=(1, 2)), lambda k: "is not finite"),
+            (np.abs(hip).max(axis=1) <= bound,
+             lambda k: f"its hip is at ({hip[k, 0]:.6g}, {hip[k, 1]:.6g}) m; give position_m "
+                       f"within ±{bound:g} m"),
+            (np.abs(lowest) <= limits.max_floor_offset_m,
+             lambda k: f"its lowest joint is {lowest[k]:+.3f} m from the floor z = 0; a standing "
+                       f"pose has it within ±{limits.max_floor_offset_m:g} m (is the BVH in "
+                       "millimetres, z up?)"),
+            ((limits.min_height_m <= stature) & (stature <= limits.max_height_m),
+             lambda k: f"the body is {stature[k]:.3f} m tall (head joint above its lowest "
+                       f"joint); the physics is bounded for {limits.min_height_m:g}-"
+                       f"{limits.max_height_m:g} m"),
+            (hip_above_ankles >= 0.3,
+             lambda k: "is not a standing pose: the hip is less than 0.3 m above the ankles"),
+        )  # fmt: skip
+    fine = np.logical_and.reduce([holds for holds, _ in rules])
+    for k in np.flatnonzero(~fine)[:1]:  # the first person who fails: the first rule they fail
+        message = next(message for holds, message in rules if not holds[k])
+        raise _fail(f"people[{first + k}].pose", message(k))
 
 
 def _load_push(obj, i: int, names: dict, frames: int, limits: Limits) -> Push:

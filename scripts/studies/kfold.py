@@ -1,0 +1,371 @@
+"""k-fold cross-validation of the single-person IPM stage over the training split.
+
+    .venv/bin/python scripts/studies/kfold.py --data ../shared/data/fzj_push --variant shipped \
+        --threads 1 --json docs/kfold.json
+    .venv/bin/python scripts/studies/kfold.py --table --json docs/kfold.json   # Markdown tables
+
+The folds are the carve rule of ``ldp_core/training/splits.py`` at every offset: trial i
+of each subject (in split.json order) belongs to fold i mod k, so each fold holds every
+subject and, with k = 4, fold 1 *is* the validation carve. Only the single-person
+trials of the training split are dealt; the eval split is never read.
+
+Fold j runs a recipe (``--variant``, the single IPM stage of ``TrainConfig`` through
+``train_ipm.train_rollouts``, as ``seeds.py`` runs it) on the trials of the other folds
+and is scored on its own trials. ``--select held-out`` (default) keeps the recipe as it
+ships: fit on every other fold, the checkpoint chosen on the held-out fold as the
+recipe chooses on its carve (so fold 1 of k = 4 repeats the shipped IPM stage), and the
+last iteration's held-out errors are recorded beside it (no choice made on the fold).
+``--select inner`` chooses the checkpoint on a carve of the other folds instead
+(``carve_validation``), leaving the held-out fold untouched, at the cost of fewer fit
+trials. The restoration is not retrained: every fold's IPM networks become a loadable
+set under ``<runs>/<variant>/fold_<j>/`` (git-ignored) with the four restoration networks
+of ``--restoration-from`` (trained on all training trials, so the fold's MPJPE is not a
+held-out number for the body; hipADE / hipFDE are: the restored root sits on the IPM hip).
+``--reuse`` scores folders that already hold a fold's set instead of training them.
+
+Scores on the held-out trials (m): the benchmark protocol's metrics (``evaluate``:
+MPJPE, hipADE, hipFDE, MBLE; FSE in cm; foot-contact cleanup on) of the chosen
+checkpoint, and of the frozen pose; mean ± std (sample std) over the folds. The variant
+is stored under its name in ``--json`` (other variants are kept) with the command,
+commit and date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import copy
+import datetime as dt
+import json
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import TypeVar
+
+from seeds import export_with_restoration, mean_std
+
+from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
+from ldp_core.errors import DataError, one_line_errors
+from ldp_core.fileio import write_atomic
+from ldp_core.provenance import display_path, git_state, script_command
+
+T = TypeVar("T")
+REPO_ROOT = Path(__file__).resolve().parents[2]
+METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "mble", "fse")
+RECORD = "kfold_training.json"  # a fold folder's training record (what --reuse checks)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A recipe choice: ``IPMTrainConfig`` overrides and input noise during training."""
+
+    description: str
+    overrides: dict = field(default_factory=dict)
+    #: σ of Gaussian noise on the state features, in units of their input scale (0 = off).
+    input_noise: float = 0.0
+
+
+VARIANTS = {
+    "shipped": Variant("the shipped single-person IPM recipe (TrainConfig().single)"),
+    "noise": Variant(
+        "shipped + Gaussian noise on the networks' state inputs during training "
+        "(σ = 0.05 × input scale: 0.005 rad on θ, φ; 0.05 m/s, rad/s on the velocities)",
+        input_noise=0.05,
+    ),
+    "fde": Variant(
+        "shipped, checkpoint chosen on hipADE + hipFDE", overrides={"select_fde_weight": 1.0}
+    ),
+}
+
+
+def _by_setting(trials: Sequence[T]) -> list[list[T]]:
+    """Training trials grouped by subject / setting, groups and members in input order."""
+    groups: dict[str, list] = defaultdict(list)
+    for trial in trials:
+        if trial.split != "train":
+            raise DataError(f"k-fold takes training trials, got {trial.name} ({trial.split})")
+        groups[trial.setting].append(trial)
+    return list(groups.values())
+
+
+def carve_folds(trials: Sequence[T], k: int) -> list[list[T]]:
+    """The ``k`` folds of the carve rule: member i of each setting goes to fold i mod k.
+
+    Deterministic (split.json order); every trial is in exactly one fold; with k = 4,
+    fold ``splits.VALIDATION_OFFSET`` is ``carve_validation``'s validation list. Raises
+    ``DataError`` for an eval-split trial or a k outside 2 … the smallest setting's size
+    (every fold must hold every subject)."""
+    groups = _by_setting(trials)
+    smallest = min((len(g) for g in groups), default=0)
+    if not 2 <= k <= smallest:
+        raise DataError(f"--folds must be in 2 … {smallest} (trials of the smallest subject)")
+    folds: list[list[T]] = [[] for _ in range(k)]
+    for members in groups:
+        for i, trial in enumerate(members):
+            folds[i % k].append(trial)
+    return folds
+
+
+def fold_split(trials: Sequence[T], k: int, j: int, select: str = "held-out"):
+    """``(fit, validation, held_out)`` of fold ``j``: ``held_out`` is fold j; ``held-out``
+    selection validates on it, ``inner`` on ``carve_validation`` of the other folds."""
+    from ldp_core.training.splits import carve_validation
+
+    if not 0 <= j < k:
+        raise DataError(f"--fold {j}: must be in 0 … {k - 1}")
+    held = carve_folds(trials, k)[j]
+    ids = {id(t) for t in held}
+    rest = [t for members in _by_setting(trials) for t in members if id(t) not in ids]
+    if select == "held-out":
+        return rest, held, held
+    fit, val = carve_validation(rest)
+    return fit, val, held
+
+
+@contextlib.contextmanager
+def input_noise(nets, sigma: float):
+    """While active, Gaussian noise on the six state features ``[θ, φ, ẋ, ẏ, θ̇, φ̇]``
+    (features 0-5, rad and m/s / rad/s) of every self-force LSTM and rod-MLP step,
+    σ · ``ipm_model.SELF_SCALE`` per feature, drawn anew each step from torch's generator;
+    only where gradients are on (training steps: the validation rollouts run under
+    ``no_grad`` and see clean inputs). The physics state itself is not perturbed."""
+    if sigma <= 0:
+        yield
+        return
+    import torch
+
+    from ldp_core.training.ipm_model import SELF_SCALE
+
+    scale = sigma * torch.tensor(SELF_SCALE[:6])
+
+    def hook(module, args):
+        if not torch.is_grad_enabled():
+            return None
+        features, *rest = args
+        noise = torch.randn(features.shape[0], 6) * scale
+        return (torch.cat([features[:, :6] + noise, features[:, 6:]], dim=-1), *rest)
+
+    handles = [nets.self_force.register_forward_pre_hook(hook),
+               nets.rod.register_forward_pre_hook(hook)]  # fmt: skip
+    try:
+        yield
+    finally:
+        for handle in handles:
+            handle.remove()
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="kfold.py", description=__doc__.splitlines()[0])
+    add_data_argument(parser)
+    parser.add_argument("--variant", default="shipped", choices=sorted(VARIANTS),
+                        help="recipe to cross-validate (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--folds", type=int, default=4, help="k (default: %(default)s)")
+    parser.add_argument("--fold", type=int, nargs="+", help="run these folds only (default: all)")
+    parser.add_argument("--select", choices=("held-out", "inner"), default="held-out",
+                        help="where the checkpoint is chosen (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--seed", type=int, default=0, help="training seed (default: %(default)s)")
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)"
+    )
+    parser.add_argument("--restoration-from", default="models",
+                        help="model folder whose restoration the fold sets use "
+                        "(default: %(default)s)")  # fmt: skip
+    parser.add_argument(
+        "--runs", default="runs/kfold", help="folder of the fold sets (default: %(default)s)"
+    )
+    parser.add_argument("--reuse", action="store_true", help="score existing fold sets")
+    parser.add_argument("--smoke", action="store_true", help="tiny training (tests)")
+    parser.add_argument("--json", required=True, help="JSON file to add the variant to")
+    parser.add_argument("--table", action="store_true",
+                        help="only print the Markdown tables of --json's variants")  # fmt: skip
+    return parser
+
+
+def recipe(args):
+    """``TrainConfig`` (or its smoke version) with the variant's single-stage overrides."""
+    from ldp_core.training.pipeline import TrainConfig
+
+    base = TrainConfig.smoke() if args.smoke else TrainConfig()
+    single = replace(base.single, **VARIANTS[args.variant].overrides, seed=args.seed)
+    return replace(base, single=single, seed=args.seed, threads=args.threads)
+
+
+def _metrics(trials, predictor) -> dict:
+    from ldp_core.evaluate import evaluate
+
+    m = evaluate(trials, predictor)["metrics"]
+    return {k: m[k] for k in (*METRIC_KEYS, "person_frames")}
+
+
+def train_fold(folder: Path, fit, val, config, args, tag: str, log) -> dict:
+    """Train the single IPM stage on ``fit`` (checkpoint on ``val``), export the fold set
+    into ``folder``; returns the training record (also written to ``folder / RECORD``)."""
+    import torch
+
+    from ldp_core.training.ipm_model import IPMNets
+    from ldp_core.training.train_ipm import train_rollouts
+
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(args.threads)
+    nets = IPMNets(config.nets)
+    with input_noise(nets, VARIANTS[args.variant].input_noise):
+        history = train_rollouts(nets, fit, val, config.single, log=log, tag=tag)
+    export_with_restoration(folder, nets, copy.deepcopy(nets), Path(args.restoration_from),
+                            config)  # fmt: skip
+    record = {
+        "variant": args.variant,
+        "select": args.select,
+        "fit_trials": [t.name for t in fit],
+        "validation_trials": [t.name for t in val],
+        "best_iteration": history["best_iteration"],
+        "best_val_hip_ade": history["best_val_hip"],
+        "last_val": {
+            "iteration": history["val_hip"][-1][0],
+            "hip_ade": history["val_hip"][-1][1],
+            "hip_fde": history["val_fde"][-1][1],
+        },
+        "seconds": history["seconds"],
+        "history": {"val_hip_ade": history["val_hip"], "val_hip_fde": history["val_fde"]},
+    }
+    write_atomic(folder / RECORD, json.dumps(record, indent=1) + "\n", what="the fold record")
+    return record
+
+
+def run_fold(j: int, trials, config, args, log) -> dict:
+    """Train (or with ``--reuse`` read) fold ``j`` and score it on its held-out trials."""
+    from ldp_core.evaluate import FrozenPredictor
+    from ldp_core.runtime.predictor import load_predictor
+
+    fit, val, held = fold_split(trials, args.folds, j, args.select)
+    folder = Path(args.runs) / args.variant / f"fold_{j}"
+    tag = f"kfold {args.variant} fold {j}"
+    if args.reuse and (folder / "ldp.json").is_file() and (folder / RECORD).is_file():
+        record = json.loads((folder / RECORD).read_text())
+        if record["fit_trials"] != [t.name for t in fit] or record["variant"] != args.variant:
+            raise DataError(f"--reuse: {folder} was trained on other fit trials or another "
+                            "variant (--folds, --select or --variant differ)")  # fmt: skip
+        log(f"[{tag}] reusing {folder}")
+        reused = True
+    else:
+        record = train_fold(folder, fit, val, config, args, tag, log)
+        reused = False
+    out = {
+        "fold": j,
+        "held_out_trials": [t.name for t in held],
+        "fit_trials": len(fit),
+        "validation_trials": len(val),
+        "best_iteration": record["best_iteration"],
+        "validation_hip_ade": record["best_val_hip_ade"],
+        "last_iteration": record["last_val"],
+        "training_seconds": record["seconds"],
+        "reused": reused,
+        "held_out": _metrics(held, load_predictor(folder)),
+        "frozen": _metrics(held, FrozenPredictor()),
+    }
+    m = out["held_out"]
+    log(f"[{tag}] held-out ({len(held)} trials) hipADE {m['hip_ade']:.4f} "
+        f"hipFDE {m['hip_fde']:.4f} MPJPE {m['mpjpe']:.4f} m")  # fmt: skip
+    return out
+
+
+def summarise(folds: list[dict]) -> dict:
+    """Mean ± std over the folds of the held-out, last-iteration and frozen numbers."""
+    return {
+        "held_out": {k: mean_std([f["held_out"][k] for f in folds]) for k in METRIC_KEYS},
+        "last_iteration": {
+            k: mean_std([f["last_iteration"][k] for f in folds]) for k in ("hip_ade", "hip_fde")
+        },
+        "frozen": {k: mean_std([f["frozen"][k] for f in folds]) for k in METRIC_KEYS},
+    }
+
+
+def markdown_table(name: str, entry: dict) -> str:
+    """One variant's folds as a Markdown table (m), its mean ± std the last row."""
+    rows = [
+        f"`{name}` ({entry['k']} folds, checkpoint chosen on the "
+        f"{'held-out fold' if entry['select'] == 'held-out' else 'inner carve'}; m):",
+        "",
+        "| fold | held-out trials | checkpoint | hipADE | hipFDE | MPJPE | hipADE, last it. "
+        "| hipFDE, last it. | frozen hipFDE |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for f in entry["folds"]:
+        m, last = f["held_out"], f["last_iteration"]
+        rows.append(
+            f"| {f['fold']} | {len(f['held_out_trials'])} | {f['best_iteration']} "
+            f"| {m['hip_ade']:.4f} | {m['hip_fde']:.4f} | {m['mpjpe']:.4f} "
+            f"| {last['hip_ade']:.4f} | {last['hip_fde']:.4f} | {f['frozen']['hip_fde']:.4f} |"
+        )
+    s = entry["summary"]
+
+    def ms(stat):
+        return f"{stat['mean']:.4f} ± {stat['std']:.4f}"
+
+    rows.append(
+        f"| mean ± std | | | {ms(s['held_out']['hip_ade'])} | {ms(s['held_out']['hip_fde'])} "
+        f"| {ms(s['held_out']['mpjpe'])} | {ms(s['last_iteration']['hip_ade'])} "
+        f"| {ms(s['last_iteration']['hip_fde'])} | {ms(s['frozen']['hip_fde'])} |"
+    )
+    return "\n".join(rows) + "\n"
+
+
+def tables(document: dict) -> str:
+    """The Markdown tables of every variant in a k-fold JSON document."""
+    return "\n".join(markdown_table(n, e) for n, e in document.get("variants", {}).items())
+
+
+@one_line_errors("kfold")
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = _parser().parse_args(argv)
+    log = lambda message: print(message, file=sys.stderr, flush=True)  # noqa: E731
+    path = Path(args.json)
+    if args.table:
+        if not path.is_file():
+            raise DataError(f"--json {path}: no such file")
+        print(tables(json.loads(path.read_text())), end="")
+        return 0
+    if args.threads < 1:
+        raise DataError("--threads must be at least 1")
+    start = time.time()
+    data_dir = resolve_data_dir(args.data)
+    trials = load_trials(data_dir, "single", "train")
+    carve_folds(trials, args.folds)  # checks --folds before anything trains
+    config = recipe(args)
+    chosen = args.fold if args.fold is not None else list(range(args.folds))
+    folds = []
+    for i, j in enumerate(chosen, 1):
+        elapsed = time.time() - start
+        log(f"[kfold {args.variant}] fold {i}/{len(chosen)} (fold {j} of {args.folds}), "
+            f"elapsed {elapsed // 60:.0f} min {elapsed % 60:.0f} s")  # fmt: skip
+        folds.append(run_fold(j, trials, config, args, log))
+    entry = {
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "commit": git_state(REPO_ROOT),
+        "command": script_command(__file__, argv),
+        "data_dir": display_path(data_dir),
+        "description": VARIANTS[args.variant].description,
+        "k": args.folds,
+        "select": args.select,
+        "seed": args.seed,
+        "smoke": args.smoke,
+        "restoration_from": display_path(Path(args.restoration_from)),
+        "input_noise": VARIANTS[args.variant].input_noise,
+        "single_config": json.loads(json.dumps(asdict(config.single), default=str)),
+        "seconds": time.time() - start,
+        "summary": summarise(folds),
+        "folds": folds,
+    }
+    document = json.loads(path.read_text()) if path.is_file() else {"format_version": 1}
+    document.setdefault("variants", {})[args.variant] = entry
+    write_atomic(path, json.dumps(document, indent=1) + "\n", what="the k-fold JSON")
+    print(markdown_table(args.variant, entry), end="")
+    log(f"wrote {args.variant} into {path} ({entry['seconds'] / 60:.1f} min)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

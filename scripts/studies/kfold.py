@@ -41,9 +41,9 @@ import sys
 import time
 from collections import defaultdict
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, replace
 from pathlib import Path
-from typing import TypeVar
+from typing import NamedTuple, TypeVar
 
 from seeds import export_with_restoration, mean_std
 
@@ -58,12 +58,12 @@ METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "mble", "fse")
 RECORD = "kfold_training.json"  # a fold folder's training record (what --reuse checks)
 
 
-@dataclass(frozen=True)
-class Variant:
-    """A recipe choice: ``IPMTrainConfig`` overrides and input noise during training."""
+class Variant(NamedTuple):
+    """A recipe choice: ``IPMTrainConfig`` overrides and input noise during training (a
+    NamedTuple, not a dataclass: the tests load this script without registering it)."""
 
     description: str
-    overrides: dict = field(default_factory=dict)
+    overrides: dict = {}  # never mutated
     #: σ of Gaussian noise on the state features, in units of their input scale (0 = off).
     input_noise: float = 0.0
 

@@ -1,0 +1,89 @@
+"""scripts/studies/kfold.py's folds: the carve rule at every offset, over training trials only."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from ldp_core.errors import DataError
+
+from ._synthetic import load_script
+
+kfold = load_script("studies/kfold")
+
+
+def _trials(sizes: dict[str, int], split: str = "train") -> list:
+    return [
+        SimpleNamespace(name=f"single/{s}/{i}", setting=s, split=split)
+        for s, n in sizes.items()
+        for i in range(n)
+    ]
+
+
+def test_member_i_of_each_subject_goes_to_fold_i_mod_k():
+    trials = _trials({"A": 5, "B": 3})
+    folds = kfold.carve_folds(trials, 3)
+    assert [[t.name for t in f] for f in folds] == [
+        ["single/A/0", "single/A/3", "single/B/0"],
+        ["single/A/1", "single/A/4", "single/B/1"],
+        ["single/A/2", "single/B/2"],
+    ]
+
+
+def test_a_bad_k_or_an_eval_trial_is_refused():
+    trials = _trials({"A": 5, "B": 3})
+    for k in (1, 4):
+        with pytest.raises(DataError, match="--folds must be in 2 … 3"):
+            kfold.carve_folds(trials, k)
+    with pytest.raises(DataError, match=r"single/A/0 \(eval\)"):
+        kfold.carve_folds(_trials({"A": 3}, split="eval"), 2)
+    with pytest.raises(DataError, match="--fold 3"):
+        kfold.fold_split(trials, 3, 3)
+
+
+@pytest.mark.data
+def test_the_folds_partition_the_training_trials_and_fold_1_of_4_is_the_carve(data_dir):
+    from ldp_core.data import load_trials
+    from ldp_core.training.splits import carve_validation
+
+    train = load_trials(data_dir, "single", "train")
+    eval_names = {t.name for t in load_trials(data_dir, "single", "eval")}
+    names = [t.name for t in train]
+    subjects = {t.setting for t in train}
+    for k in (4, 5):
+        folds = kfold.carve_folds(train, k)
+        dealt = [t.name for f in folds for t in f]
+        assert sorted(dealt) == sorted(names) and len(set(dealt)) == len(names)
+        assert not set(dealt) & eval_names
+        assert all({t.setting for t in f} == subjects for f in folds)
+        for j in range(k):
+            fit, val, held = kfold.fold_split(train, k, j)
+            assert val is held and sorted(t.name for t in fit + held) == sorted(names)
+            fit_in, val_in, held_in = kfold.fold_split(train, k, j, "inner")
+            assert [t.name for t in held_in] == [t.name for t in held]
+            assert sorted(t.name for t in fit_in + val_in) == sorted(t.name for t in fit)
+            assert [t.name for t in val_in] == [t.name for t in carve_validation(fit)[1]]
+    fit, val = carve_validation(train)
+    fold_fit, fold_val, _ = kfold.fold_split(train, 4, 1)
+    assert [t.name for t in fold_val] == [t.name for t in val]
+    assert [t.name for t in fold_fit] == [t.name for t in fit]  # same order: same batches
+
+
+def test_the_table_shows_every_fold_and_the_mean():
+    def fold(j, ade):
+        m = {"hip_ade": ade, "hip_fde": 2 * ade, "mpjpe": ade + 0.01}
+        return {"fold": j, "held_out_trials": ["a"] * (j + 7), "best_iteration": 100 * j,
+                "held_out": m, "last_iteration": {"hip_ade": ade + 0.1, "hip_fde": ade + 0.2},
+                "frozen": {"hip_fde": 0.5}}  # fmt: skip
+
+    folds = [fold(0, 0.1), fold(1, 0.2)]
+    entry = {"k": 2, "select": "held-out", "folds": folds, "summary": kfold.summarise(
+        [{**f, "held_out": {**f["held_out"], "mble": 0, "fse": 0},
+          "frozen": dict.fromkeys(kfold.METRIC_KEYS, 0.5)} for f in folds])}  # fmt: skip
+    lines = kfold.markdown_table("shipped", entry).splitlines()
+    assert lines[0].startswith("`shipped` (2 folds, checkpoint chosen on the held-out fold")
+    assert lines[4] == ("| 0 | 7 | 0 | 0.1000 | 0.2000 | 0.1100 | 0.2000 | 0.3000 | 0.5000 |")
+    assert lines[5].startswith("| 1 | 8 | 100 | 0.2000 | 0.4000 | 0.2100 |")
+    assert lines[6].startswith("| mean ± std | | | 0.1500 ± 0.0707 | 0.3000 ± 0.1414 |")
+    assert len(lines) == 7

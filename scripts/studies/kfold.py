@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/studies/kfold.py --data ../shared/data/fzj_push --variant shipped \
         --threads 1 --json docs/kfold.json
-    .venv/bin/python scripts/studies/kfold.py --table --json docs/kfold.json   # Markdown tables
+    .venv/bin/python scripts/studies/kfold.py --table --json docs/kfold.json --doc docs/TRAINING.md
 
 The folds are the carve rule of ``ldp_core/training/splits.py`` at every offset: trial i
 of each subject (in split.json order) belongs to fold i mod k, so each fold holds every
@@ -56,6 +56,7 @@ T = TypeVar("T")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "mble", "fse")
 RECORD = "kfold_training.json"  # a fold folder's training record (what --reuse checks)
+BEGIN, END = "<!-- kfold tables: begin -->", "<!-- kfold tables: end -->"
 
 
 class Variant(NamedTuple):
@@ -181,6 +182,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--json", required=True, help="JSON file to add the variant to")
     parser.add_argument("--table", action="store_true",
                         help="only print the Markdown tables of --json's variants")  # fmt: skip
+    parser.add_argument("--doc", help="with --table: write the tables into this Markdown "
+                        f"file, between its lines {BEGIN!r} and {END!r}")  # fmt: skip
     return parser
 
 
@@ -317,6 +320,17 @@ def tables(document: dict) -> str:
     return "\n".join(markdown_table(n, e) for n, e in document.get("variants", {}).items())
 
 
+def into_doc(doc: str, text: str) -> str:
+    """``doc`` with the lines between its ``BEGIN`` and ``END`` marker lines replaced by
+    ``text``; ``DataError`` unless each marker is there once, in that order."""
+    lines = doc.splitlines(keepends=True)
+    marks = [[i for i, line in enumerate(lines) if line.strip() == m] for m in (BEGIN, END)]
+    if [len(m) for m in marks] != [1, 1] or marks[0][0] > marks[1][0]:
+        raise DataError(f"--doc: needs one line {BEGIN!r} and, after it, one line {END!r}")
+    begin, end = marks[0][0], marks[1][0]
+    return "".join([*lines[: begin + 1], "\n", text, "\n", *lines[end:]])
+
+
 @one_line_errors("kfold")
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -326,7 +340,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.table:
         if not path.is_file():
             raise DataError(f"--json {path}: no such file")
-        print(tables(json.loads(path.read_text())), end="")
+        text = tables(json.loads(path.read_text()))
+        if args.doc:
+            write_atomic(Path(args.doc), into_doc(Path(args.doc).read_text(), text),
+                         what="the document")  # fmt: skip
+        else:
+            print(text, end="")
         return 0
     if args.threads < 1:
         raise DataError("--threads must be at least 1")

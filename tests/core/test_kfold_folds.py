@@ -87,3 +87,13 @@ def test_the_table_shows_every_fold_and_the_mean():
     assert lines[5].startswith("| 1 | 8 | 100 | 0.2000 | 0.4000 | 0.2100 |")
     assert lines[6].startswith("| mean ± std | | | 0.1500 ± 0.0707 | 0.3000 ± 0.1414 |")
     assert len(lines) == 7
+
+
+def test_the_tables_replace_what_stands_between_the_markers_only():
+    doc = f"intro\n{kfold.BEGIN}\nold table\n{kfold.END}\nafter\n"
+    assert kfold.into_doc(doc, "| new |\n") == (
+        f"intro\n{kfold.BEGIN}\n\n| new |\n\n{kfold.END}\nafter\n"
+    )
+    for bad in ("no markers\n", f"{kfold.END}\n{kfold.BEGIN}\n", doc + kfold.BEGIN + "\n"):
+        with pytest.raises(DataError, match="--doc: needs one line"):
+            kfold.into_doc(bad, "x")

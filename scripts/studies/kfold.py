@@ -22,6 +22,7 @@ set under ``<runs>/<variant>/fold_<j>/`` (git-ignored) with the four restoration
 of ``--restoration-from`` (trained on all training trials, so the fold's MPJPE is not a
 held-out number for the body; hipADE / hipFDE are: the restored root sits on the IPM hip).
 ``--reuse`` scores folders that already hold a fold's set instead of training them.
+A variant with ``--select inner`` is stored as ``<variant>-inner``.
 
 Scores on the held-out trials (m): the benchmark protocol's metrics (``evaluate``:
 MPJPE, hipADE, hipFDE, MBLE; FSE in cm; foot-contact cleanup on) of the chosen
@@ -187,6 +188,12 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def entry_name(args) -> str:
+    """The variant's name in the JSON and under ``--runs``: ``--variant``, with ``-inner``
+    for ``--select inner`` (both selections of a recipe can stand side by side)."""
+    return args.variant + ("-inner" if args.select == "inner" else "")
+
+
 def recipe(args):
     """``TrainConfig`` (or its smoke version) with the variant's single-stage overrides."""
     from ldp_core.training.pipeline import TrainConfig
@@ -243,8 +250,8 @@ def run_fold(j: int, trials, config, args, log) -> dict:
     from ldp_core.runtime.predictor import load_predictor
 
     fit, val, held = fold_split(trials, args.folds, j, args.select)
-    folder = Path(args.runs) / args.variant / f"fold_{j}"
-    tag = f"kfold {args.variant} fold {j}"
+    folder = Path(args.runs) / entry_name(args) / f"fold_{j}"
+    tag = f"kfold {entry_name(args)} fold {j}"
     if args.reuse and (folder / "ldp.json").is_file() and (folder / RECORD).is_file():
         record = json.loads((folder / RECORD).read_text())
         if record["fit_trials"] != [t.name for t in fit] or record["variant"] != args.variant:
@@ -358,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
     folds = []
     for i, j in enumerate(chosen, 1):
         elapsed = time.time() - start
-        log(f"[kfold {args.variant}] fold {i}/{len(chosen)} (fold {j} of {args.folds}), "
+        log(f"[kfold {entry_name(args)}] fold {i}/{len(chosen)} (fold {j} of {args.folds}), "
             f"elapsed {elapsed // 60:.0f} min {elapsed % 60:.0f} s")  # fmt: skip
         folds.append(run_fold(j, trials, config, args, log))
     entry = {
@@ -379,10 +386,10 @@ def main(argv: list[str] | None = None) -> int:
         "folds": folds,
     }
     document = json.loads(path.read_text()) if path.is_file() else {"format_version": 1}
-    document.setdefault("variants", {})[args.variant] = entry
+    document.setdefault("variants", {})[entry_name(args)] = entry
     write_atomic(path, json.dumps(document, indent=1) + "\n", what="the k-fold JSON")
-    print(markdown_table(args.variant, entry), end="")
-    log(f"wrote {args.variant} into {path} ({entry['seconds'] / 60:.1f} min)")
+    print(markdown_table(entry_name(args), entry), end="")
+    log(f"wrote {entry_name(args)} into {path} ({entry['seconds'] / 60:.1f} min)")
     return 0
 
 

@@ -53,7 +53,7 @@ def test_smoke_fold_scores_its_held_out_trials_and_reuse_rescores(data_dir, tmp_
     again = json.loads(out.read_text())["variants"]["shipped"]["folds"][0]
     assert again["reused"] and again["held_out"] == fold["held_out"]
     capsys.readouterr()
-    assert kfold.main([*argv, "--reuse", "--select", "inner"]) == 2
+    assert kfold.main([*argv, "--reuse", "--folds", "5"]) == 2  # fold 1 of 5 is another fold
     assert "--reuse:" in capsys.readouterr().err
     assert kfold.main(["--table", "--json", str(out)]) == 0
     table = capsys.readouterr().out

@@ -27,24 +27,28 @@ times, so that a slightly different push shifts a step a little instead of a who
   moves sideways (more than ``side_angle_deg`` off the facing axis), else by the trailing
   foot (the one behind along ξ's direction: the unloaded one; the right one when the feet
   are within 2 cm side by side); later steps alternate.
-* **Landing**: a blend, by ``b = smoothstep(excess / ramp_m)`` (excess: how far ξ leaves
-  the support during the swing), of the *catch* spot — the foot's centre at ξ at the
-  landing time, ``beyond_m`` further along ξ's direction, shifted sideways by the foot's
-  own half stance width — and the home spot at the landing time; never across the other
-  foot's lateral line (w.r.t. the facing, ``min_gap_m``), within reach of the hip at
-  landing (allowing the hip to drop by ``max_drop_m``).
+* **Landing**: the *catch* spot — the foot's centre at ξ at the landing time, ``beyond_m``
+  further along ξ's direction, shifted sideways by the foot's own half stance width — and
+  the *home* spot at the landing time, each kept off the other foot's lateral line (w.r.t.
+  the facing, ``min_gap_m``) and within reach of the hip at landing (allowing the hip to
+  drop by ``max_drop_m``). The foot goes ``catch_gain`` m towards the catch spot per m by
+  which ξ leaves the support during the swing (all the way once that is enough), and the
+  rest of the way a settling step towards home (below). So the landing moves at most about
+  ``catch_gain`` times as far as ξ does for a slightly different push, however long the
+  step (a blend of the two spots by a ramp of the excess moved a 0.35 m apart landing by
+  centimetres for millimetres of ξ).
 * **Swing**: from ``max_swing_s`` (a step from rest) down to ``swing_s`` at a hip speed of
   ``fast_speed`` (smoothstep of the mean hip speed during the swing): people's cadence
   rises with their speed, so a strong push gives quick, long strides; the foot moves on a
   minimum-jerk profile and is lifted on a ``sin(π·phase)`` bell of up to ``lift_m``; the
   other foot stays planted (no skating).
-* **Strength**: the step goes the fraction ``max(b, smoothstep((home distance − home_m) /
-  home_ramp_m) · c)`` of the way, ``c = smoothstep(margin / calm_ramp)`` of the settling
-  or the reach condition (whichever holds more clearly just after the trigger), and its
-  lift scales with its length, so a step grows from nothing (no threshold whose flip
-  changes the outcome); steps shorter than ``min_step_m`` are not taken (the same foot
-  is considered again a moment later, the other one if it is more than ``switch_m``
-  farther from home).
+* **Settling strength**: a settling step goes the fraction ``smoothstep((home distance −
+  home_m) / home_ramp_m) · c`` of the way home, ``c = smoothstep(margin / calm_ramp)`` of
+  the settling or the reach condition (whichever holds more clearly just after the
+  trigger); a foot's lift grows with its step's length only. So a step grows from nothing
+  (no threshold whose flip changes the outcome); steps shorter than ``min_step_m`` are not
+  taken (the same foot is considered again a moment later, the other one if it is more
+  than ``switch_m`` farther from home).
 
 Units: m, s; world +z up; feet indices 0 = right leg (joints 14–17), 1 = left (18–21).
 """
@@ -79,7 +83,8 @@ class StepConfig:
     fast_speed: float = 1.6  # m/s: hip speed from which swings are shortest
     strain: float = 0.85  # step before a planted foot gets farther than this x its reach
     lift_m: float = 0.08  # m: highest lift of the foot (long steps)
-    ramp_m: float = 0.04  # m: ξ excess over which a step grows from nothing to full
+    ramp_m: float = 0.04  # m: a leg's strain over which a reach step grows to full
+    catch_gain: float = 2.0  # m of catch step per m of ξ's excess over the support
     min_step_m: float = 0.005  # m: shorter steps are not taken
     switch_m: float = 0.03  # m: a foot this much farther from home settles first instead
     calm_speed: float = 0.10  # m/s: hip speed below which the feet settle home
@@ -88,7 +93,7 @@ class StepConfig:
     home_m: float = 0.04  # m: a foot nearer its home spot than this stays
     ahead_m: float = 0.05  # m: a foot this far ahead of home (along the travel) is home
     max_stance_m: float = 0.30  # m: widest stance a foot settles into (ankles apart)
-    home_ramp_m: float = 0.08  # m: settling steps grow from nothing to full over this
+    home_ramp_m: float = 0.12  # m: settling steps grow from nothing to full over this
     max_steps: int = 40  # per person and shot
 
 
@@ -247,7 +252,7 @@ def plan_feet(
         if t0 is None or t0 >= frames - 1:
             break
         k = int(t0)
-        balance = float(smoothstep(excess[k : k + window].max() / cfg.ramp_m))
+        out = float(max(excess[k : k + window].max(), 0.0))  # m: how far ξ leaves
         # Settling only as clearly as its trigger holds (a grazing capture-point trigger
         # while the hip still moves does not borrow the later settling step).
         calm = float(smoothstep(settle[k : k + calm_window].max() / cfg.calm_ramp))
@@ -256,7 +261,7 @@ def plan_feet(
         foot = _choose_foot(_at(xi, t0) - center, centers, left, last, cfg)
         other = 1 - foot
         start = feet[foot].copy()
-        target, strength = start, 0.0
+        target = start
         swing = float(_at(swing_of, t0))
         for _ in range(3):  # swing time <-> the hip speed during it
             t1 = t0 + swing * FPS
@@ -267,14 +272,21 @@ def plan_feet(
             gap, along = _home_gap(start - _at(xy, t1) - home[foot], _at(travel, t1),
                                    _at(allow, t1))  # fmt: skip
             rest = _at(xy, t1) + home[foot] + along
-            goal = balance * catch + (1.0 - balance) * rest
-            goal = _no_crossing(goal, feet[other], left, foot, min_gap)
             hip_land = _at(hip, t1) + hip_j[foot]
-            goal = _reachable(goal, hip_land, ankle0[foot, 2], legs[foot], cfg)
+            catch = _placed(catch, feet[other], left, foot, min_gap, hip_land, ankle0, legs, cfg)
+            rest = _placed(rest, feet[other], left, foot, min_gap, hip_land, ankle0, legs, cfg)
             off_home = float(gap) - cfg.home_m
             homing = float(smoothstep(off_home / cfg.home_ramp_m))
-            strength = ready * max(balance, homing * max(calm, strained))
-            target = start + strength * (goal - start)
+            settling = homing * max(calm, strained)
+            # The catch goes catch_gain m per m of ξ's excess (all the way once that is
+            # enough), the rest of the way a settling step: the landing moves at most
+            # about catch_gain times as fast as ξ does, whatever the step's length.
+            balance = min(
+                1.0, cfg.catch_gain * out / max(float(np.linalg.norm(catch - start)), 1e-9)
+            )
+            target = start + ready * (
+                balance * (catch - start) + (1.0 - balance) * settling * (rest - start)
+            )
             mean_speed = float(np.linalg.norm(_at(xy, t1) - _at(xy, t0))) / swing
             swing = cfg.max_swing_s - (cfg.max_swing_s - cfg.swing_s) * float(
                 smoothstep(mean_speed / cfg.fast_speed)
@@ -291,7 +303,7 @@ def plan_feet(
                 last = foot
             continue
         last = foot
-        lift = strength * min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))
+        lift = min(1.0, length / 0.1) * cfg.lift_m * (0.6 + 0.4 * min(1.0, length / 0.6))
         kind = "balance" if max(balance, strained) >= 0.5 else "settle"
         steps.append(Step(foot, t0 / FPS, t1 / FPS, start, target, lift, kind))
         _swing(ankles, toes, foot, t0, t1, start, target, lift, ankle0[foot], foot_vec[foot])
@@ -323,6 +335,13 @@ def _choose_foot(direction, centers, left, last, cfg) -> int:
     if abs(along[0] - along[1]) < 0.02:  # side by side: the right foot (a fixed choice)
         return 0
     return int(np.argmin(along))
+
+
+def _placed(goal, other, left, foot, gap, hip_joint, ankle0, legs, cfg):
+    """A landing spot kept on the foot's own side (``_no_crossing``) and within reach of
+    the hip joint at landing (``_reachable``)."""
+    goal = _no_crossing(goal, other, left, foot, gap)
+    return _reachable(goal, hip_joint, ankle0[foot, 2], legs[foot], cfg)
 
 
 def _no_crossing(goal, other, left, foot, gap):

@@ -66,24 +66,27 @@ def line5(predictor, scale=1.0, moved=0.0):
     return np.stack([prediction.positions(name) for name in prediction.names])
 
 
-#: Measured: the pushed person's third step (a backward catch step after the line pushes
-#: back) lands 2.5 cm further for a 1 % stronger push: its strength and landing blend
-#: ``smoothstep(excess / ramp_m)`` of the capture point's excess over the support (3 cm, on
-#: a 4 cm ramp) move 0.35 m per unit, and the excess grows by ~3 mm. A wider ramp changes
-#: which steps are taken (tried: 8 cm gives an extra step); REALISM.md, (c).
-STEP_BLEND_GAIN = pytest.mark.xfail(strict=True, reason="a catch step's blend: 2.5 cm")
+#: Measured (REALISM.md, (c)): with the push 1 % weaker the third person's first step
+#: starts 0.29 frames (5 ms) later — their reaction, the integral of their activity, comes
+#: later — and their foot, 1.3 m/s mid-swing, is 1.02 cm from where it was. The landings
+#: themselves move ≤ 2× as far as the capture point (``StepConfig.catch_gain``).
+STEP_TIMING = pytest.mark.xfail(strict=True, reason="a first step 5 ms later: 1.02 cm")
 
 
 def _joint_change(predictor, change):
     base = line5(predictor)
-    other = line5(predictor, moved=0.001) if "aside" in change else line5(predictor, 1.01)
+    if "aside" in change:
+        other = line5(predictor, moved=0.001)
+    else:
+        other = line5(predictor, 1.01 if "stronger" in change else 0.99)
     if "aside" in change:
         other[1, ..., 1] -= 0.001  # p1's own shift taken out
     return np.linalg.norm(other - base, axis=-1).max(axis=(1, 2))  # (N,) m
 
 
 @pytest.mark.parametrize(
-    "change", ["p1 1 mm aside", pytest.param("push 1 % stronger", marks=STEP_BLEND_GAIN)]
+    "change",
+    ["p1 1 mm aside", "push 1 % stronger", pytest.param("push 1 % weaker", marks=STEP_TIMING)],
 )
 def test_a_small_change_changes_every_joint_by_at_most_1_cm(predictor, change):
     """examples/line5.json: one person 1 mm aside, or the push 1 % stronger, moves no
@@ -93,7 +96,7 @@ def test_a_small_change_changes_every_joint_by_at_most_1_cm(predictor, change):
     assert change_m.max() <= 0.01, change_m
 
 
-@pytest.mark.parametrize("change", ["p1 1 mm aside", "push 1 % stronger"])
+@pytest.mark.parametrize("change", ["p1 1 mm aside", "push 1 % stronger", "push 1 % weaker"])
 def test_a_small_change_never_jumps(predictor, change):
     """The regression guard beside the target: no joint of anybody moves by more than 3 cm
     (a flip of a discrete choice moves a foot by a whole step, 20-50 cm)."""

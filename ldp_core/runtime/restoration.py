@@ -163,6 +163,9 @@ class Restorer:
         rotations = np.stack([m.rotations[0] for m in first_frames])
         roots = np.stack([m.root_positions[0] for m in first_frames])
         state = rf.initial_state(offsets, roots, rotations, height)
+        hd = rf.heading(state.rotations[:, 0])
+        low = rf.lower_frame(state, hd)
+        path = rf.pendulum_frames(q, rod, height[:, None])  # every frame's points at once
         frames = q.shape[1]
         # Filled frame by frame (no list of frames to stack: half the peak memory).
         rot_seq = np.empty((n, frames, *rotations.shape[1:]))  # (N, T, 22, 3, 3)
@@ -172,10 +175,8 @@ class Restorer:
             networks = self.networks
             if latent_offsets is not None:
                 networks = self._shifted(latent_offsets[0][:, t], latent_offsets[1][:, t])
-            new = rf.restoration_step(
-                state, q[:, t], rod[:, t], q[:, t + 1], rod[:, t + 1], networks
-            )
-            state = new
+            now, nxt = (rf.PendulumFrame(*(x[:, k] for x in path)) for k in (t, t + 1))
+            state, hd, low = rf.step_features(state, hd, low, now, nxt, networks)
             rot_seq[:, t + 1] = state.rotations
             root_seq[:, t + 1] = state.positions[:, 0] - offsets[:, 0]
             if on_frame is not None:

@@ -78,6 +78,27 @@ class PoseState(NamedTuple):
     cart_height: object
 
 
+class PendulumFrame(NamedTuple):
+    """The pendulum of B people at one frame (or, from ``pendulum_frames``, at every frame:
+    leading axes (B, T)), with the points the features need, computed once.
+
+    q: (B, 4) ``[x, y, θ, φ]`` (m, rad); rod: (B,) m; hip: (B, 3) the IPM hip point
+    ``c + l·d(θ, φ)`` (m, world); direction: (B, 3) the rod direction d(θ, φ).
+    """
+
+    q: object
+    rod: object
+    hip: object
+    direction: object
+
+
+def pendulum_frames(q, rod, cart_height):
+    """``PendulumFrame`` of q (..., 4), rod (...) m with cart heights broadcasting to rod's
+    shape (m); a whole trajectory (B, T) at once gives the same bits as each frame alone."""
+    return PendulumFrame(q, rod, pendulum_to_hip(q, rod, cart_height),
+                         rod_direction(q[..., 2], q[..., 3]))  # fmt: skip
+
+
 class Networks(NamedTuple):
     """The four networks as callables (torch modules or onnxruntime wrappers).
 
@@ -193,10 +214,11 @@ def lower_rotations_6d(state, hd=None):
     return xp.concat([matrix_to_6d(root), legs], axis=-1)
 
 
-def lower_frame(state):
-    """Lower-body frame features (B, 110) in the heading frame (see the module docstring)."""
+def lower_frame(state, hd=None):
+    """Lower-body frame features (B, 110) in the heading frame (see the module docstring);
+    hd: the state's ``heading`` (B, 2) where the caller has it."""
     xp = namespace(state.rotations)
-    hd = heading(state.rotations[:, 0])
+    hd = heading(state.rotations[:, 0]) if hd is None else hd
     rel, vel = _part_motion(state, hd, LOWER_JOINTS)
     c, s, pc, ps = hd[:, 0], hd[:, 1], state.prev_heading[:, 0], state.prev_heading[:, 1]
     turn = xp.stack([c * pc + s * ps, s * pc - c * ps], axis=-1)
@@ -208,10 +230,11 @@ def upper_rotations_6d(state):
     return matrix_to_6d(state.rotations[:, UPPER_ROTATED]).reshape(state.rotations.shape[0], -1)
 
 
-def upper_frame(state):
-    """Upper-body frame features (B, 156) in the heading frame."""
+def upper_frame(state, hd=None):
+    """Upper-body frame features (B, 156) in the heading frame (hd: as in ``lower_frame``)."""
     xp = namespace(state.rotations)
-    rel, vel = _part_motion(state, heading(state.rotations[:, 0]), UPPER_ROTATED)
+    hd = heading(state.rotations[:, 0]) if hd is None else hd
+    rel, vel = _part_motion(state, hd, UPPER_ROTATED)
     return xp.concat([upper_rotations_6d(state), rel, vel], axis=-1)
 
 
@@ -220,21 +243,29 @@ def ipm_features(state, q, rod, q_next, rod_next):
 
     q, q_next: (B, 4) ``[x, y, θ, φ]``; rod, rod_next: (B,) rod lengths (m).
     """
-    xp = namespace(q, state.rotations)
     h = state.cart_height
-    hd = heading(state.rotations[:, 0])
-    hip, hip_next = pendulum_to_hip(q, rod, h), pendulum_to_hip(q_next, rod_next, h)
+    now, nxt = pendulum_frames(q, rod, h), pendulum_frames(q_next, rod_next, h)
+    return _ipm_features(state, heading(state.rotations[:, 0]), now, nxt)
+
+
+def _ipm_features(state, hd, now: PendulumFrame, nxt: PendulumFrame):
+    """``ipm_features`` from the state's heading hd (B, 2) and the pendulum at frames t and
+    t+1 (``PendulumFrame``, (B, ...) each)."""
+    xp = namespace(now.q, state.rotations)
+    h = state.cart_height
+    q, q_next, rod_next = now.q, nxt.q, nxt.rod
+    hip, hip_next = now.hip, nxt.hip
     origin = xp.stack([hip[:, 0], hip[:, 1], h], axis=-1)
     zero = xp.zeros_like(h)
     cart = xp.stack([q[:, 0], q[:, 1], zero], axis=-1)
     cart_next = xp.stack([q_next[:, 0], q_next[:, 1], zero], axis=-1)
 
-    def angles(qq):
-        d = to_heading(rod_direction(qq[:, 2], qq[:, 3]), hd)
+    def angles(frame):
+        d = to_heading(frame.direction, hd)
         return _asin(xp.clip(d[:, 0], -1.0, 1.0)), _atan2(-d[:, 1], d[:, 2])
 
-    theta, phi = angles(q)
-    theta_next, phi_next = angles(q_next)
+    theta, phi = angles(now)
+    theta_next, phi_next = angles(nxt)
     cart_rel = to_heading(cart_next - xp.stack([origin[:, 0], origin[:, 1], zero], -1), hd)
     parts = [
         cart_rel[:, :2],
@@ -256,10 +287,11 @@ def _replace_joints(rotations, joints, new):
     return xp.stack(items, axis=1)
 
 
-def place_lower(state, root_rotation, leg_rotations, hip_next):
+def place_lower(state, root_rotation, leg_rotations, hip_next, hd=None):
     """State after the lower-body step: root (B, 3, 3) world and legs (B, 8, 3, 3) local
     rotations, hip at ``hip_next`` (B, 3). Upper-body rotations and positions are carried
-    over unchanged until :func:`place_upper` replaces them."""
+    over unchanged until :func:`place_upper` replaces them. hd: ``state``'s heading (B, 2)
+    where the caller has it."""
     xp = namespace(root_rotation)
     new = xp.concat([root_rotation[:, None], leg_rotations], axis=1)
     rotations = _replace_joints(state.rotations, LOWER_JOINTS, new)
@@ -271,18 +303,19 @@ def place_lower(state, root_rotation, leg_rotations, hip_next):
         rotations,
         positions,
         state.positions,
-        heading(state.rotations[:, 0]),
+        heading(state.rotations[:, 0]) if hd is None else hd,
         state.offsets,
         state.cart_height,
     )
 
 
-def apply_lower(state, delta, hip_next):
-    """Apply a lower-decoder output delta (B, 54) to ``state`` -> state after the lower step."""
+def apply_lower(state, delta, hip_next, hd=None):
+    """Apply a lower-decoder output delta (B, 54) to ``state`` -> state after the lower step
+    (hd: as in ``place_lower``)."""
     b = delta.shape[0]
-    hd = heading(state.rotations[:, 0])
+    hd = heading(state.rotations[:, 0]) if hd is None else hd
     mats = sixd_to_matrix((lower_rotations_6d(state, hd) + delta).reshape(b, 9, 6))
-    return place_lower(state, heading_matrix(hd) @ mats[:, 0], mats[:, 1:], hip_next)
+    return place_lower(state, heading_matrix(hd) @ mats[:, 0], mats[:, 1:], hip_next, hd)
 
 
 def place_upper(mid, upper_rotations):
@@ -300,14 +333,25 @@ def apply_upper(mid, upper_before, delta):
 
 def restoration_step(state, q, rod, q_next, rod_next, nets: Networks):
     """One frame of restoration t -> t+1 driven by IPM states; returns the new PoseState."""
-    ipm = ipm_features(state, q, rod, q_next, rod_next)
-    low = lower_frame(state)
-    up = upper_frame(state)
-    hip_next = pendulum_to_hip(q_next, rod_next, state.cart_height)
-    mid = apply_lower(state, nets.lower_decoder(nets.lower_latent(low, ipm), low), hip_next)
-    low_next = lower_frame(mid)
+    h, hd = state.cart_height, heading(state.rotations[:, 0])
+    now, nxt = pendulum_frames(q, rod, h), pendulum_frames(q_next, rod_next, h)
+    return step_features(state, hd, lower_frame(state, hd), now, nxt, nets)[0]
+
+
+def step_features(state, hd, low, now: PendulumFrame, nxt: PendulumFrame, nets: Networks):
+    """``restoration_step`` from what the step before already computed: the state's heading
+    hd (B, 2) and lower frame features low (B, 110), and the pendulum at frames t and t+1
+    (``PendulumFrame``). Returns (new PoseState, its heading, its lower frame features):
+    the upper step changes neither the root nor the legs, so the lower features of the
+    state after the lower step are those of the new state."""
+    ipm = _ipm_features(state, hd, now, nxt)
+    up = upper_frame(state, hd)
+    mid = apply_lower(state, nets.lower_decoder(nets.lower_latent(low, ipm), low), nxt.hip, hd)
+    hd_next = heading(mid.rotations[:, 0])
+    low_next = lower_frame(mid, hd_next)
     z = nets.upper_latent(up, low_next, ipm)
-    return apply_upper(mid, upper_rotations_6d(state), nets.upper_decoder(z, up, low_next))
+    new = apply_upper(mid, upper_rotations_6d(state), nets.upper_decoder(z, up, low_next))
+    return new, hd_next, low_next
 
 
 def initial_state(offsets, root_position, rotations, cart_height):

@@ -115,3 +115,61 @@ def test_recorded_deltas_reproduce_the_next_frame(data_dir):
     new = rf.apply_upper(mid, rf.upper_rotations_6d(state), up_delta)
     np.testing.assert_allclose(new.positions, positions[nxt], atol=1e-9)
     np.testing.assert_allclose(new.rotations, motion.rotations[nxt], atol=1e-9)
+
+
+def _toy_networks(seed: int = 0) -> rf.Networks:
+    """Fixed random linear maps of the four networks' inputs (bounded by tanh)."""
+    rng = np.random.default_rng(seed)
+    low_in, up_in, ipm_in = rf.LOWER_FRAME_DIM, rf.UPPER_FRAME_DIM, rf.IPM_DIM
+    w = {k: rng.normal(scale=0.05, size=s) for k, s in {
+        "zl": (low_in + ipm_in, 4), "dl": (4 + low_in, rf.LOWER_OUT_DIM),
+        "zu": (up_in + low_in + ipm_in, 4), "du": (4 + up_in + low_in, rf.UPPER_OUT_DIM),
+    }.items()}  # fmt: skip
+
+    def linear(key, *parts):
+        return np.tanh(np.concatenate(parts, axis=-1) @ w[key])
+
+    return rf.Networks(
+        lambda low, ipm: linear("zl", low, ipm),
+        lambda z, low: 0.1 * linear("dl", z, low),
+        lambda up, low_next, ipm: linear("zu", up, low_next, ipm),
+        lambda z, up, low_next: 0.1 * linear("du", z, up, low_next),
+    )
+
+
+def test_step_features_carry_what_the_next_step_would_compute():
+    """``step_features`` hands the next step the new state's heading and lower features,
+    and ``pendulum_frames`` of a whole trajectory gives each frame's points: restoring with
+    both is bit for bit the frame-by-frame ``restoration_step``."""
+    from ldp_core.scene import default_pose, place_pose
+
+    poses = [
+        place_pose(default_pose(), yaw, (0.7 * k, -0.3 * k)) for k, yaw in enumerate((0, 35, -120))
+    ]
+    roots, rotations = [np.stack([m.root_positions[0] for m in poses]),
+                        np.stack([m.rotations[0] for m in poses])]  # fmt: skip
+    state = rf.initial_state(
+        np.stack([m.offsets for m in poses]), roots, rotations, np.full(3, 0.08)
+    )
+    t = np.arange(40)[None, :] / 60.0
+    q = np.zeros((3, 40, 4))
+    q[..., 0] = 0.8 * t + np.arange(3)[:, None]
+    q[..., 1] = 0.1 * np.sin(5 * t)
+    q[..., 2] = 0.05 + 0.2 * np.sin(3 * t)
+    q[..., 3] = -0.1 * np.sin(4 * t)
+    rod = 0.95 + 0.02 * np.cos(6 * t) + np.zeros((3, 1))
+    nets = _toy_networks()
+    path = rf.pendulum_frames(q, rod, state.cart_height[:, None])
+    reference, carried = state, state
+    hd, low = rf.heading(state.rotations[:, 0]), rf.lower_frame(state)
+    for k in range(39):
+        reference = rf.restoration_step(
+            reference, q[:, k], rod[:, k], q[:, k + 1], rod[:, k + 1], nets
+        )
+        now, nxt = (rf.PendulumFrame(*(x[:, i] for x in path)) for i in (k, k + 1))
+        carried, hd, low = rf.step_features(carried, hd, low, now, nxt, nets)
+        assert rf.heading(carried.rotations[:, 0]).tobytes() == hd.tobytes()
+        assert rf.lower_frame(carried).tobytes() == low.tobytes()
+        for a, b in zip(reference, carried, strict=True):
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+    assert np.abs(reference.positions - state.positions).max() > 0.3  # it did move

@@ -13,8 +13,8 @@ Fold j runs a recipe (``--variant``, the single IPM stage of ``TrainConfig`` thr
 ``train_ipm.train_rollouts``, as ``seeds.py`` runs it) on the trials of the other folds
 and is scored on its own trials. ``--select held-out`` (default) keeps the recipe as it
 ships: fit on every other fold, the checkpoint chosen on the held-out fold as the
-recipe chooses on its carve (so fold 1 of k = 4 repeats the shipped IPM stage), and the
-last iteration's held-out errors are recorded beside it (no choice made on the fold).
+recipe chooses on its carve (fold 1 of k = 4 has the shipped fit and validation trials),
+and the last iteration's held-out errors recorded beside it (no choice made on the fold).
 ``--select inner`` chooses the checkpoint on a carve of the other folds instead
 (``carve_validation``), leaving the held-out fold untouched, at the cost of fewer fit
 trials. The restoration is not retrained: every fold's IPM networks become a loadable

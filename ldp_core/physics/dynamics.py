@@ -11,21 +11,22 @@ from __future__ import annotations
 
 from ..skeleton import DT, GRAVITY
 from .backend import namespace
+from .mapping import LeanTrig, lean_trig
 
 CART_FRACTION = 0.1
 PENDULUM_FRACTION = 0.9
 
 
-def _parts(q, l, mass):
+def _parts(q, l, mass, trig: LeanTrig | None = None):
     xp = namespace(q, l, mass)
-    st, ct = xp.sin(q[..., 2]), xp.cos(q[..., 2])
-    sp, cp = xp.sin(q[..., 3]), xp.cos(q[..., 3])
+    st, ct, sp, cp = lean_trig(q) if trig is None else trig
     return xp, st, ct, sp, cp, PENDULUM_FRACTION * mass, mass
 
 
-def mass_matrix(q, l, mass):
-    """Inertia matrix ``M(q, l)``: q (..., 4), l (...), mass (...) → (..., 4, 4)."""
-    xp, st, ct, sp, cp, mp, m = _parts(q, l, mass)
+def mass_matrix(q, l, mass, trig: LeanTrig | None = None):
+    """Inertia matrix ``M(q, l)``: q (..., 4), l (...), mass (...) → (..., 4, 4); trig: q's
+    ``mapping.lean_trig`` where the caller has it (every function here takes it)."""
+    xp, st, ct, sp, cp, mp, m = _parts(q, l, mass, trig)
     z = xp.zeros_like(st)
     m = m + z
     a, b, c = mp * l * ct, mp * l * st * sp, -mp * l * ct * cp
@@ -38,9 +39,9 @@ def mass_matrix(q, l, mass):
     return xp.stack([xp.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def coriolis(q, qd, l, mass):
+def coriolis(q, qd, l, mass, trig: LeanTrig | None = None):
     """Velocity terms ``C(q, q̇, l)``: (..., 4)."""
-    xp, st, ct, sp, cp, mp, _ = _parts(q, l, mass)
+    xp, st, ct, sp, cp, mp, _ = _parts(q, l, mass, trig)
     td, pd = qd[..., 2], qd[..., 3]
     return xp.stack(
         [
@@ -53,23 +54,24 @@ def coriolis(q, qd, l, mass):
     )
 
 
-def gravity(q, l, mass):
+def gravity(q, l, mass, trig: LeanTrig | None = None):
     """Gravity terms ``G(q, l)`` (the gradient of the potential): (..., 4)."""
-    xp, st, ct, sp, cp, mp, _ = _parts(q, l, mass)
+    xp, st, ct, sp, cp, mp, _ = _parts(q, l, mass, trig)
     z = xp.zeros_like(st)
     return xp.stack([z, z, -mp * GRAVITY * l * st * cp, -mp * GRAVITY * l * ct * sp], axis=-1)
 
 
-def accelerations(q, qd, l, mass, force):
+def accelerations(q, qd, l, mass, force, trig: LeanTrig | None = None):
     """Forward dynamics ``q̈ = M⁻¹ (F − C − G)``: (..., 4)."""
     xp = namespace(q, qd, force)
-    rhs = force - coriolis(q, qd, l, mass) - gravity(q, l, mass)
-    return xp.solve(mass_matrix(q, l, mass), rhs)
+    trig = lean_trig(q) if trig is None else trig
+    rhs = force - coriolis(q, qd, l, mass, trig) - gravity(q, l, mass, trig)
+    return xp.solve(mass_matrix(q, l, mass, trig), rhs)
 
 
-def step(q, qd, l, mass, force, dt: float = DT):
+def step(q, qd, l, mass, force, dt: float = DT, trig: LeanTrig | None = None):
     """One semi-implicit Euler step: ``q̇ ← q̇ + dt·q̈``, ``q ← q + dt·q̇``. Returns (q, qd)."""
-    qd_next = qd + dt * accelerations(q, qd, l, mass, force)
+    qd_next = qd + dt * accelerations(q, qd, l, mass, force, trig)
     return q + dt * qd_next, qd_next
 
 

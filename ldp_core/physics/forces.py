@@ -11,6 +11,7 @@ import numpy as np
 from . import constants as K
 from .backend import namespace
 from .dynamics import gravity
+from .mapping import LeanTrig, lean_trig
 
 
 def pd_balance(s, s_prev, target, l, mass, kp=K.KP, kd=K.KD):
@@ -38,14 +39,14 @@ def friction(qd, mu):
     return xp.stack([-mu * qd[..., 0], -mu * qd[..., 1], z, z], axis=-1)
 
 
-def push_to_generalized(force, distance, q):
+def push_to_generalized(force, distance, q, trig: LeanTrig | None = None):
     """Cartesian push ``F`` (..., 3) N at ``distance`` (...) m up the rod → ``Q = Jᵀ F`` (..., 4).
 
-    ``J = ∂p/∂q`` for ``p = c + s·d(θ, φ)``.
+    ``J = ∂p/∂q`` for ``p = c + s·d(θ, φ)``; trig: q's ``mapping.lean_trig`` where the
+    caller has it.
     """
     xp = namespace(force, q)
-    st, ct = xp.sin(q[..., 2]), xp.cos(q[..., 2])
-    sp, cp = xp.sin(q[..., 3]), xp.cos(q[..., 3])
+    st, ct, sp, cp = lean_trig(q) if trig is None else trig
     fx, fy, fz = force[..., 0], force[..., 1], force[..., 2]
     s = distance
     return xp.stack(
@@ -241,6 +242,7 @@ def contact(
     tangential=K.CONTACT_TANGENTIAL_DAMPING,
     ramp=K.CONTACT_RAMP,
     offsets=K.CONTACT_OFFSETS,
+    trig_n: LeanTrig | None = None,
 ):
     """Body contact between every pair, in the frame of n, at the hips (the point masses)
     and at points ``offsets`` m further up the rods (the chest), so that leaning bodies do
@@ -253,14 +255,17 @@ def contact(
     (across û; ``tangential`` = c_t N·s/m), all times ``gate`` (the
     relative-speed gate: people at rest never push each other). Continuous in positions and
     speeds. Returned as generalized force ``Σ Jᵀ F`` (..., N, 4). Cart heights are taken
-    equal (people on one floor); rods (..., N, 1) / (..., 1, N).
+    equal (people on one floor); rods (..., N, 1) / (..., 1, N); trig_n: q_n's
+    ``mapping.lean_trig`` where the caller has it ((..., N, 1) each).
     """
     xp = namespace(q_n, qd_n)
     from .self_frame import rod_kinematics
 
     q = q_n[..., 0, :]
     total = 0 * q
-    unit_n, rate_n = rod_kinematics(q_n, qd_n, 0 * rod_n + 1.0)
+    trig_n = lean_trig(q_n) if trig_n is None else trig_n
+    trig = LeanTrig(*(x[..., 0] for x in trig_n))
+    unit_n, rate_n = rod_kinematics(q_n, qd_n, 0 * rod_n + 1.0, trig_n)
     unit_j, rate_j = rod_kinematics(q_j, qd_j, 0 * rod_j + 1.0)
     for offset in offsets:
         s_n, s_j = rod_n + offset, rod_j + offset
@@ -282,5 +287,5 @@ def contact(
         f = xp.sum(normal - drag, axis=-2)  # (..., N, 2)
         z = xp.zeros_like(f[..., 0])
         force = xp.stack([f[..., 0], f[..., 1], z], axis=-1)
-        total = total + push_to_generalized(force, rod_n[..., 0] + offset, q)
+        total = total + push_to_generalized(force, rod_n[..., 0] + offset, q, trig)
     return total

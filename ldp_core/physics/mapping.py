@@ -23,6 +23,33 @@ from ..skeleton import ANKLES, DT, HIP, check_positions
 from .backend import namespace
 
 
+class LeanTrig(NamedTuple):
+    """sin θ, cos θ, sin φ, cos φ of lean angles (...,) each, computed once (``lean_trig``)
+    for the several terms of a step that need them."""
+
+    st: object
+    ct: object
+    sp: object
+    cp: object
+
+
+def lean_trig(q) -> LeanTrig:
+    """``LeanTrig`` of the lean angles θ = q[..., 2], φ = q[..., 3] of states q (..., 4)."""
+    return angle_trig(q[..., 2], q[..., 3])
+
+
+def angle_trig(theta, phi) -> LeanTrig:
+    """``LeanTrig`` of angles θ, φ (...,)."""
+    xp = namespace(theta, phi)
+    return LeanTrig(xp.sin(theta), xp.cos(theta), xp.sin(phi), xp.cos(phi))
+
+
+def direction(trig: LeanTrig):
+    """Unit rod direction ``d(θ, φ)`` (..., 3) from the angles' ``LeanTrig``."""
+    xp = namespace(trig.st, trig.cp)
+    return xp.stack([trig.st, -trig.ct * trig.sp, trig.ct * trig.cp], axis=-1)
+
+
 class PendulumTrajectory(NamedTuple):
     """IPM states mapped from a pose sequence.
 
@@ -36,9 +63,7 @@ class PendulumTrajectory(NamedTuple):
 
 def rod_direction(theta, phi):
     """Unit rod direction ``d(θ, φ)``: (...,) angles → (..., 3)."""
-    xp = namespace(theta, phi)
-    ct = xp.cos(theta)
-    return xp.stack([xp.sin(theta), -ct * xp.sin(phi), ct * xp.cos(phi)], axis=-1)
+    return direction(angle_trig(theta, phi))
 
 
 def skeleton_to_pendulum(positions: np.ndarray, cart_height=None) -> PendulumTrajectory:

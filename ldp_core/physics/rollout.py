@@ -37,6 +37,7 @@ from .forces import (
     repulsion_pairs,
 )
 from .frames import rotate_xy, state_in_frame
+from .mapping import LeanTrig, lean_trig
 from .neighbours import find_neighbours
 from .self_frame import (
     MIRROR_FEATURES,
@@ -45,6 +46,7 @@ from .self_frame import (
     balance_force,
     balance_frame,
     mirror,
+    rod_kinematics,
 )
 
 
@@ -184,12 +186,14 @@ def _interaction(q, qd, rod, inp, pair_present, learned, config, gate_all):
     return _pair_forces(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, None, learned, config, gate_all)
 
 
-def _interaction_sparse(q, qd, rod, inp, learned, config, gate_all):
+def _interaction_sparse(q, qd, rod, inp, learned, config, gate_all, trig: LeanTrig | None = None):
     """``_interaction`` on neighbour lists (numpy): the same pair terms for the pairs
-    within the radius only, summed per person in the same order (``neighbours``)."""
+    within the radius only, summed per person in the same order (``neighbours``); trig:
+    q's ``mapping.lean_trig`` where the caller has it."""
     shape = q.shape
     m = math.prod(shape[:-1])
     qf, qdf, rodf = q.reshape(m, 4), qd.reshape(m, 4), rod.reshape(m)
+    trig = LeanTrig(*(x.reshape(m) for x in (lean_trig(q) if trig is None else trig)))
     scene = np.repeat(np.arange(m // shape[-2]), shape[-2])
     if inp.group is not None:
         groups = np.asarray(inp.group, dtype=np.int64).reshape(m)
@@ -206,18 +210,22 @@ def _interaction_sparse(q, qd, rod, inp, learned, config, gate_all):
     if heading is None:
         q_j, qd_j = qf[idx], qdf[idx]
     else:
-        q_j, qd_j = state_in_frame(qf[idx], qdf[idx], heading[idx], heading[:, None])
+        trig_j = LeanTrig(*(x[idx] for x in trig))
+        q_j, qd_j = state_in_frame(qf[idx], qdf[idx], heading[idx], heading[:, None], trig_j)
     f = _pair_forces(
         q_n, qd_n, rodf[:, None], q_j, qd_j, rodf[idx], lists.valid, lists, learned, config,
-        gate_all,
+        gate_all, LeanTrig(*(x[:, None] for x in trig)),
     )  # fmt: skip
     return f.reshape(shape)
 
 
-def _pair_forces(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, lists, learned, config, gate_all):
+def _pair_forces(
+    q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, lists, learned, config, gate_all, trig_n=None
+):
     """Sum of the interaction terms over the j axis of pair states (``forces.pair_states``
     layout, dense (…, N, N) or neighbour lists (M, K)); mask: 1 for pairs that interact.
-    With ``lists`` the interaction MLP runs on the real pairs only."""
+    With ``lists`` the interaction MLP runs on the real pairs only. trig_n: q_n's
+    ``mapping.lean_trig`` where the caller has it."""
     xp = namespace(q_n, qd_n)
     f = 0 * q_n[..., 0, :]
     gate = relative_speed_gate_pairs(qd_n, qd_j) if (gate_all or learned is not None) else None
@@ -235,7 +243,7 @@ def _pair_forces(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, lists, learned, confi
     if config.use_torques:
         f = f + interaction_torques_pairs(q_n, q_j, mask * gate if config.gate_torques else mask)
     if config.contact:
-        f = f + contact(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, gate)
+        f = f + contact(q_n, qd_n, rod_n, q_j, qd_j, rod_j, mask, gate, trig_n=trig_n)
     if learned is not None and config.learned_interaction:
         features = interaction_features_pairs(q_n, qd_n, q_j, qd_j)
         if lists is None:
@@ -373,20 +381,22 @@ def rollout_step(
     the q, qd, rod and heading of the people within the interaction radius only."""
     xp = namespace(state.q, push.push)
     q, qd, rod, hidden = state.q, state.qd, state.rod, state.hidden
+    trig = lean_trig(q)  # the lean angles' sines and cosines, for every term below
     use_lstm = learned is not None and config.learned_self_force
     s = xp.stack([qd[..., 0], qd[..., 1], q[..., 2], q[..., 3]], axis=-1)
     f_pd = pd_balance(s, state.s_prev, params.target, rod, params.mass) if config.use_pd else 0 * q
     f_nn = 0 * q
     delta_nn = None
     if use_lstm and config.balance_frame:
-        frame = balance_frame(q, qd, rod, params.target, params.rod0)
+        kinematics = rod_kinematics(q, qd, rod, trig)
+        frame = balance_frame(q, qd, rod, params.target, params.rod0, kinematics)
         stand = (params.target, params.rod0) if config.balance_relative else None
-        now = balance_features(q, qd, rod, params.mass, frame, stand)
+        now = balance_features(q, qd, rod, params.mass, frame, stand, kinematics)
         rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame, stand)
         streams = [now, rest, mirror(now, MIRROR_FEATURES), mirror(rest, MIRROR_FEATURES)]
         out_nn, hidden = _balance_lstm(learned, xp.stack(streams, axis=0), hidden, frame)
         out = 0.5 * (out_nn[0] - out_nn[1] + mirror(out_nn[2] - out_nn[3], MIRROR_OUTPUTS))
-        f_nn, delta_nn = balance_force(out, frame, q, rod)
+        f_nn, delta_nn = balance_force(out, frame, q, rod, trig)
     elif use_lstm:
         both = xp.stack([self_features(q, qd, params.mass), params.rest_self], axis=0)
         out_nn, hidden = learned.self_force(both, hidden)
@@ -401,10 +411,10 @@ def rollout_step(
                 q, qd, rod, params, params.pair_present, learned, config, gate_all
             )  # fmt: skip
         else:
-            f_inta = _interaction_sparse(q, qd, rod, params, learned, config, gate_all)
+            f_inta = _interaction_sparse(q, qd, rod, params, learned, config, gate_all, trig)
     f_push = push.push
     if push.push_force is not None:
-        f_push = f_push + push_to_generalized(push.push_force, push.push_distance, q)
+        f_push = f_push + push_to_generalized(push.push_force, push.push_distance, q, trig)
     rep = push.replace[..., None]
     kept = f_fric if config.keep_friction_in_window else 0 * f_fric
     f_net = (1 - rep) * (f_self + f_fric + f_inta) + rep * kept + f_push
@@ -420,7 +430,7 @@ def rollout_step(
             value if name == "push" else keep * value
             for name, value in zip(COMPONENTS, (f_pd, f_nn, f_fric, f_push, f_inta), strict=True)
         )
-    q_next, qd_next = step(q, qd, rod, params.mass, f_net, config.dt)
+    q_next, qd_next = step(q, qd, rod, params.mass, f_net, config.dt, trig)
     return RolloutState(q_next, qd_next, rod, s, hidden), StepOutput(f_net, components)
 
 

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from .backend import namespace
 from .forces import push_to_generalized
-from .mapping import rod_direction
+from .mapping import LeanTrig, direction, lean_trig, rod_direction
 
 G = 9.81
 FRAME_EPS = 0.02  # m: capture-point offset below which the learned force fades out
@@ -55,24 +55,27 @@ def mirror(x, signs):
     return x * xp.asarray(signs, like=x)
 
 
-def rod_kinematics(q, qd, rod):
+def rod_kinematics(q, qd, rod, trig: LeanTrig | None = None):
     """Rod vector p = hip − cart (..., 3) m and the hip's velocity relative to the cart
-    (..., 3) m/s from q, qd (..., 4) and rod (...) m (``l̇`` neglected, as in the dynamics)."""
+    (..., 3) m/s from q, qd (..., 4) and rod (...) m (``l̇`` neglected, as in the dynamics);
+    trig: q's ``mapping.lean_trig`` where the caller has it."""
     xp = namespace(q, qd)
-    th, ph, thd, phd = q[..., 2], q[..., 3], qd[..., 2], qd[..., 3]
-    st, ct, sp, cp = xp.sin(th), xp.cos(th), xp.sin(ph), xp.cos(ph)
-    p = rod[..., None] * rod_direction(th, ph)
+    thd, phd = qd[..., 2], qd[..., 3]
+    trig = lean_trig(q) if trig is None else trig
+    st, ct, sp, cp = trig
+    p = rod[..., None] * direction(trig)
     d_th = xp.stack([ct, st * sp, -st * cp], axis=-1)
     d_ph = xp.stack([0 * ct, -ct * cp, -ct * sp], axis=-1)
     v = rod[..., None] * (d_th * thd[..., None] + d_ph * phd[..., None])
     return p, v
 
 
-def balance_frame(q, qd, rod, q_rest, rod_rest):
+def balance_frame(q, qd, rod, q_rest, rod_rest, kinematics=None):
     """(cos α, sin α) (..., 2) of the balance frame (module docstring), scaled by
-    |u| / √(|u|² + ε²); q_rest, rod_rest: the standing pose (zero velocity)."""
+    |u| / √(|u|² + ε²); q_rest, rod_rest: the standing pose (zero velocity); kinematics:
+    ``rod_kinematics(q, qd, rod)`` where the caller has it."""
     xp = namespace(q, qd)
-    p, v = rod_kinematics(q, qd, rod)
+    p, v = rod_kinematics(q, qd, rod) if kinematics is None else kinematics
     p0 = rod_rest[..., None] * rod_direction(q_rest[..., 2], q_rest[..., 3])
     omega = xp.sqrt(G / rod)[..., None]
     u = p[..., :2] + (qd[..., :2] + v[..., :2]) / omega - p0[..., :2]
@@ -90,12 +93,13 @@ def _turn(vec_xy, frame, inverse: bool):
     return xp.stack([c * x - s * y, s * x + c * y], axis=-1)
 
 
-def balance_features(q, qd, rod, mass, frame, stand=None):
+def balance_features(q, qd, rod, mass, frame, stand=None, kinematics=None):
     """Network inputs (..., 9) of the state q, qd (..., 4), rod (...) in ``frame``; with
     ``stand = (q_rest, rod_rest)`` the rod vector is taken relative to the standing pose's
-    (``p − p₀``; ``PhysicsConfig.balance_relative``)."""
+    (``p − p₀``; ``PhysicsConfig.balance_relative``); kinematics: as in
+    ``balance_frame``."""
     xp = namespace(q, qd)
-    p, v = rod_kinematics(q, qd, rod)
+    p, v = rod_kinematics(q, qd, rod) if kinematics is None else kinematics
     if stand is not None:
         q_rest, rod_rest = stand
         p = p - rod_rest[..., None] * rod_direction(q_rest[..., 2], q_rest[..., 3])
@@ -107,13 +111,14 @@ def balance_features(q, qd, rod, mass, frame, stand=None):
     )
 
 
-def balance_force(out, frame, q, rod):
+def balance_force(out, frame, q, rod, trig: LeanTrig | None = None):
     """Network outputs (..., 6) in ``frame`` → (generalized force (..., 4) on [x, y, θ, φ]
-    in the person's own axes, Δl (...) m): the cart force plus ``Jᵀ F_hip`` at the hip."""
+    in the person's own axes, Δl (...) m): the cart force plus ``Jᵀ F_hip`` at the hip;
+    trig: q's ``mapping.lean_trig`` where the caller has it."""
     xp = namespace(out, q)
     f_cart = _turn(out[..., 0:2], frame, inverse=False)
     f_hip_xy = _turn(out[..., 2:4], frame, inverse=False)
     f_hip = xp.concat([f_hip_xy, out[..., 4:5]], axis=-1)
     z = 0 * f_cart[..., 0]
-    q_force = push_to_generalized(f_hip, rod, q)
+    q_force = push_to_generalized(f_hip, rod, q, trig)
     return q_force + xp.stack([f_cart[..., 0], f_cart[..., 1], z, z], axis=-1), out[..., 5]

@@ -59,12 +59,22 @@ class FootContactConfig:
     replant_distance: float = 8.0
     step_frames: int = 4  # frames of the step in the air between two planted spots
     step_height: float = 5.0  # cm, toe and ankle lift at the middle of the step
+    #: 0: the foot rises and falls on a sin(π·u) bell while it moves across on a smoothstep
+    #: (u: the step's phase). > 0: it rises to ``step_height`` over this fraction of the
+    #: step (and comes down over the last), moving across only while it is at least half
+    #: that high, so a long step does not brush the floor on its way (FSE).
+    step_rise: float = 0.0
     #: Lift the foot by up to ``step_height`` while it blends between its planted spot and
     #: the restored foot (before and after a contact), so it does not slide on the ground.
     lift_blends: bool = True
     #: A toe below the floor (z < 0) is in contact whatever its speed, and a planted spot
     #: below the floor is raised onto it (restored feet can sink and slide under it).
     floor_contacts: bool = True
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -293,13 +303,18 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
         for planted, end, nxt in steps:  # in the air from one segment's spot to the next
             k = np.arange(end, nxt) - end + 1.0
             u = k / (nxt - end + 1.0)  # lift: up and down again on the landing frame
-            # Across: not on the lift-off frame, and there one frame before the landing.
-            h = np.clip((k - 1.0) / max(nxt - end - 1.0, 1.0), 0.0, 1.0)
-            ease = (h * h * (3.0 - 2.0 * h))[:, None, None]
-            goal[end:nxt] = spot[planted] + ease * (spot[nxt] - spot[planted])
+            if cfg.step_rise > 0.0:
+                rise = _smoothstep(np.minimum(u, 1.0 - u) / cfg.step_rise)
+                h = np.clip((u - cfg.step_rise / 2) / (1.0 - cfg.step_rise), 0.0, 1.0)
+            else:  # across: not on the lift-off frame, and there one frame before landing
+                rise = np.sin(np.pi * u)
+                h = np.clip((k - 1.0) / max(nxt - end - 1.0, 1.0), 0.0, 1.0)
+            goal[end:nxt] = spot[planted] + _smoothstep(h)[:, None, None] * (
+                spot[nxt] - spot[planted]
+            )
             # Lifted above the floor (z = 0) even where the restored foot is below it.
             under = np.maximum(-goal[end:nxt, 1, 2], 0.0)
-            lift = under + (cfg.step_height / CM_PER_M) * np.sin(np.pi * u)
+            lift = under + (cfg.step_height / CM_PER_M) * rise
             goal[end:nxt, :, 2] += lift[:, None]
             goal[end:nxt] = _within_reach(goal[end:nxt], pos[end:nxt, hip_j], reach)
             weight[end:nxt] = 1.0

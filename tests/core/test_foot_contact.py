@@ -157,6 +157,28 @@ def test_a_foot_left_far_behind_is_replanted_with_a_lifted_step():
     assert foot_skate(after[None]) < 0.05 * foot_skate(before[None])
 
 
+def test_a_rising_step_moves_across_only_while_half_its_lift_high():
+    # step_rise (tried for longer benchmark steps, docs/restoration.md): the toe goes up
+    # first and moves across only while it is at least half the step's lift above where it
+    # was planted, so a long step does not brush the floor (the sin bell moves it lower).
+    motion = _sliding_motion(frames=90, slide_frames=75, step_m=0.005)
+    before = motion_positions(motion)
+    for rise, brushes in ((0.2, False), (0.0, True)):
+        cfg = FootContactConfig(step_frames=16, step_rise=rise)
+        after = motion_positions(clean_motion(motion, cfg))
+        low_moves = []
+        for toe in TOES:
+            contacts = detect_contacts(before[:, toe], cfg)
+            _, steps = split_contacts(contacts, before[:, toe - 1], cfg)
+            assert steps
+            for planted, end, nxt in steps:
+                lift = after[end - 1 : nxt + 1, toe, 2] - after[planted, toe, 2]
+                across = np.linalg.norm(np.diff(after[end - 1 : nxt + 1, toe, :2], axis=0), axis=-1)
+                low = np.minimum(lift[1:], lift[:-1]) < 0.5 * cfg.step_height / 100.0 - 1e-9
+                low_moves.append(across[low].max(initial=0.0))
+        assert (max(low_moves) > 1e-3) == brushes, low_moves
+
+
 def test_replanting_off_holds_the_foot_for_the_whole_contact():
     motion = _sliding_motion(frames=60, slide_frames=45, step_m=0.005)
     cfg = FootContactConfig(replant_distance=float("inf"))

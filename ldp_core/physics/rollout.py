@@ -47,6 +47,7 @@ from .self_frame import (
     balance_frame,
     mirror,
     rod_kinematics,
+    standing_rod,
 )
 
 
@@ -389,10 +390,14 @@ def rollout_step(
     delta_nn = None
     if use_lstm and config.balance_frame:
         kinematics = rod_kinematics(q, qd, rod, trig)
-        frame = balance_frame(q, qd, rod, params.target, params.rod0, kinematics)
+        trig_rest = lean_trig(params.target)
+        p_rest = standing_rod(params.target, params.rod0, trig_rest)
+        frame = balance_frame(q, qd, rod, params.target, params.rod0, kinematics, p_rest)
         stand = (params.target, params.rod0) if config.balance_relative else None
-        now = balance_features(q, qd, rod, params.mass, frame, stand, kinematics)
-        rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame, stand)
+        now = balance_features(q, qd, rod, params.mass, frame, stand, kinematics, p_rest)
+        at_rest = rod_kinematics(params.target, 0 * qd, params.rod0, trig_rest)
+        rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame, stand,
+                                at_rest, p_rest)  # fmt: skip
         streams = [now, rest, mirror(now, MIRROR_FEATURES), mirror(rest, MIRROR_FEATURES)]
         out_nn, hidden = _balance_lstm(learned, xp.stack(streams, axis=0), hidden, frame)
         out = 0.5 * (out_nn[0] - out_nn[1] + mirror(out_nn[2] - out_nn[3], MIRROR_OUTPUTS))

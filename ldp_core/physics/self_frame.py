@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from .backend import namespace
 from .forces import push_to_generalized
-from .mapping import LeanTrig, direction, lean_trig, rod_direction
+from .mapping import LeanTrig, direction, lean_trig
 
 G = 9.81
 FRAME_EPS = 0.02  # m: capture-point offset below which the learned force fades out
@@ -70,13 +70,20 @@ def rod_kinematics(q, qd, rod, trig: LeanTrig | None = None):
     return p, v
 
 
-def balance_frame(q, qd, rod, q_rest, rod_rest, kinematics=None):
+def standing_rod(q_rest, rod_rest, trig: LeanTrig | None = None):
+    """The standing pose's rod vector p₀ (..., 3) m from q_rest (..., 4), rod_rest (...) m
+    (trig: q_rest's ``mapping.lean_trig`` where the caller has it)."""
+    return rod_rest[..., None] * direction(lean_trig(q_rest) if trig is None else trig)
+
+
+def balance_frame(q, qd, rod, q_rest, rod_rest, kinematics=None, p_rest=None):
     """(cos α, sin α) (..., 2) of the balance frame (module docstring), scaled by
     |u| / √(|u|² + ε²); q_rest, rod_rest: the standing pose (zero velocity); kinematics:
-    ``rod_kinematics(q, qd, rod)`` where the caller has it."""
+    ``rod_kinematics(q, qd, rod)`` and p_rest: ``standing_rod(q_rest, rod_rest)`` where the
+    caller has them."""
     xp = namespace(q, qd)
     p, v = rod_kinematics(q, qd, rod) if kinematics is None else kinematics
-    p0 = rod_rest[..., None] * rod_direction(q_rest[..., 2], q_rest[..., 3])
+    p0 = standing_rod(q_rest, rod_rest) if p_rest is None else p_rest
     omega = xp.sqrt(G / rod)[..., None]
     u = p[..., :2] + (qd[..., :2] + v[..., :2]) / omega - p0[..., :2]
     norm = xp.sqrt(xp.sum(u * u, axis=-1) + FRAME_EPS**2)
@@ -93,16 +100,15 @@ def _turn(vec_xy, frame, inverse: bool):
     return xp.stack([c * x - s * y, s * x + c * y], axis=-1)
 
 
-def balance_features(q, qd, rod, mass, frame, stand=None, kinematics=None):
+def balance_features(q, qd, rod, mass, frame, stand=None, kinematics=None, p_rest=None):
     """Network inputs (..., 9) of the state q, qd (..., 4), rod (...) in ``frame``; with
     ``stand = (q_rest, rod_rest)`` the rod vector is taken relative to the standing pose's
-    (``p − p₀``; ``PhysicsConfig.balance_relative``); kinematics: as in
+    (``p − p₀``; ``PhysicsConfig.balance_relative``); kinematics, p_rest: as in
     ``balance_frame``."""
     xp = namespace(q, qd)
     p, v = rod_kinematics(q, qd, rod) if kinematics is None else kinematics
     if stand is not None:
-        q_rest, rod_rest = stand
-        p = p - rod_rest[..., None] * rod_direction(q_rest[..., 2], q_rest[..., 3])
+        p = p - (standing_rod(*stand) if p_rest is None else p_rest)
     p_f = _turn(p[..., :2], frame, inverse=True)
     c_f = _turn(qd[..., :2], frame, inverse=True)
     v_f = _turn(v[..., :2], frame, inverse=True)

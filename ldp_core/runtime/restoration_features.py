@@ -150,12 +150,8 @@ def heading_matrix(hd):
     xp = namespace(hd)
     c, s = hd[..., 0], hd[..., 1]
     zero, one = xp.zeros_like(c), xp.ones_like(c)
-    rows = [
-        xp.stack([c, -s, zero], -1),
-        xp.stack([s, c, zero], -1),
-        xp.stack([zero, zero, one], -1),
-    ]
-    return xp.stack(rows, axis=-2)
+    rows = xp.stack([c, -s, zero, s, c, zero, zero, zero, one], -1)
+    return rows.reshape(*c.shape, 3, 3)
 
 
 def to_heading(v, hd):

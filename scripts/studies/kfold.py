@@ -232,11 +232,6 @@ def train_fold(folder: Path, fit, val, config, args, tag: str, log) -> dict:
         "validation_trials": [t.name for t in val],
         "best_iteration": history["best_iteration"],
         "best_val_hip_ade": history["best_val_hip"],
-        "last_val": {
-            "iteration": history["val_hip"][-1][0],
-            "hip_ade": history["val_hip"][-1][1],
-            "hip_fde": history["val_fde"][-1][1],
-        },
         "seconds": history["seconds"],
         "history": {"val_hip_ade": history["val_hip"], "val_hip_fde": history["val_fde"]},
     }
@@ -269,11 +264,12 @@ def run_fold(j: int, trials, config, args, log) -> dict:
         "validation_trials": len(val),
         "best_iteration": record["best_iteration"],
         "validation_hip_ade": record["best_val_hip_ade"],
-        "last_iteration": record["last_val"],
         "training_seconds": record["seconds"],
         "reused": reused,
         "held_out": _metrics(held, load_predictor(folder)),
         "frozen": _metrics(held, FrozenPredictor()),
+        "rules": checkpoint_rules(record["history"]),
+        "history": record["history"],
     }
     m = out["held_out"]
     log(f"[{tag}] held-out ({len(held)} trials) hipADE {m['hip_ade']:.4f} "
@@ -281,44 +277,87 @@ def run_fold(j: int, trials, config, args, log) -> dict:
     return out
 
 
+#: Checkpoint rules scored from a run's validation history: score = hipADE + w · hipFDE
+#: (``ade`` is the shipped rule, ``IPMTrainConfig.select_fde_weight`` = 0), and the last
+#: iteration (no choice).
+RULES = {"ade": 0.0, "ade_plus_fde": 1.0, "last": None}
+
+
+def checkpoint_rules(history: dict) -> dict:
+    """``{rule: {"iteration", "hip_ade", "hip_fde"}}`` (m) of each of ``RULES`` on the
+    validation history ``{"val_hip_ade": [(it, m)], "val_hip_fde": [(it, m)]}``; ties go
+    to the earliest iteration, as ``train_rollouts`` keeps them."""
+    fde = dict(map(tuple, history["val_hip_fde"]))
+    out = {}
+    for rule, weight in RULES.items():
+        points = history["val_hip_ade"]
+        it, ade = (
+            points[-1] if weight is None else min(points, key=lambda p: p[1] + weight * fde[p[0]])
+        )
+        out[rule] = {"iteration": it, "hip_ade": ade, "hip_fde": fde[it]}
+    return out
+
+
 def summarise(folds: list[dict]) -> dict:
-    """Mean ± std over the folds of the held-out, last-iteration and frozen numbers."""
+    """Mean ± std over the folds of the held-out, frozen and checkpoint-rule numbers."""
     return {
         "held_out": {k: mean_std([f["held_out"][k] for f in folds]) for k in METRIC_KEYS},
-        "last_iteration": {
-            k: mean_std([f["last_iteration"][k] for f in folds]) for k in ("hip_ade", "hip_fde")
-        },
         "frozen": {k: mean_std([f["frozen"][k] for f in folds]) for k in METRIC_KEYS},
+        "rules": {
+            rule: {
+                k: mean_std([f["rules"][rule][k] for f in folds]) for k in ("hip_ade", "hip_fde")
+            }
+            for rule in RULES
+        },
     }
 
 
+def _ms(stat: dict) -> str:
+    return f"{stat['mean']:.4f} ± {stat['std']:.4f}"
+
+
 def markdown_table(name: str, entry: dict) -> str:
-    """One variant's folds as a Markdown table (m), its mean ± std the last row."""
+    """One variant's folds as Markdown tables (m), mean ± std the last row: the chosen
+    checkpoint's held-out scores; under held-out selection also the hip errors each
+    checkpoint rule (``RULES``) would have given on the fold."""
+    held = entry["select"] == "held-out"
     rows = [
         f"`{name}` ({entry['k']} folds, checkpoint chosen on the "
-        f"{'held-out fold' if entry['select'] == 'held-out' else 'inner carve'}; m):",
+        f"{'held-out fold' if held else 'inner carve'}; m):",
         "",
-        "| fold | held-out trials | checkpoint | hipADE | hipFDE | MPJPE | hipADE, last it. "
-        "| hipFDE, last it. | frozen hipFDE |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| fold | held-out trials | checkpoint | hipADE | hipFDE | MPJPE "
+        "| frozen hipADE | frozen hipFDE |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for f in entry["folds"]:
-        m, last = f["held_out"], f["last_iteration"]
+        m, frozen = f["held_out"], f["frozen"]
         rows.append(
             f"| {f['fold']} | {len(f['held_out_trials'])} | {f['best_iteration']} "
             f"| {m['hip_ade']:.4f} | {m['hip_fde']:.4f} | {m['mpjpe']:.4f} "
-            f"| {last['hip_ade']:.4f} | {last['hip_fde']:.4f} | {f['frozen']['hip_fde']:.4f} |"
+            f"| {frozen['hip_ade']:.4f} | {frozen['hip_fde']:.4f} |"
         )
     s = entry["summary"]
-
-    def ms(stat):
-        return f"{stat['mean']:.4f} ± {stat['std']:.4f}"
-
     rows.append(
-        f"| mean ± std | | | {ms(s['held_out']['hip_ade'])} | {ms(s['held_out']['hip_fde'])} "
-        f"| {ms(s['held_out']['mpjpe'])} | {ms(s['last_iteration']['hip_ade'])} "
-        f"| {ms(s['last_iteration']['hip_fde'])} | {ms(s['frozen']['hip_fde'])} |"
+        f"| mean ± std | | | {_ms(s['held_out']['hip_ade'])} | {_ms(s['held_out']['hip_fde'])} "
+        f"| {_ms(s['held_out']['mpjpe'])} | {_ms(s['frozen']['hip_ade'])} "
+        f"| {_ms(s['frozen']['hip_fde'])} |"
     )
+    if held:
+        rows += [
+            "",
+            f"`{name}`, checkpoint rules on the held-out fold (hipADE / hipFDE, m, at iteration):",
+            "",
+            "| fold | hipADE (shipped rule) | hipADE + hipFDE | last iteration |",
+            "|---|---|---|---|",
+        ]
+        for f in entry["folds"]:
+            cells = [f"{r['hip_ade']:.4f} / {r['hip_fde']:.4f} ({r['iteration']})"
+                     for r in (f["rules"][rule] for rule in RULES)]  # fmt: skip
+            rows.append(f"| {f['fold']} | " + " | ".join(cells) + " |")
+        means = [
+            f"{_ms(s['rules'][r]['hip_ade'])} / {_ms(s['rules'][r]['hip_fde'])}" for r in RULES
+        ]
+        rows.append("| mean ± std | " + " | ".join(means) + " |")
     return "\n".join(rows) + "\n"
 
 

@@ -70,23 +70,38 @@ def test_the_folds_partition_the_training_trials_and_fold_1_of_4_is_the_carve(da
     assert [t.name for t in fold_fit] == [t.name for t in fit]  # same order: same batches
 
 
+def test_each_checkpoint_rule_picks_from_the_history():
+    history = {"val_hip_ade": [[0, 0.3], [20, 0.1], [40, 0.1], [60, 0.12], [80, 0.2]],
+               "val_hip_fde": [[0, 0.6], [20, 0.5], [40, 0.4], [60, 0.3], [80, 0.35]]}  # fmt: skip
+    rules = kfold.checkpoint_rules(history)
+    assert rules["ade"] == {"iteration": 20, "hip_ade": 0.1, "hip_fde": 0.5}  # first of a tie
+    assert rules["ade_plus_fde"] == {"iteration": 60, "hip_ade": 0.12, "hip_fde": 0.3}
+    assert rules["last"] == {"iteration": 80, "hip_ade": 0.2, "hip_fde": 0.35}
+
+
 def test_the_table_shows_every_fold_and_the_mean():
     def fold(j, ade):
-        m = {"hip_ade": ade, "hip_fde": 2 * ade, "mpjpe": ade + 0.01}
-        return {"fold": j, "held_out_trials": ["a"] * (j + 7), "best_iteration": 100 * j,
-                "held_out": m, "last_iteration": {"hip_ade": ade + 0.1, "hip_fde": ade + 0.2},
-                "frozen": {"hip_fde": 0.5}}  # fmt: skip
+        history = {"val_hip_ade": [[0, 0.5], [10, ade], [20, ade + 0.1]],
+                   "val_hip_fde": [[0, 0.9], [10, 2 * ade], [20, ade + 0.2]]}  # fmt: skip
+        m = {"hip_ade": ade, "hip_fde": 2 * ade, "mpjpe": ade + 0.01, "mble": 0, "fse": 0}
+        return {"fold": j, "held_out_trials": ["a"] * (j + 7), "best_iteration": 10,
+                "held_out": m, "frozen": dict.fromkeys(kfold.METRIC_KEYS, 0.5),
+                "rules": kfold.checkpoint_rules(history)}  # fmt: skip
 
     folds = [fold(0, 0.1), fold(1, 0.2)]
-    entry = {"k": 2, "select": "held-out", "folds": folds, "summary": kfold.summarise(
-        [{**f, "held_out": {**f["held_out"], "mble": 0, "fse": 0},
-          "frozen": dict.fromkeys(kfold.METRIC_KEYS, 0.5)} for f in folds])}  # fmt: skip
+    entry = {"k": 2, "select": "held-out", "folds": folds, "summary": kfold.summarise(folds)}
     lines = kfold.markdown_table("shipped", entry).splitlines()
     assert lines[0].startswith("`shipped` (2 folds, checkpoint chosen on the held-out fold")
-    assert lines[4] == ("| 0 | 7 | 0 | 0.1000 | 0.2000 | 0.1100 | 0.2000 | 0.3000 | 0.5000 |")
-    assert lines[5].startswith("| 1 | 8 | 100 | 0.2000 | 0.4000 | 0.2100 |")
+    assert lines[4] == "| 0 | 7 | 10 | 0.1000 | 0.2000 | 0.1100 | 0.5000 | 0.5000 |"
+    assert lines[5].startswith("| 1 | 8 | 10 | 0.2000 | 0.4000 | 0.2100 |")
     assert lines[6].startswith("| mean ± std | | | 0.1500 ± 0.0707 | 0.3000 ± 0.1414 |")
-    assert len(lines) == 7
+    assert lines[12] == (
+        "| 0 | 0.1000 / 0.2000 (10) | 0.1000 / 0.2000 (10) | 0.2000 / 0.3000 (20) |"
+    )
+    assert lines[14].startswith("| mean ± std | 0.1500 ± 0.0707 / 0.3000 ± 0.1414 |")
+    assert len(lines) == 15
+    inner = kfold.markdown_table("shipped-inner", {**entry, "select": "inner"}).splitlines()
+    assert "inner carve" in inner[0] and len(inner) == 7
 
 
 def test_the_tables_replace_what_stands_between_the_markers_only():

@@ -45,6 +45,8 @@ def test_smoke_fold_scores_its_held_out_trials_and_reuse_rescores(data_dir, tmp_
     # the checkpoint is chosen on the held-out fold: the runtime's hipADE is the trainer's
     assert fold["held_out"]["hip_ade"] == pytest.approx(fold["validation_hip_ade"], rel=1e-4)
     assert fold["held_out"]["hip_ade"] < fold["frozen"]["hip_ade"]
+    assert fold["rules"]["ade"]["iteration"] == fold["best_iteration"]
+    assert fold["rules"]["ade"]["hip_fde"] == pytest.approx(fold["held_out"]["hip_fde"], rel=1e-4)
     assert not fold["reused"] and entry["k"] == 4 and entry["smoke"]
     assert entry["command"].startswith(".venv/bin/python scripts/studies/kfold.py --data")
     assert (tmp_path / "runs" / "shipped" / "fold_1" / "ldp.json").is_file()

@@ -3,7 +3,7 @@ only real warnings are shown (issue 16, "Tests and CI that say what they check")
 
 from __future__ import annotations
 
-import importlib.util
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,9 +13,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 
 
-def pytest_run(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *args],
-                          cwd=cwd, capture_output=True, text=True, timeout=300)  # fmt: skip
+def pytest_run(*args: str, cwd: Path = REPO, env=None) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *args]
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=300, env=env)
 
 
 def test_farm_and_ray_tiers_collect_together():
@@ -23,11 +23,36 @@ def test_farm_and_ray_tiers_collect_together():
     assert done.returncode == 0, done.stdout[-2000:]
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="ray is installed")
-def test_without_ray_the_ray_tier_skips_instead_of_erroring():
-    done = pytest_run("tests/ray", "-k", "ray_engine_equals", "-rs")
-    assert done.returncode == 0 and "skipped" in done.stdout, done.stdout[-2000:]
-    assert "error" not in done.stdout.lower().replace("errors instead", "")
+#: A ``sitecustomize`` that makes Ray look uninstalled (``find_spec`` finds nothing, ``import``
+#: fails), so the check runs where the ``ray`` extra is installed, as in CI.
+HIDE_RAY = """
+import importlib.abc, importlib.util, sys
+_find_spec = importlib.util.find_spec
+def _hidden(name):
+    return name == "ray" or name.startswith("ray.")
+def find_spec(name, package=None):
+    return None if _hidden(name) else _find_spec(name, package)
+importlib.util.find_spec = find_spec
+class _NoRay(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if _hidden(name):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+sys.meta_path.insert(0, _NoRay())
+"""
+
+
+def test_without_ray_the_ray_tier_skips_instead_of_erroring(tmp_path):
+    """The whole tier, with Ray hidden: every test that needs Ray skips, none fails."""
+    (tmp_path / "sitecustomize.py").write_text(HIDE_RAY)
+    path = [str(tmp_path), *filter(None, [os.environ.get("PYTHONPATH")])]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path), "OMP_NUM_THREADS": "1"}
+    hidden = subprocess.run([sys.executable, "-c", "import importlib.util as u, sys; "
+                             "sys.exit(u.find_spec('ray') is not None)"], env=env)  # fmt: skip
+    assert hidden.returncode == 0, "the stand-in did not hide ray"
+    done = pytest_run("tests/ray", "-rs", env=env)
+    assert done.returncode == 0, done.stdout[-3000:]
+    assert "skipped" in done.stdout and "ray is not installed" in done.stdout, done.stdout[-2000:]
 
 
 def test_pyparsing_deprecations_are_filtered_and_real_warnings_show(tmp_path):

@@ -156,6 +156,7 @@ def test_a_model_an_actor_cannot_load_is_one_error(ray_cluster, tmp_path, capsys
 def test_ldp_predict_starts_and_stops_its_own_loopback_cluster(tmp_path):
     """A fresh process: its own cluster on 127.0.0.1, nothing in the home folder, no
     session files left behind."""
+    pytest.importorskip("ray", reason="ray is not installed (pip install -e '.[ray]')")
     home = tmp_path / "home"
     home.mkdir()
     env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}

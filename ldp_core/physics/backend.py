@@ -18,6 +18,24 @@ def _is_torch(x) -> bool:
     return type(x).__module__.startswith("torch")
 
 
+def _stack(xs, axis=0):
+    """``np.stack`` of equal-shape arrays, the same values and dtype (C-contiguous): one
+    output array filled in place (``np.stack`` expands every input and concatenates them,
+    which costs twice the time for the physics' arrays of a few people)."""
+    arrays = [np.asarray(x) for x in xs]
+    shape = arrays[0].shape
+    at = axis + len(shape) + 1 if axis < 0 else axis
+    if not 0 <= at <= len(shape):
+        raise ValueError(f"stack: axis {axis} is out of bounds for {len(shape) + 1} dimensions")
+    out = np.empty((*shape[:at], len(arrays), *shape[at:]), dtype=np.result_type(*arrays))
+    lead = (Ellipsis,) if at == len(shape) else (slice(None),) * at
+    for k, a in enumerate(arrays):
+        if a.shape != shape:
+            raise ValueError(f"stack: all arrays must have one shape, got {shape} and {a.shape}")
+        out[(*lead, k)] = a
+    return out
+
+
 def _numpy_namespace() -> SimpleNamespace:
     return SimpleNamespace(
         name="numpy",
@@ -31,7 +49,7 @@ def _numpy_namespace() -> SimpleNamespace:
         sign=np.sign,
         where=np.where,
         clip=np.clip,
-        stack=lambda xs, axis=0: np.stack(xs, axis=axis),
+        stack=_stack,
         concat=lambda xs, axis=0: np.concatenate(xs, axis=axis),
         zeros_like=np.zeros_like,
         ones_like=np.ones_like,
@@ -68,13 +86,18 @@ _NUMPY = _numpy_namespace()
 _TORCH = None
 
 
+#: Types that are never tensors (checked first: the runtime asks for every small operation).
+_PLAIN = frozenset({np.ndarray, np.float64, float, int, bool})
+
+
 def namespace(*arrays) -> SimpleNamespace:
     """The array namespace of the given arrays: torch if any is a tensor, else numpy."""
     global _TORCH
-    if any(_is_torch(a) for a in arrays):
-        if _TORCH is None:
-            import sys
+    for a in arrays:
+        if type(a) not in _PLAIN and _is_torch(a):
+            if _TORCH is None:
+                import sys
 
-            _TORCH = _torch_namespace(sys.modules["torch"])
-        return _TORCH
+                _TORCH = _torch_namespace(sys.modules["torch"])
+            return _TORCH
     return _NUMPY

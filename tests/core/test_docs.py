@@ -29,12 +29,15 @@ DOCS = sorted(
 
 #: Docs owned by others with a known stale line (asked for in notes/requests.md);
 #: strict: once fixed, the entry must go.
-NOT_YET = {"FARM.md": "line 9: bare `python scripts/bake_blend.py` (any Python with bpy)"}
+NOT_YET: dict[str, str] = {}
 
 PATH = re.compile(
     r"(?<![\w./-])((?:examples|scripts|ldp_core|docs|tests|farm|blender_addon|models)/"
     r"[\w./-]*\.(?:json|py|sh|bvh|md|js|onnx|npz|toml))"
 )
+#: Where a command line chains another command: ``&&``, ``||``, ``;`` or a pipe, but not the
+#: ``|`` between alternatives inside ``[...]`` (``[--runner blender-script|python]``).
+CHAIN = re.compile(r"&&|\|\||;|\|(?![^\[]*\])")
 BARE = re.compile(r"^(?:[A-Z_][A-Z0-9_]*=\S+\s+)*(python3?|pip3?|ldp|pytest|ruff)(?:\s|$)")
 
 
@@ -66,7 +69,7 @@ def commands(lines: list[str]) -> list[tuple[int, str]]:
             pending += text[:-1] + " "
             continue
         whole, pending = (pending + text).strip(), ""
-        for part in re.split(r"&&|;|\|", whole):
+        for part in CHAIN.split(whole):
             if part.strip():
                 out.append((first, part.strip()))
     return out
@@ -93,6 +96,7 @@ def test_the_checks_find_what_they_look_for(tmp_path):
         "OMP_NUM_THREADS=1 python scripts/x.py --a \\\n"
         "    --b   # continued\n"
         "cd x && ldp predict crowd.json --out o\n"
+        "a [--runner b|c] | pip list\n"
         ".venv/bin/ldp predict examples/line5.json --out o\n"
         "```\n"
     )
@@ -103,9 +107,11 @@ def test_the_checks_find_what_they_look_for(tmp_path):
         (1, "OMP_NUM_THREADS=1 python scripts/x.py --a      --b"),
         (3, "cd x"),
         (3, "ldp predict crowd.json --out o"),
-        (4, ".venv/bin/ldp predict examples/line5.json --out o"),
+        (4, "a [--runner b|c]"),
+        (4, "pip list"),
+        (5, ".venv/bin/ldp predict examples/line5.json --out o"),
     ]
-    assert [BARE.match(c).group(1) for _, c in found if BARE.match(c)] == ["python", "ldp"]
+    assert [BARE.match(c).group(1) for _, c in found if BARE.match(c)] == ["python", "ldp", "pip"]
     assert PATH.findall("see examples/line5.json, scripts/run.sh.") == [
         "examples/line5.json",
         "scripts/run.sh",

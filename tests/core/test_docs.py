@@ -156,6 +156,27 @@ def test_paths_in_code_blocks_exist(path):
     assert missing == []
 
 
+@pytest.mark.parametrize("path", list(_params({})))
+def test_a_bash_block_predicts_into_an_out_once_or_with_overwrite(path):
+    """Pasted as it stands, a block must run: a second ``ldp predict --out X`` into the same
+    X is refused ("exists and is not empty") unless it says ``--overwrite``."""
+    again = []
+    for lang, start, lines in blocks(path):
+        if lang not in ("bash", "sh", "shell"):
+            continue
+        written: dict[str, int] = {}
+        for k, command in commands(lines):
+            words = command.split()
+            if not (words and words[0].endswith("ldp") and "predict" in words):
+                continue
+            if "--out" in words[:-1]:
+                out = words[words.index("--out") + 1]
+                if out in written and "--overwrite" not in words:
+                    again.append(f"{_doc_id(path)}:{start + k}: --out {out} (line {written[out]})")
+                written.setdefault(out, start + k)
+    assert again == []
+
+
 @pytest.mark.parametrize("doc", ["README.md", "docs/SCENES.md"])
 def test_scene_examples_in_the_docs_load(doc):
     examples = [

@@ -8,7 +8,8 @@ the recording itself, the artist scene (``ScenePredictor.predict_many``), the be
 (the dataset protocol exactly as ``ldp evaluate --model`` predicts it:
 ``runtime.predictor.load_predictor(...).predict(trial)``) and the frozen pose. The motion
 statistics are ``ldp_core.realism``'s. Extra sections: 6 s shots of the same scenes (rest and
-the standing pose at the end), side and front pushes, continuity of a 5-person line, and
+the standing pose at the end), side and front pushes, continuity of a 5-person line (and of
+three more examples under 1 % stronger and weaker pushes), and
 stick figures of a weak, a medium and a strong trial.
 
 Usage: ``.venv/bin/python scripts/reports/realism_report.py [--split validation|eval] [--model DIR]
@@ -59,6 +60,9 @@ CONTINUITY_SCENE = REPO / "examples" / "line5.json"
 CONTINUITY_MOVE_M = 0.001
 CONTINUITY_PUSH_SCALE = 1.01
 CONTINUITY_LIMIT_M = 0.01
+#: More shipped examples whose push is made 1 % stronger and weaker (the full set of 1 mm
+#: moves is run on ``CONTINUITY_SCENE`` only): lines and a formation of other sizes.
+CONTINUITY_PUSH_SCENES = ("line4.json", "line10_close.json", "diamond13.json")
 BYSTANDER_LIMIT_M = 0.003  # docs/SCENES.md: unpushed bystanders, every joint within 3 mm
 FIGURE_DIR = Path("img") / "realism"
 RELAXED_HIP_DISTANCE_M = 0.15
@@ -337,10 +341,10 @@ def side_pushes(predictor: ScenePredictor, trials: list) -> dict:
     return out
 
 
-def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -> dict:
-    """Max joint change (m) over everybody of a 5-person line when one person moves by 1 mm
-    (each person, along x and y; the moved person's rigid 1 mm shift taken out) and when
-    the push is 1 % stronger or weaker."""
+def _scalable_scene(predictor: ScenePredictor, scene_path: Path) -> tuple[dict, object]:
+    """A shipped example as a scene dict whose pushes are all ``force_N`` (presets at the
+    model's own force levels, as `ldp predict` uses, so that they can be scaled), BVH paths
+    made absolute; and the loaded scene."""
     base = json.loads(scene_path.read_text())
     base.pop("description", None)
     for person in base["people"]:
@@ -349,12 +353,50 @@ def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -
     fps = base.get("fps", 60)
     loaded = load_scene(base)
     presets = predictor.presets() if hasattr(predictor, "presets") else None
-    for k, push in enumerate(loaded.pushes):  # presets as forces, so that they can be scaled
-        if push.preset is not None:  # the model's own force levels, as `ldp predict` uses
+    for k, push in enumerate(loaded.pushes):
+        if push.preset is not None:
             spec = base["pushes"][k]
             spec.pop("preset")
             spec.pop("direction_deg", None)
             spec["force_N"] = [float(v) for v in preset_force(push, fps, presets)]
+    return base, loaded
+
+
+def _scaled_pushes(base: dict) -> list[tuple[str, dict]]:
+    out = []
+    for scale in (CONTINUITY_PUSH_SCALE, 2 - CONTINUITY_PUSH_SCALE):
+        scene = copy.deepcopy(base)
+        for spec in scene["pushes"]:
+            spec["force_N"] = [v * scale for v in spec["force_N"]]
+        out.append((f"push ×{scale:.2f}", scene))
+    return out
+
+
+def push_continuity(predictor: ScenePredictor, names=CONTINUITY_PUSH_SCENES) -> dict:
+    """Per example of ``names`` (in examples/): the largest joint change (m) of anybody when
+    every push is 1 % stronger / weaker, the person it is and that person's hip change."""
+    out = {}
+    for name in names:
+        base, _ = _scalable_scene(predictor, REPO / "examples" / name)
+        variants = [("base", base), *_scaled_pushes(base)]
+        positions = predict_scenes(predictor, [s for _, s in variants])
+        people = [p["name"] for p in base["people"]]
+        row = {}
+        for (label, _), pos in zip(variants[1:], positions[1:], strict=True):
+            change = np.linalg.norm(pos - positions[0], axis=-1)  # (N, T, 22)
+            worst = int(change.max(axis=(1, 2)).argmax())
+            row[label] = {"max_change_m": float(change.max()), "person": people[worst],
+                          "hip_change_m": float(change[worst, :, 0].max())}  # fmt: skip
+        out[f"examples/{name}"] = row
+    return out
+
+
+def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -> dict:
+    """Max joint change (m) over everybody of a 5-person line when one person moves by 1 mm
+    (each person, along x and y; the moved person's rigid 1 mm shift taken out) and when
+    the push is 1 % stronger or weaker."""
+    base, loaded = _scalable_scene(predictor, scene_path)
+    fps = base.get("fps", 60)
     variants, shifts = [("base", base)], [None]
     for n, person in enumerate(base["people"]):
         for axis in (0, 1):
@@ -367,11 +409,8 @@ def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -
             shift = np.zeros(3)
             shift[axis] = CONTINUITY_MOVE_M
             shifts.append((n, shift))
-    for scale in (CONTINUITY_PUSH_SCALE, 2 - CONTINUITY_PUSH_SCALE):
-        scene = copy.deepcopy(base)
-        for spec in scene["pushes"]:
-            spec["force_N"] = [v * scale for v in spec["force_N"]]
-        variants.append((f"push ×{scale:.2f}", scene))
+    for label, scene in _scaled_pushes(base):
+        variants.append((label, scene))
         shifts.append(None)
     positions = predict_scenes(predictor, [s for _, s in variants])
     reference = positions[0]
@@ -830,6 +869,23 @@ def render(record: dict) -> str:
             "|---|---|",
         ]
         lines += [f"| {k} | {v * 100:.2f} |" for k, v in c["changes_m"].items()] + [""]
+        other = c.get("other_scenes", {})
+        if other:
+            worst = max(v["max_change_m"] for row in other.values() for v in row.values())
+            lines += [
+                "Other shipped examples with every push 1 % stronger and weaker: the largest "
+                f"joint change of anybody is **{worst * 100:.2f} cm**; target ≤ 1 cm: "
+                f"{_verdict(worst <= CONTINUITY_LIMIT_M)}.",
+                "",
+                "| scene | change | max joint change cm | person | their hip's change cm |",
+                "|---|---|---|---|---|",
+            ]
+            lines += [
+                f"| `{scene}` | {label} | {v['max_change_m'] * 100:.2f} | {v['person']} | "
+                f"{v['hip_change_m'] * 100:.2f} |"
+                for scene, row in other.items()
+                for label, v in row.items()
+            ] + [""]
         g = c["line"]
         share_ok = g["pushed_share"] >= 0.8
         lines += [
@@ -995,6 +1051,7 @@ def run(args: argparse.Namespace) -> dict:
         if "group" in trials:
             clock = time.perf_counter()
             extras["continuity"] = continuity(predictor)
+            extras["continuity"]["other_scenes"] = push_continuity(predictor)
             timings["continuity"] = time.perf_counter() - clock
             log(f"(c) continuity: {timings['continuity']:.1f} s")
         if "single" in trials:

@@ -2,6 +2,7 @@
 invariance, mirror symmetry, continuity, and that a push travels down a line."""
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +103,33 @@ def test_a_small_change_never_jumps(predictor, change):
     (a flip of a discrete choice moves a foot by a whole step, 20-50 cm)."""
     change_m = _joint_change(predictor, change)
     assert change_m.max() < 0.03, change_m
+
+
+#: Measured (REALISM.md, (c), other examples): in examples/line4.json the front person's
+#: travel is not continuous in the push (1.00×: 0.42 m, 1.01×: 0.91 m; 0.97–1.03× gives
+#: 0.35–0.98 m, not monotone): they are hit through the body contact in one or two frames
+#: (a 1241 N one-frame impulse, or 638 N and 217 N a frame earlier), and the learned
+#: reaction to that hit either recovers or staggers on. Contact sub-steps (tried, not
+#: shipped) make it smooth but steep — the front person then travels 2 m, twice the pushed
+#: one. diamond13.json: 26 cm, line10_close.json: 6.7 cm.
+FRONT_PERSON_BIFURCATES = pytest.mark.xfail(
+    strict=True, reason="line4's front person: 57 cm for a 1 % stronger push"
+)
+
+
+@FRONT_PERSON_BIFURCATES
+def test_a_stronger_push_on_a_line_of_four_changes_every_joint_by_at_most_1_cm(predictor):
+    def line4(scale):
+        scene = json.loads((EXAMPLES / "line4.json").read_text())
+        for push in scene["pushes"]:
+            force = scale * predictor.presets()["force_N"][push.pop("preset")]
+            azimuth = math.radians(push.pop("direction_deg", 0.0))
+            push["force_N"] = [force * math.cos(azimuth), force * math.sin(azimuth), 0.0]
+        prediction = predictor.predict(load_scene(scene))
+        return np.stack([prediction.positions(name) for name in prediction.names])
+
+    change = np.linalg.norm(line4(1.01) - line4(1.0), axis=-1)
+    assert change.max() <= 0.01, change.max(axis=(1, 2))
 
 
 def test_a_strong_push_travels_down_a_line(predictor):

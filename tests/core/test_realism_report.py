@@ -141,6 +141,9 @@ def test_continuity_and_bystanders_on_people_who_stand_still():
     assert len(result["changes_m"]) == 5 * 2 + 2
     assert result["max_change_m"] == pytest.approx(0.0, abs=1e-12)
     assert result["line"]["travel_m"] == [0.0] * 5 and not result["line"]["front_moves"]
+    other = report.push_continuity(StandStill(), ("line4.json",))
+    assert set(other["examples/line4.json"]) == {"push ×1.01", "push ×0.99"}
+    assert all(v["max_change_m"] == 0.0 for v in other["examples/line4.json"].values())
     still = report.bystanders(StandStill())
     assert set(still["drift_m"]) == {"left 0.6 m", "right 0.9 m", "behind 0.7 m"}
     assert still["max_drift_m"] == 0.0

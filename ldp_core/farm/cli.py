@@ -61,7 +61,11 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
         default=5.0,
         help="Seconds between polls (default: %(default)s).",
     )
-    submit.add_argument("--timeout", type=float, help="Stop following after this many seconds.")
+    submit.add_argument(
+        "--timeout",
+        type=float,
+        help="Stop following after this many seconds (default: follow until the job ends).",
+    )
     submit.add_argument("--no-wait", action="store_true", help="Submit and return at once.")
 
     lines = verbs.add_parser("commands", help="Print one shell command per scene (any farm).")
@@ -81,7 +85,9 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
         verb.add_argument("scenes", nargs="+", metavar="SCENE.json", help="Scene files.")
         verb.add_argument("--out", required=True, help="Folder for the baked .blend files.")
         verb.add_argument("--blend", help="A .blend that every bake starts from.")
-        verb.add_argument("--frame-start", type=int, help="Blender frame of scene frame 0.")
+        verb.add_argument(
+            "--frame-start", type=int, help="Blender frame of scene frame 0 (default: 1)."
+        )
         verb.add_argument(
             "--runner",
             choices=RUNNERS,
@@ -96,7 +102,10 @@ def add_farm_parser(commands: argparse._SubParsersAction) -> None:
             "sees it (default: this one).",
         )
         verb.add_argument(
-            "--no-check", action="store_true", help="Do not load the scenes before submitting."
+            "--no-check",
+            action="store_true",
+            help="Do not load the scenes before "
+            + ("submitting." if verb is submit else "printing the commands."),
         )
 
 

@@ -161,3 +161,16 @@ def test_cli_refuses_bad_input_before_anything_runs(write_scenes, ldp_root, tmp_
     assert main([*good, "--ldp-root", str(ldp_root)]) == 2
     assert "--ldp-root is only for --runner blender-script or python" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("verb", ["submit", "commands"])
+def test_help_says_what_an_absent_option_does(verb, capsys):
+    """Options without a value of their own say what happens without them (issue 16:
+    ``--help`` texts with their defaults)."""
+    with pytest.raises(SystemExit):
+        main(["farm", verb, "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "scene frame 0 (default: 1" in text
+    assert "submitting" not in text if verb == "commands" else "before submitting" in text
+    if verb == "submit":
+        assert "seconds (default: follow until the job ends)" in text

@@ -15,6 +15,9 @@ def fuzz():
     return load_script("studies/fuzz_scenes")
 
 
+#: A numpy warning (overflow, invalid value) is how a blow-up starts: an error here, so that it
+#: counts as the crash or late failure it announces (issue 16: "numpy warnings first").
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("seed", [101, 202])
 def test_mutated_scenes_are_refused_or_bounded(fuzz, seed):
     result = fuzz.fuzz(120, seed, cli_every=20, timeout_s=60.0, log=None)

@@ -13,9 +13,10 @@ same code from a checkout or with the ``bpy`` module.
 
 The scene file is the one ``ldp predict`` takes (``docs/SCENES.md``); a person may also
 name an armature of ``--blend`` instead of a pose: ``{"name": "A", "mass_kg": 80,
-"armature": "Rig", "bone_map": "mixamo"}`` — any humanoid rig: its bone map is the one
-stored on it, else ``bone_map`` (a preset name or a JSON file, relative to the scene file),
-else detected from its bone names; ``mass_kg`` may be left out (then from its height). Its
+"armature": "Rig", "bone_map": "mixamo"}`` — any humanoid rig: its bone map is
+``bone_map`` when given (a preset name or a JSON file, relative to the scene file; stored on
+the armature, in place of its own), else the one stored on it, else detected from its bone
+names; ``mass_kg`` may be left out (then from its height). Its
 animated pose at the first push's frame is where the reaction starts (no position or
 heading then). Every other person becomes a new character (armature named after the
 person, bones ``joint_0 … joint_21``, mannequin mesh). Scene frame k is Blender frame
@@ -119,10 +120,12 @@ def _apply_bone_map(obj, spec, field: str, base_dir: Path) -> None:
         raise SceneError(f"scene: {field}: unknown preset {spec!r}; presets: "
                          f"{', '.join(table)}, or a .json file")  # fmt: skip
     bones, missing = bone_maps.resolve(chosen, [b.name for b in obj.data.bones])
-    if missing:
+    needed = bone_maps.required(missing)  # head, hands and toes may be absent
+    if needed:
         raise SceneError(f"scene: {field}: armature {obj.name!r} lacks the bones of "
-                         f"{len(missing)} joints of map {chosen.name!r}: "
-                         f"{', '.join(missing)}")  # fmt: skip
+                         f"{len(needed)} of the 17 joints every rig needs in map "
+                         f"{chosen.name!r}: {', '.join(needed)}; name them in a bone map "
+                         "JSON file, or map them in the LDP panel (Bone Map)")  # fmt: skip
     adapter.store_map(obj, chosen.name, bones)
 
 

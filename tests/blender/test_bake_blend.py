@@ -280,3 +280,58 @@ def test_a_rerun_bakes_the_same_motion_into_other_bytes(fresh, tmp_path):
     if bpy.app.version >= (5, 0, 0):  # 4.x writes uncompressed files by default
         assert raw[0][:4] == b"\x28\xb5\x2f\xfd", "zstd frame magic: 5.x compresses by default"
     assert raw[0] != raw[1]
+
+
+def test_bake_blend_bone_map_names_a_preset(fresh, tmp_path):
+    """``"bone_map": "mixamo"`` (a preset by name) on a rig of another namespace without toe
+    bones bakes as detection does (head, hands and toes may be absent; it was refused); an
+    unknown preset and a rig lacking a joint every rig needs are refused in one line."""
+    from . import rigs
+
+    bones = [b.replace("mixamorig:", "mixamorig7:") for b in rigs.preset_bones("mixamo")]
+    plain = dataclasses.replace(rigs.mixamo(), extra=(), parent_matrix=None)
+    hero = rigs.build("Hero", plain, rigs.body_joints(1.75), bones)
+    bpy.context.view_layer.objects.active = hero
+    bpy.ops.object.mode_set(mode="EDIT")
+    for toe in (bones[17], bones[21]):
+        hero.data.edit_bones.remove(hero.data.edit_bones[toe])
+    bpy.ops.object.mode_set(mode="OBJECT")
+    odd = list(bones)
+    odd[12] = "mixamorig7:LeftElbow"  # instead of LeftForeArm
+    rigs.build("Odd", plain, rigs.body_joints(1.6) + [3.0, 0.0, 0.0], odd)
+    source = tmp_path / "in.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source))
+
+    def bake(armature, bone_map, out):
+        scene = {
+            "version": 1, "fps": 30, "frames": 30,
+            "people": [{"name": "p", "mass_kg": 70, "armature": armature, "bone_map": bone_map}],
+            "pushes": [{"person": "p", "start_frame": 5, "duration_frames": 6,
+                        "preset": "strong", "direction_deg": 0}],
+        }  # fmt: skip
+        (tmp_path / "scene.json").write_text(json.dumps(scene))
+        return _run("--scene", "scene.json", "--blend", source, "--out", out, cwd=tmp_path)
+
+    out = tmp_path / "hero.blend"
+    done = bake("Hero", "mixamo", out)
+    assert done.returncode == 0, done.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out), use_scripts=False)
+    hero = bpy.data.objects["Hero"]
+    stored = {e.name: e.bone for e in hero.ldp.bone_map}
+    assert hero.ldp.baked and hero.ldp.bone_map_name == "Mixamo"
+    assert stored["hips"] == "mixamorig7:Hips" and stored["r_toe"] == stored["l_toe"] == ""
+    hips = world_joints_of(hero, "mixamorig7:Hips", [1, 30])
+    assert np.linalg.norm(hips[1, :2] - hips[0, :2]) > 0.05, "the push moves the hero"
+
+    done = bake("Hero", "maximo", tmp_path / "x.blend")
+    assert done.returncode == 2 and not (tmp_path / "x.blend").exists()
+    (line,) = done.stderr.strip().splitlines()
+    assert line == ("bake_blend: error: scene: people[0].bone_map: unknown preset 'maximo'; "
+                    "presets: ldp, mixamo, rigify, smpl, ue5, or a .json file")  # fmt: skip
+    done = bake("Odd", "mixamo", tmp_path / "x.blend")
+    assert done.returncode == 2 and not (tmp_path / "x.blend").exists()
+    (line,) = done.stderr.strip().splitlines()
+    assert line == ("bake_blend: error: scene: people[0].bone_map: armature 'Odd' lacks the "
+                    "bones of 1 of the 17 joints every rig needs in map 'Mixamo': l_forearm; "
+                    "name them in a bone map JSON file, or map them in the LDP panel (Bone "
+                    "Map)")  # fmt: skip

@@ -390,3 +390,48 @@ def test_characters_outside_the_models_statures_bake(fresh, height):
     from ldp_core.kinematics import motion_positions
 
     np.testing.assert_allclose(got[0][START - 1 :, 0], motion_positions(direct)[:, 0], atol=1e-4)
+
+
+def test_an_edited_bone_map_is_saved_in_the_blend(fresh, tmp_path):
+    """A rig no preset fits: its map imported from JSON, the one joint the file does not find
+    picked in the panel's list, the file saved and reopened: the map is still there (names
+    and entries) and the bake uses it; Clear Bake gives the reopened file back."""
+    _scene()
+    bones = [b.replace("mixamorig:", "Bip_") for b in rigs.preset_bones("mixamo")]
+    bones[8] = "Bip_Elbow_R"  # the file below calls it Bip_RightForeArm
+    convention = rigs.mixamo()
+    convention.extra = ()
+    target = rigs.build("Hero", convention, rigs.body_joints(1.75), bones)
+    target.ldp.is_character, target.ldp.mass_kg = True, 72.0
+    rigs.idle(target, bones, [])
+    _push(target)
+    with pytest.raises(RuntimeError, match=r"armature 'Hero': no bone map fits this rig"):
+        bpy.ops.ldp.bake()
+    path = tmp_path / "bip.json"
+    names = [b.replace("Bip_Elbow_R", "Bip_RightForeArm") for b in bones]
+    path.write_text(fresh.bone_maps.BoneMap("Bip", tuple(names)).to_json())
+    bpy.context.view_layer.objects.active = target
+    assert bpy.ops.ldp.import_bone_map(filepath=str(path)) == {"FINISHED"}
+    with pytest.raises(RuntimeError, match=r"armature 'Hero': its bone map lacks 1 of the 17 "
+                       r"joints every rig needs \(r_forearm\)"):  # fmt: skip
+        bpy.ops.ldp.bake()
+    next(e for e in target.ldp.bone_map if e.name == "r_forearm").bone = "Bip_Elbow_R"
+    saved = tmp_path / "hero.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(saved))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(saved), load_ui=False, use_scripts=False)
+    target = bpy.data.objects["Hero"]
+    stored = {e.name: e.bone for e in target.ldp.bone_map}
+    assert target.ldp.bone_map_name == "Bip"
+    assert [stored[k] for k in fresh.bone_maps.JOINT_KEYS] == bones
+    assert fresh.adapter.bone_map(target) == ("Bip", tuple(bones))
+    bpy.context.scene.frame_set(1)
+    before = data_rows()
+    hips = _state(target, bones[:1], FRAMES)[0]
+    assert bpy.ops.ldp.bake() == {"FINISHED"}
+    baked = _state(target, bones[:1], FRAMES)[0]
+    np.testing.assert_allclose(baked[: START - 1], hips[: START - 1], atol=1e-5)
+    assert np.linalg.norm(baked[-1, 0, :2] - hips[-1, 0, :2]) > 0.05, "the push moves it"
+    assert bpy.ops.ldp.clear_bake() == {"FINISHED"}
+    after = data_rows()
+    assert [r for r in after if r not in before] == [] and len(after) == len(before)

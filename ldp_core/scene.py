@@ -497,21 +497,34 @@ def _presets_cached(path: str, mtime_ns: int, size: int) -> dict:
 
 def _check_push_heights(people: tuple[Person, ...], pushes: tuple[Push, ...]) -> None:
     """A push acts on the body: at most at the pushed person's head joint (joint_5) height
-    above the floor (a higher point would be a lever arm beyond the body)."""
-    head = {}
-    for k, push in enumerate(pushes):
-        if push.height_m is None:
-            continue
-        if push.person not in head:
-            person = next(p for p in people if p.name == push.person)
-            head[push.person] = float(motion_positions(person.pose)[0, 5, 2])
-        if push.height_m > head[push.person]:
-            raise _fail(
-                f"pushes[{k}].height_m",
-                f"is above {push.person!r}'s head joint ({head[push.person]:.2f} m); a push "
-                "acts on the body",
-                push.height_m,
-            )
+    above the floor (a higher point would be a lever arm beyond the body). The pushed
+    people's head heights come from one forward kinematics per ``LOAD_CHUNK`` of them, found
+    by name in a dict: linear in people and pushes (a search of ``people`` per pushed person
+    took minutes for a crowd of 100,000 people pushed once each)."""
+    index = {p.name: n for n, p in enumerate(people)}
+    rows = [(k, index[push.person], push.height_m) for k, push in enumerate(pushes)
+            if push.height_m is not None]  # fmt: skip
+    if not rows:
+        return
+    order, who, height = (np.array(column) for column in zip(*rows, strict=True))
+    head = np.full(len(people), np.nan)
+    pushed = np.unique(who)
+    for start in range(0, len(pushed), LOAD_CHUNK):
+        chunk = pushed[start : start + LOAD_CHUNK]
+        poses = [people[n].pose for n in chunk]
+        head[chunk] = forward_kinematics(
+            np.stack([pose.offsets for pose in poses]),
+            np.stack([pose.root_positions for pose in poses]),
+            np.stack([pose.rotations for pose in poses]),
+        )[:, 0, 5, 2]
+    above = np.flatnonzero(height > head[who])
+    if above.size:
+        k, n = int(order[above[0]]), int(who[above[0]])
+        raise _fail(
+            f"pushes[{k}].height_m",
+            f"is above {people[n].name!r}'s head joint ({head[n]:.2f} m); a push acts on the body",
+            float(height[above[0]]),
+        )
 
 
 def check_push_limits(scene: Scene, presets: dict | None = None, limits: Limits | None = None):

@@ -228,7 +228,7 @@ def summarise(result: dict) -> dict:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bench.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="bench.py", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--models", type=Path, default=ROOT / "models", help="model folder (default: %(default)s)"
     )

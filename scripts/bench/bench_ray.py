@@ -359,7 +359,7 @@ def write_doc(text: str) -> None:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--models", default=str(ROOT / "models"), help="model folder (default: %(default)s)"
     )

@@ -55,7 +55,7 @@ DEFAULT_SOURCE = "group/row_2/3"
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="benchmark_inference.py", description=__doc__.splitlines()[0]
+        prog="benchmark_inference.py", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--models", required=True, help="model folder (holds ldp.json)")
     add_data_argument(parser)

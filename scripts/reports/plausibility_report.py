@@ -30,7 +30,7 @@ def data_median_impulse(trials) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--models", default=None, help="model folder (default: models/)")
     add_data_argument(parser)
     parser.add_argument(

@@ -46,7 +46,7 @@ TRUTH, PREDICTED, FROZEN = "#222222", "#1f77b4", "#999999"
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="plot_results.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="plot_results.py", description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument("--models", required=True, help="model folder (holds ldp.json)")
     parser.add_argument("--out", required=True, help="folder for the PNG files")

@@ -31,7 +31,7 @@ from ldp_core.training.train_ipm import to_torch, train_rollouts, validation_hip
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument(
         "--out", default="out/ablation.json", help="JSON file of the results (default: %(default)s)"

@@ -78,7 +78,7 @@ def displacement(predictor, trials, impulse: float) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument("--models", default=None, help="model folder (default: models/)")
     args = parser.parse_args()

@@ -195,7 +195,7 @@ def pushed_line(n, spacing, mass, frames, height, dv, impulse=np.inf, force=np.i
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--models", default=None, help="model folder (default: models/)")
     parser.add_argument("--json", help="also write the limits and the corner checks here")
     parser.add_argument("--resume", help="the --json of an earlier run: take its limits for")

@@ -74,7 +74,7 @@ def summarise(hips, start_step):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--models", default=None, help="model folder (default: the shipped models/)"
     )

@@ -384,7 +384,7 @@ def fuzz(count: int, seed: int, cli_every: int = 5, timeout_s: float = 60.0, log
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--count", type=int, default=2200, help="cases (default 2200)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(

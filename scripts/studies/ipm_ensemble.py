@@ -26,7 +26,7 @@ from ldp_core.training.splits import carve_validation
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument(
         "--scenario", choices=("single", "group"), default="single",

@@ -160,7 +160,7 @@ def input_noise(nets, sigma: float):
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="kfold.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="kfold.py", description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument("--variant", default="shipped", choices=sorted(VARIANTS),
                         help="recipe to cross-validate (default: %(default)s)")  # fmt: skip

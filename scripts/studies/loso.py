@@ -35,7 +35,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="loso.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="loso.py", description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument(
         "--runs", default="runs/loso", help="folder of the fold models (default: %(default)s)"

@@ -18,7 +18,7 @@ from ldp_core.scene import DEFAULT_BODY, place_pose
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     args = parser.parse_args()
     trial = load_trials(args.data, "single", "train")[0]

@@ -28,7 +28,7 @@ def _errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     parser.add_argument("--restoration", help="folder of other restoration networks to use")

@@ -329,7 +329,7 @@ RUNS_HELP = "folder of the runs (default: %(default)s)"
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="restoration_study.py",
-                                     description=__doc__.splitlines()[0])  # fmt: skip
+                                     description=__doc__.split("\n\n")[0])  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, help="what to do")
     t = sub.add_parser("train", help="train and score one variant and seed")
     add_data_argument(t)

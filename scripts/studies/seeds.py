@@ -45,7 +45,7 @@ METRIC_KEYS = ("mpjpe", "hip_ade", "hip_fde", "mble", "fse")
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="seeds.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="seeds.py", description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument("--name", required=True, help="name of the variant in the JSON")
     parser.add_argument(

@@ -60,7 +60,7 @@ def errors(trials, restorer: Restorer) -> dict[str, np.ndarray]:
 
 @one_line_errors("validate_restoration")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
     parser.add_argument("--models", default="models/", help="model folder (default: %(default)s)")
     args = parser.parse_args(argv)

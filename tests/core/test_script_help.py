@@ -1,5 +1,6 @@
-"""Every command under scripts/ and its rooms answers ``--help``, and every option says what
-it does and its default (argparse's ``ArgumentDefaultsHelpFormatter`` or an explicit "default").
+"""Every command under scripts/ and its rooms answers ``--help`` with a description of whole
+sentences (not a docstring's first line cut mid-sentence), and every option says what it does
+and its default (argparse's ``ArgumentDefaultsHelpFormatter`` or an explicit "default").
 
 Each Python script is run up to its argument parsing, all in one child process (the
 parser is captured where it would parse ``--help``; nothing else of the script runs), so
@@ -43,8 +44,11 @@ def parsers(roots):
             if isinstance(a, argparse._SubParsersAction):
                 yield from parsers(a.choices.values())
 
-def problems(p):
+def problems(p, top=False):
     out = []
+    text = " ".join((p.description or "").split())
+    if top and not text.endswith((".", "?", "!", ")")):  # a sentence, not a cut first line
+        out.append(f"{p.prog}: description {text[-40:]!r} is not a whole sentence")
     shows_defaults = issubclass(p.formatter_class, argparse.ArgumentDefaultsHelpFormatter)
     for a in p._actions:
         if isinstance(a, argparse._HelpAction) or a.help == argparse.SUPPRESS:
@@ -79,7 +83,7 @@ for path in sys.argv[1:]:
     try:
         for p in parsers(found[:1]):
             entry["parsers"] += 1
-            entry["problems"] += problems(p)
+            entry["problems"] += problems(p, top=entry["parsers"] == 1)
     except Exception as exc:
         entry["error"] = f"help text: {type(exc).__name__}: {exc}"
     report[path] = entry
@@ -118,7 +122,7 @@ def test_the_check_catches_an_option_without_help(tmp_path):
     bad.write_text(
         "import argparse\n"
         "if __name__ == '__main__':\n"
-        "    p = argparse.ArgumentParser()\n"
+        "    p = argparse.ArgumentParser(description='Does a thing to\\n')\n"
         "    p.add_argument('--fine', default=3, help='n (default: %(default)s)')\n"
         "    p.add_argument('--quiet-default', default=3, help='n')\n"
         "    p.add_argument('--bare')\n"
@@ -128,6 +132,7 @@ def test_the_check_catches_an_option_without_help(tmp_path):
                           text=True, timeout=60, check=True)  # fmt: skip
     entry = json.loads(done.stdout)[str(bad)]
     assert entry["problems"] == [
+        "bad.py: description 'Does a thing to' is not a whole sentence",
         "bad.py --quiet-default: default 3 not shown",
         "bad.py --bare: no help",
     ]

@@ -65,6 +65,11 @@ ARTIST_SWITCHES = {
     "contact": True,
 }
 
+#: Added to the physics an artist stage was trained with: the network sees the standing
+#: lean along the fall whatever the push's side (``self_frame.lean_aligned``; unchanged for
+#: a push from straight behind, the training data's; docs/SCENES.md, "Dynamics").
+ARTIST_STAGE_VIEW = {"lean_aligned": True}
+
 
 class Cancelled(LDPError):
     """The progress callback asked to stop; nothing was written."""
@@ -353,7 +358,7 @@ class ScenePredictor:
         if protocol:
             return config
         if self.has_artist_stage:  # the physics it was trained with (train_artist)
-            return dataclasses.replace(config, friction_override=friction)
+            return dataclasses.replace(config, **ARTIST_STAGE_VIEW, friction_override=friction)
         return dataclasses.replace(config, **ARTIST_SWITCHES, friction_override=friction)
 
     def simulate(self, scene: Scene, on_step=None):

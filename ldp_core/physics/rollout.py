@@ -45,6 +45,7 @@ from .self_frame import (
     balance_features,
     balance_force,
     balance_frame,
+    lean_aligned,
     mirror,
     rod_kinematics,
     standing_rod,
@@ -124,7 +125,9 @@ class PhysicsConfig:
     (equal and opposite pair forces); learned_interaction: add the interaction MLP;
     balance_frame: the artist self-force (``self_frame``); balance_relative: its rod-vector
     features relative to the standing pose (``p − p₀``: a push from the front meets the
-    same standing lean as one from behind).
+    same standing lean as one from behind); lean_aligned: the artist network sees its rod
+    with the standing lean turned onto the fall's direction (``self_frame.lean_aligned``:
+    a push from the front or the side meets the lean a push from behind meets).
     """
 
     keep_friction_in_window: bool = False
@@ -142,6 +145,7 @@ class PhysicsConfig:
     learned_interaction: bool = True
     balance_frame: bool = False
     balance_relative: bool = False
+    lean_aligned: bool = False
 
 
 INTERACTION_GATE_SPEED = 0.2  # m/s
@@ -394,8 +398,11 @@ def rollout_step(
         p_rest = standing_rod(params.target, params.rod0, trig_rest)
         frame = balance_frame(q, qd, rod, params.target, params.rod0, kinematics, p_rest)
         stand = (params.target, params.rod0) if config.balance_relative else None
-        now = balance_features(q, qd, rod, params.mass, frame, stand, kinematics, p_rest)
         at_rest = rod_kinematics(params.target, 0 * qd, params.rod0, trig_rest)
+        if config.lean_aligned:
+            kinematics = lean_aligned(kinematics, p_rest, frame)
+            at_rest = lean_aligned(at_rest, p_rest, frame)
+        now = balance_features(q, qd, rod, params.mass, frame, stand, kinematics, p_rest)
         rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame, stand,
                                 at_rest, p_rest)  # fmt: skip
         streams = [now, rest, mirror(now, MIRROR_FEATURES), mirror(rest, MIRROR_FEATURES)]

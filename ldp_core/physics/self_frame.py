@@ -100,6 +100,35 @@ def _turn(vec_xy, frame, inverse: bool):
     return xp.stack([c * x - s * y, s * x + c * y], axis=-1)
 
 
+def lean_aligned(kinematics, p_rest, frame):
+    """The rod kinematics as the network saw them in training, whatever the fall's side.
+
+    Trained on pushes from behind, the network always met the standing lean pointing
+    along the fall (the balance frame's x axis); pushed from the front it meets the lean
+    on the far side of the fall, which it never saw. This view moves the standing lean
+    onto the frame's x axis: the rod's horizontal part becomes ``p − p₀ + |p₀,xy|·ê``
+    (ê the frame's direction) with its height from the rod length, and the hip's vertical
+    speed follows from the rod constraint (``p·v = 0``). A push from straight behind is
+    unchanged (p₀ already lies along ê). Blended in by the frame's size |frame| (0 at
+    rest), so it is continuous everywhere. kinematics: ``rod_kinematics`` (p, v)
+    (..., 3) each; p_rest: ``standing_rod`` (..., 3); frame: ``balance_frame`` (..., 2).
+    Returns (p, v) in the same axes."""
+    xp = namespace(frame)
+    p, v = kinematics
+    size2 = xp.sum(frame * frame, axis=-1)
+    w = xp.sqrt(size2)[..., None]
+    e = frame / xp.sqrt(size2 + 1e-12)[..., None]
+    lean = xp.sqrt(xp.sum(p_rest[..., :2] * p_rest[..., :2], axis=-1))
+    moved = p[..., :2] - p_rest[..., :2] + lean[..., None] * e
+    length2 = xp.sum(p * p, axis=-1)
+    height = xp.sqrt(xp.clip(length2 - xp.sum(moved * moved, axis=-1), 0.01 * length2, None))
+    v_z = -xp.sum(moved * v[..., :2], axis=-1) / height
+    p_xy = p[..., :2] + w * (moved - p[..., :2])
+    p_z = p[..., 2:] + w * (height[..., None] - p[..., 2:])
+    vz = v[..., 2:] + w * (v_z[..., None] - v[..., 2:])
+    return xp.concat([p_xy, p_z], axis=-1), xp.concat([v[..., :2], vz], axis=-1)
+
+
 def balance_features(q, qd, rod, mass, frame, stand=None, kinematics=None, p_rest=None):
     """Network inputs (..., 9) of the state q, qd (..., 4), rod (...) in ``frame``; with
     ``stand = (q_rest, rod_rest)`` the rod vector is taken relative to the standing pose's

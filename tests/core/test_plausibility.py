@@ -30,17 +30,7 @@ PRESETS = pl.preset_impulses(ScenePredictor())
 SWEEP = [3.0 * 1.5**k for k in range(9)]
 
 
-FROM_THE_FRONT_CLIFF = pytest.mark.xfail(
-    strict=True,
-    reason="known failure of the shipped artist stage: pushed from the front, travel jumps "
-    "×2.6 between 34 and 51 N·s (the network, trained on pushes from behind, meets the "
-    "standing lean on the far side of the fall; docs/SCENES.md, Known limits)",
-)
-
-
-@pytest.mark.parametrize(
-    "direction", [0.0, 90.0, pytest.param(180.0, marks=FROM_THE_FRONT_CLIFF), -90.0]
-)
+@pytest.mark.parametrize("direction", [0.0, 90.0, 180.0, -90.0])
 def test_travel_grows_smoothly_and_people_come_to_rest(predictor, direction):
     stats = pl.force_sweep(predictor, SWEEP, direction_deg=direction)
     smooth = pl.sweep_smoothness(stats)

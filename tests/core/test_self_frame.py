@@ -9,7 +9,9 @@ from ldp_core.physics.self_frame import (
     balance_features,
     balance_force,
     balance_frame,
+    lean_aligned,
     rod_kinematics,
+    standing_rod,
 )
 
 
@@ -88,4 +90,72 @@ def test_relative_features_see_the_standing_pose_as_zero_and_stay_invariant():
     rest2, _ = state_in_frame(rest, 0 * rest, zero, zero - psi)
     f2 = balance_frame(q2, qd2, rod, rest2, rod)
     np.testing.assert_allclose(balance_features(q2, qd2, rod, mass, f2, (rest2, rod)), rel,
+                               atol=1e-9)  # fmt: skip
+
+
+def _sagittal(rod, lean, offset, speed):
+    """Rod vector and hip velocity (relative to the cart) (3,) of a person whose standing
+    lean is ``lean`` rad forward (+x), moved ``offset`` m along x from it at ``speed`` m/s."""
+    p0 = rod * np.array([np.sin(lean), 0.0, np.cos(lean)])
+    x = p0[0] + offset
+    p = np.array([x, 0.0, np.sqrt(rod**2 - x**2)])
+    return p0, p, np.array([speed, 0.0, -x * speed / p[2]])
+
+
+def test_lean_aligned_changes_nothing_for_a_push_from_behind():
+    """Falling forward along the standing lean (the training data's pushes): the view is
+    the identity whatever the frame's size."""
+    p0, p, v = _sagittal(1.0, 0.05, 0.12, 0.8)
+    for size in (0.3, 1.0):
+        frame = np.array([size, 0.0])
+        pa, va = lean_aligned((p, v), p0, frame)
+        np.testing.assert_allclose(pa, p, atol=1e-12)
+        np.testing.assert_allclose(va, v, atol=1e-12)
+
+
+def test_lean_aligned_gives_a_fall_to_the_front_the_view_of_one_to_the_back():
+    """A fall backwards (pushed from the front) by the same horizontal offset and speed as
+    a fall forwards reads, in its balance frame, exactly as the forward one does: the same
+    rod height and vertical speed, which without the view differ by the standing lean's
+    slope (2·θ₀·offset: here 1.2 cm and 0.08 m/s)."""
+    mass = np.array(75.0)
+    p0, p_f, v_f = _sagittal(1.0, 0.05, 0.12, 0.8)
+    _, p_b, v_b = _sagittal(1.0, 0.05, -0.12, -0.8)
+    forward, backward = np.array([1.0, 0.0]), np.array([-1.0, 0.0])
+    q = np.zeros(4)
+
+    def features(kinematics, frame):
+        return balance_features(q, q, np.array(1.0), mass, frame, None, kinematics, p0)
+
+    seen_f = features(lean_aligned((p_f, v_f), p0, forward), forward)
+    seen_b = features(lean_aligned((p_b, v_b), p0, backward), backward)
+    np.testing.assert_allclose(seen_b, seen_f, atol=1e-12)
+    raw_b = features((p_b, v_b), backward)
+    assert abs(raw_b[2] - seen_f[2]) > 0.01 and abs(raw_b[7] - seen_f[7]) > 0.05
+
+
+def test_lean_aligned_fades_out_at_rest_and_keeps_the_features_invariant():
+    """At a zero frame (a person at rest) the view is the identity, and the standing pose
+    itself reads as the standing lean turned onto the frame; turning everything about the
+    vertical leaves the features of the view unchanged."""
+    q, qd, rod, rest, mass = states()
+    kin = rod_kinematics(q, qd, rod)
+    p0 = standing_rod(rest, rod)
+    pa, va = lean_aligned(kin, p0, np.zeros((len(q), 2)))
+    np.testing.assert_allclose(pa, kin[0])
+    np.testing.assert_allclose(va, kin[1])
+    frame = balance_frame(q, qd, rod, rest, rod)
+    unit = frame / np.linalg.norm(frame, axis=-1, keepdims=True)
+    at_rest, still = lean_aligned(rod_kinematics(rest, 0 * qd, rod), p0, unit)
+    np.testing.assert_allclose(at_rest[:, :2], np.linalg.norm(p0[:, :2], axis=-1)[:, None] * unit)
+    np.testing.assert_allclose(at_rest[:, 2], p0[:, 2])
+    np.testing.assert_allclose(still, 0.0, atol=1e-12)
+    psi, zero = 0.9, np.zeros(len(q))
+    q2, qd2 = state_in_frame(q, qd, zero, zero - psi)
+    rest2, _ = state_in_frame(rest, 0 * rest, zero, zero - psi)
+    f2 = balance_frame(q2, qd2, rod, rest2, rod)
+    view1 = lean_aligned(kin, p0, frame)
+    view2 = lean_aligned(rod_kinematics(q2, qd2, rod), standing_rod(rest2, rod), f2)
+    np.testing.assert_allclose(balance_features(q2, qd2, rod, mass, f2, None, view2),
+                               balance_features(q, qd, rod, mass, frame, None, view1),
                                atol=1e-9)  # fmt: skip

@@ -16,6 +16,15 @@ kinematics: bones between two mapped bones (UE5's spine_02) keep their basis of 
 frame, bones above the mapped hip keep their evaluated matrix of the first frame. The hip
 also gets the basis location that puts its head on the predicted hip.
 
+A rig with fewer spine bones than the three LDP spine joints leaves the others unmapped: an
+unmapped spine joint is read at its place between the mapped joints below and above it
+(``retarget.spine_fill``, at the FZJ rest proportions), turning with the bone below it, so
+the core gets all 22 joints. That bone stands for every segment up to the next mapped joint:
+it is keyed with the predicted rotation of the topmost of those segments (its twist: the one
+the neck and the clavicles hang from), swung so that its chord from its head to the next
+mapped joint's head points where the predicted joints' chord points (``Rig.spans``). The
+hip, which the legs hang from, keeps the hip joint's rotation when spine_1 is unmapped.
+
 The bake is non-destructive: the user's action goes, unchanged, onto an NLA track
 ``LDP animation`` (holding outside its range), the reaction is a new action on the track
 ``LDP reaction`` above it, from the bake's first frame on, blending in over ``blend_in``
@@ -91,6 +100,10 @@ class Rig:
     start_values: dict = None
     #: A rig keyed through its controls (a map with ``controls``, e.g. Rigify), else None.
     controls: Controls | None = None
+    #: Spine bones that stand for several LDP segments (a rig with fewer spine bones): bone
+    #: → (its joint k, the topmost unmapped joint m above it, the next mapped joint u,
+    #: the chord from its head to u's head in the bone's own axes at the first frame ``(3,)``).
+    spans: dict = None
 
     @property
     def root(self) -> str:
@@ -148,9 +161,8 @@ def bone_map(obj) -> tuple[str, tuple[str, ...]]:
         needed = bone_maps.required(missing)
         if needed:
             raise bone_maps.BoneMapError(
-                f"armature '{obj.name}': its bone map lacks {len(needed)} of the 17 joints "
-                f"every rig needs ({', '.join(needed)}): pick a bone for each in the LDP "
-                "panel (Bone Map)"
+                f"armature '{obj.name}': its bone map lacks {bone_maps.lacking(needed)}; "
+                "pick the bones in the LDP panel (Bone Map)"
             )
         return custom.name, bones
     try:
@@ -172,18 +184,28 @@ def store_map(obj, name: str, bones) -> None:
 def _chain(obj, bones: tuple[str, ...]) -> list[str]:
     """Unmapped bones between mapped ones, parents first; checks the hierarchy."""
     data = obj.data.bones
+    keys = bone_maps.JOINT_KEYS
+    for j, name in enumerate(bones):
+        first = bones.index(name) if name else j
+        if first != j:
+            raise SkeletonMismatchError(
+                f"armature '{obj.name}': bone '{name}' is mapped to two joints ({keys[first]} "
+                f"and {keys[j]}); map each bone to one joint (a rig with fewer spine bones "
+                "leaves the spine joints it lacks empty: they are placed between the mapped "
+                "ones)"
+            )
     chain: list[str] = []
     for j in range(1, NUM_JOINTS):
-        if not bones[j]:  # an absent leaf joint: nothing to check
+        if not bones[j]:  # an absent leaf or spine joint: nothing to check
             continue
-        parent_bone = bones[PARENTS[j]]
+        parent_bone = bones[bone_maps.mapped_parent(bones, j)]
         between = []
         bone = data[bones[j]].parent
         while bone is not None and bone.name != parent_bone:
             between.append(bone.name)
             bone = bone.parent
         if bone is None:
-            key, parent_key = bone_maps.JOINT_KEYS[j], bone_maps.JOINT_KEYS[PARENTS[j]]
+            key, parent_key = keys[j], keys[bone_maps.mapped_parent(bones, j)]
             raise SkeletonMismatchError(
                 f"armature '{obj.name}': bone '{bones[j]}' ({key}) is not below "
                 f"'{parent_bone}' ({parent_key}); fix the bone map"
@@ -241,20 +263,35 @@ def read_rig(obj, frame_time: float) -> tuple[Motion, Rig]:
     proportions), and what ``write_bake`` needs to follow a prediction."""
     map_name, bones = bone_map(obj)
     spec = bone_maps.with_controls(map_name)
+    fill = retarget.spine_fill([bool(b) for b in bones])
+    if spec is not None and fill:
+        raise SkeletonMismatchError(
+            f"armature '{obj.name}': the '{map_name}' bone map keys controls, which needs a "
+            f"bone for every spine joint ({', '.join(bone_maps.JOINT_KEYS[v] for v in fill)} "
+            "are empty)"
+        )
     chain = _chain(obj, bones) if spec is None else _check_controls(obj, map_name, spec)
     r_w, scale, shift = _world(obj)
     rest, pose, rest_at, pose_at = [], [], [], []
     data, posed = obj.data.bones, obj.pose.bones
     for j, name in enumerate(bones):
-        # An absent leaf joint sits at its parent bone's tail and turns with that bone.
-        bone = name or bones[PARENTS[j]]
+        # An absent leaf joint sits at its parent bone's tail and turns with that bone; an
+        # absent spine joint turns with the bone below it (placed by ``fill_spine`` below).
+        bone = name or bones[fill[j][0] if j in fill else PARENTS[j]]
         rest.append(np.array(data[bone].matrix_local))
         pose.append(np.array(posed[bone].matrix))
-        rest_at.append(data[bone].head_local if name else data[bone].tail_local)
-        pose_at.append(posed[bone].head if name else posed[bone].tail)
+        rest_at.append(data[bone].head_local if name or j in fill else data[bone].tail_local)
+        pose_at.append(posed[bone].head if name or j in fill else posed[bone].tail)
     rest, pose = np.array(rest), np.array(pose)
-    rest_heads = scale * np.array(rest_at) @ r_w.T + shift
-    pose_heads = scale * np.array(pose_at) @ r_w.T + shift
+    rest_at = retarget.fill_spine(np.array(rest_at), fill)
+    pose_at = retarget.fill_spine(np.array(pose_at), fill)
+    rest_heads = scale * rest_at @ r_w.T + shift
+    pose_heads = scale * pose_at @ r_w.T + shift
+    spans = {}
+    for v, (a, u, _) in sorted(fill.items()):
+        if a > 0:  # a spine bone standing for the segments a → … → u (the hip keeps its own)
+            chord = _rot(pose[a]).T @ (pose_at[u] - pose_at[a])
+            spans[bones[a]] = (a, max(v, spans.get(bones[a], (0, 0))[1]), u, chord)
     try:
         frames = retarget.rest_frames(rest_heads, _reference_offsets(obj, map_name, bones))
     except ValueError as exc:
@@ -288,7 +325,8 @@ def read_rig(obj, frame_time: float) -> tuple[Motion, Rig]:
             start[name] = np.array(bone.rotation_euler)
         elif bone.rotation_mode == "QUATERNION":
             start[name] = np.array(bone.rotation_quaternion)
-    rig = Rig(obj, map_name, bones, held, align, (r_w, scale, shift), base, start, controls)
+    rig = Rig(obj, map_name, bones, held, align, (r_w, scale, shift), base, start, controls,
+              spans)  # fmt: skip
     return motion, rig
 
 
@@ -339,6 +377,11 @@ def basis_keys(rig: Rig, motion: Motion) -> tuple[np.ndarray, dict[str, np.ndarr
     rest_rot = {b: _rot(np.array(data[b].matrix_local)) for b in (*by_bone, *rig.chain)}
     pose_rot: dict[str, np.ndarray] = {}
     basis: dict[str, np.ndarray] = {}
+    if rig.spans:  # a spine bone standing for several segments: swung onto their chord
+        joints = (motion_positions(motion) - shift) @ r_w  # armature axes (scale: no matter)
+        for k, m, u, chord in rig.spans.values():
+            top = arm[:, m]
+            arm[:, k] = _swings(top @ chord, joints[:, u] - joints[:, k]) @ top
     base_rot = _rot(rig.hip_base)
     basis[bones[0]] = base_rot.T @ arm[:, 0]
     pose_rot[bones[0]] = arm[:, 0]

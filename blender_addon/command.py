@@ -120,12 +120,12 @@ def _apply_bone_map(obj, spec, field: str, base_dir: Path) -> None:
         raise SceneError(f"scene: {field}: unknown preset {spec!r}; presets: "
                          f"{', '.join(table)}, or a .json file")  # fmt: skip
     bones, missing = bone_maps.resolve(chosen, [b.name for b in obj.data.bones])
-    needed = bone_maps.required(missing)  # head, hands and toes may be absent
+    needed = bone_maps.required(missing)  # head, hands, toes, all but one spine may be absent
     if needed:
-        raise SceneError(f"scene: {field}: armature {obj.name!r} lacks the bones of "
-                         f"{len(needed)} of the 17 joints every rig needs in map "
-                         f"{chosen.name!r}: {', '.join(needed)}; name them in a bone map "
-                         "JSON file, or map them in the LDP panel (Bone Map)")  # fmt: skip
+        raise SceneError(f"scene: {field}: armature {obj.name!r} lacks, in map "
+                         f"{chosen.name!r}, {bone_maps.lacking(needed)}; name their bones in "
+                         "a bone map JSON file, or map them in the LDP panel (Bone "
+                         "Map)")  # fmt: skip
     adapter.store_map(obj, chosen.name, bones)
 
 

@@ -266,7 +266,8 @@ def _active_armature(context):
 
 class LDP_OT_detect_bone_map(bpy.types.Operator):
     """Fill the active armature's bone map from a preset (detected from the bone names, or
-    the one chosen); joints the preset does not find stay empty for you to pick"""
+    the one chosen); joints the preset does not find stay empty for you to pick (head,
+    hands, toes and all but one spine joint may stay empty)"""
 
     bl_idname = "ldp.detect_bone_map"
     bl_label = "Detect Bone Map"
@@ -287,7 +288,7 @@ class LDP_OT_detect_bone_map(bpy.types.Operator):
             return _failed(self, exc)
         name = bone_maps.presets()[key].name
         adapter.store_map(obj, name, bones)
-        note = f"; missing: {', '.join(missing)}" if missing else ""
+        note = bone_maps.missing_note(missing)
         self.report({"INFO"}, f"LDP: bone map '{name}' on '{obj.name}'{note}")
         return {"FINISHED"}
 
@@ -352,7 +353,7 @@ class LDP_OT_import_bone_map(bpy.types.Operator, ImportHelper):
         except LDPError as exc:
             return _failed(self, exc)
         adapter.store_map(obj, loaded.name, bones)
-        note = f"; not found on this rig: {', '.join(missing)}" if missing else ""
+        note = bone_maps.missing_note(missing)
         self.report({"INFO"}, f"LDP: bone map '{loaded.name}' on '{obj.name}'{note}")
         return {"FINISHED"}
 

@@ -105,6 +105,39 @@ def snap_to_axes(rotation: np.ndarray) -> np.ndarray:
     return best
 
 
+#: The spine joints between the hip and the neck (``ldp_core.skeleton``), and the FZJ rest
+#: lengths m of the segments ending at joints 1–4 (hip → spine 1 … spine 3 → neck) of the
+#: built-in body (``ldp_core.scene.default_pose``).
+SPINE = (1, 2, 3)
+_NECK = 4
+_SPINE_LENGTHS = (0.10830759, 0.09886897, 0.09875806, 0.13653044)
+
+
+def spine_fill(mapped) -> dict[int, tuple[int, int, float]]:
+    """Where the unmapped spine joints go: per spine joint v without a bone (``mapped``: 22
+    booleans), ``(a, u, f)``: it lies at ``a + f · (u − a)`` between the mapped joint a below
+    it (a spine joint or the hip) and the mapped one u above it (a spine joint or the neck),
+    ``f`` the FZJ rest proportion of the segments from a to v among those from a to u."""
+    out = {}
+    for v in SPINE:
+        if mapped[v]:
+            continue
+        a = max([0, *(k for k in SPINE if k < v and mapped[k])])
+        u = min([_NECK, *(k for k in SPINE if k > v and mapped[k])])
+        lengths = _SPINE_LENGTHS[a:u]  # segments a → a + 1 … u − 1 → u
+        out[v] = (a, u, float(sum(lengths[: v - a]) / sum(lengths)))
+    return out
+
+
+def fill_spine(heads: np.ndarray, fill: dict) -> np.ndarray:
+    """Joint positions ``(..., 22, 3)`` with each unmapped spine joint of ``fill``
+    (``spine_fill``) placed between its mapped neighbours (a copy)."""
+    out = np.array(heads, dtype=np.float64)
+    for v, (a, u, f) in fill.items():
+        out[..., v, :] = out[..., a, :] + f * (out[..., u, :] - out[..., a, :])
+    return out
+
+
 def own_reference(rest_offsets: np.ndarray) -> np.ndarray:
     """FZJ reference offsets ``(22, 3)`` for a rig with the FZJ bones whose rest offsets (in
     its armature axes) are ``rest_offsets``: those offsets, turned by the axis-aligned

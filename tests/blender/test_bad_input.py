@@ -53,7 +53,7 @@ def test_other_hierarchy(fresh):
     _fails(
         bpy.ops.ldp.bake,
         r"armature 'Robot': no bone map fits this rig \(closest preset "
-        r"'\w+' lacks \d+ of the 17 joints every rig needs: .*\); map them in the LDP panel",
+        r"'\w+' lacks \d+ of the 14 joints every rig needs: .*\); map them in the LDP panel",
     )
 
 

@@ -152,7 +152,8 @@ def test_bake_blend_onto_a_mixamo_rig_detects_its_map_and_refuses_an_unknown_rig
     assert done.returncode == 2 and not (tmp_path / "o.blend").exists()
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith("bake_blend: error: armature 'Odd': no bone map fits this rig")
-    assert "lacks 17 of the 17 joints every rig needs: hips, spine_1" in line
+    assert "lacks 14 of the 14 joints every rig needs: hips, neck, r_clavicle" in line
+    assert "and a spine bone (map at least one of spine_1, spine_2, spine_3" in line
     assert "'bone_map' in the scene file" in line
     # ... and with a bone map file it bakes.
     mapping = {k: b.replace("mixamorig:", "bone_") for k, b in zip(
@@ -331,7 +332,7 @@ def test_bake_blend_bone_map_names_a_preset(fresh, tmp_path):
     done = bake("Odd", "mixamo", tmp_path / "x.blend")
     assert done.returncode == 2 and not (tmp_path / "x.blend").exists()
     (line,) = done.stderr.strip().splitlines()
-    assert line == ("bake_blend: error: scene: people[0].bone_map: armature 'Odd' lacks the "
-                    "bones of 1 of the 17 joints every rig needs in map 'Mixamo': l_forearm; "
-                    "name them in a bone map JSON file, or map them in the LDP panel (Bone "
+    assert line == ("bake_blend: error: scene: people[0].bone_map: armature 'Odd' lacks, in "
+                    "map 'Mixamo', 1 of the 14 joints every rig needs: l_forearm; name their "
+                    "bones in a bone map JSON file, or map them in the LDP panel (Bone "
                     "Map)")  # fmt: skip

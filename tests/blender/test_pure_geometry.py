@@ -189,7 +189,7 @@ def test_presets_detect_their_rigs_and_say_what_is_missing():
     assert bone_maps.detect(names) == ("mixamo", tuple(names))
     # A rig without the left foot and toe: the closest preset and the missing joints.
     partial = [b for b in table["ue5"].bones if b not in ("foot_l", "ball_l")]
-    with pytest.raises(bone_maps.BoneMapError, match=r"closest preset 'ue5' lacks 1 of the 17 "
+    with pytest.raises(bone_maps.BoneMapError, match=r"closest preset 'ue5' lacks 1 of the 14 "
                        r"joints every rig needs: l_foot\); map them in the LDP panel"):  # fmt: skip
         bone_maps.detect(partial)
     # Leaf joints may be absent: no toe bones, no head bone.

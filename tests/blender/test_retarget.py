@@ -208,7 +208,7 @@ def test_a_rig_with_a_missing_joint_is_refused_with_the_list(fresh):
     _push(target)
     before = data_rows()
     with pytest.raises(RuntimeError, match=r"armature 'Hero': no bone map fits this rig "
-                       r"\(closest preset 'mixamo' lacks 1 of the 17 joints every rig needs: "
+                       r"\(closest preset 'mixamo' lacks 1 of the 14 joints every rig needs: "
                        r"l_forearm\); map them"):  # fmt: skip
         bpy.ops.ldp.bake()
     assert data_rows() == before
@@ -412,8 +412,9 @@ def test_an_edited_bone_map_is_saved_in_the_blend(fresh, tmp_path):
     path.write_text(fresh.bone_maps.BoneMap("Bip", tuple(names)).to_json())
     bpy.context.view_layer.objects.active = target
     assert bpy.ops.ldp.import_bone_map(filepath=str(path)) == {"FINISHED"}
-    with pytest.raises(RuntimeError, match=r"armature 'Hero': its bone map lacks 1 of the 17 "
-                       r"joints every rig needs \(r_forearm\)"):  # fmt: skip
+    with pytest.raises(RuntimeError, match=r"armature 'Hero': its bone map lacks 1 of the 14 "
+                       r"joints every rig needs: r_forearm; pick the bones in the LDP "
+                       r"panel"):  # fmt: skip
         bpy.ops.ldp.bake()
     next(e for e in target.ldp.bone_map if e.name == "r_forearm").bone = "Bip_Elbow_R"
     saved = tmp_path / "hero.blend"

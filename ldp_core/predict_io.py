@@ -80,7 +80,9 @@ def _read_marker(folder: Path) -> list[str] | None:
         data = json.loads((folder / MARKER).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    files = data.get("files") if isinstance(data, dict) else None
+    if not isinstance(data, dict):  # a marker of someone else's (a list, a number …)
+        return None
+    files = data.get("files")
     if data.get("tool") != "ldp predict" or not isinstance(files, list):
         return None
     if not all(isinstance(f, str) and f and "/" not in f and "\\" not in f for f in files):

@@ -87,6 +87,19 @@ def test_overwrite_refuses_a_folder_ldp_did_not_write(scene_file, tmp_path, caps
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "scene.json"]
 
 
+@pytest.mark.parametrize("marker", ["[1]", "7", "null", '"ldp predict"', "{", '{"tool": 1}'])
+def test_a_marker_file_ldp_did_not_write_is_refused_not_a_traceback(
+    scene_file, tmp_path, capsys, marker
+):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / MARKER).write_text(marker)  # a file of that name, written by something else
+    before = contents(mine)
+    status, err = run(capsys, scene_file, "--out", mine, "--overwrite")
+    assert status == 2 and "not an ldp output folder" in one_error_line(err)
+    assert contents(mine) == before
+
+
 def test_overwrite_refuses_an_ldp_folder_holding_other_files(scene_file, tmp_path, capsys):
     out = tmp_path / "shot"
     assert run(capsys, scene_file, "--out", out)[0] == 0

@@ -116,14 +116,14 @@ def test_a_small_change_never_jumps(predictor, change):
 
 
 #: Measured (REALISM.md, (c), other examples): in examples/line4.json the front person's
-#: travel is not continuous in the push (1.00×: 0.42 m, 1.01×: 0.91 m; 0.97–1.03× gives
-#: 0.35–0.98 m, not monotone): they are hit through the body contact in one or two frames
+#: travel is not continuous in the push (1.00×: 0.44 m, 1.01×: 0.91 m; 0.97–1.03× gives
+#: 0.38–0.99 m, not monotone): they are hit through the body contact in one or two frames
 #: (a 1241 N one-frame impulse, or 638 N and 217 N a frame earlier), and the learned
 #: reaction to that hit either recovers or staggers on. Contact sub-steps (tried, not
 #: shipped) make it smooth but steep — the front person then travels 2 m, twice the pushed
-#: one. diamond13.json: 26 cm, line10_close.json: 6.7 cm.
+#: one. diamond13.json: 29 cm, line10_close.json: 6.6 cm.
 FRONT_PERSON_BIFURCATES = pytest.mark.xfail(
-    strict=True, reason="line4's front person: 57 cm for a 1 % stronger push"
+    strict=True, reason="line4's front person: 56 cm for a 1 % stronger push"
 )
 
 

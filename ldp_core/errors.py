@@ -27,6 +27,10 @@ class ModelError(LDPError):
     """A model file is missing, corrupt, tampered with or does not match its sidecar."""
 
 
+class SimulationError(LDPError):
+    """The physics left the finite numbers (a scene beyond what it can integrate)."""
+
+
 def one_line_errors(prog: str):
     """Decorator of a command's ``main``: an ``LDPError`` it raises becomes one line
     ``<prog>: error: <message>`` on stderr and the return value 2 (as ``ldp`` reports it);

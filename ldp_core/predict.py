@@ -369,7 +369,8 @@ class ScenePredictor:
         scenario = "single" if len(scene.people) == 1 else "group"
         config = self.physics(scenario, protocol, scene.friction)
         forces = self.regime(scenario, protocol)[0]
-        out = rollout(inp, steps, forces, config, record_components=True, on_step=on_step)
+        out = rollout(inp, steps, forces, config, record_components=True, on_step=on_step,
+                      people=[repr(name) for name in scene.names])  # fmt: skip
         return out, heading, height, protocol
 
     def predict(self, scene: Scene, progress: Callable[[int, int], object] | None = None):
@@ -431,6 +432,9 @@ class ScenePredictor:
                 config,
                 record_components=True,
                 on_step=lambda t, start=done: report(start + t + 1),
+                people=[
+                    _label(i, name, len(scenes)) for i in members for name in scenes[i].names
+                ],  # fmt: skip
             )
             done += inp.push.shape[2]
             for i, (a, b) in zip(members, span, strict=True):  # world axes, as they go
@@ -522,6 +526,12 @@ class ScenePredictor:
             result.append(self.clear_bodies(part, out[4], out[2], built[3], progress))
             cleared += 0 if built[3] else clearance_units(len(scene.people))
         return result
+
+
+def _label(index: int, name: str, scenes: int) -> str:
+    """A person's name in messages, with the scene's number where several are predicted
+    together."""
+    return f"{name!r} of scene {index + 1}" if scenes > 1 else repr(name)
 
 
 def _join_inputs(parts: list[RolloutInput]) -> tuple[RolloutInput, list[tuple[int, int]]]:

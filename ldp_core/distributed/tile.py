@@ -27,7 +27,14 @@ import numpy as np
 
 from ..errors import LDPError
 from ..physics.frames import rotate_xy
-from ..physics.rollout import COMPONENTS, PhysicsConfig, RolloutInput, rollout_init, rollout_step
+from ..physics.rollout import (
+    COMPONENTS,
+    PhysicsConfig,
+    RolloutInput,
+    check_finite,
+    rollout_init,
+    rollout_step,
+)
 from . import people as P
 from .tiles import HALO, Tiling, tile_distance, tile_of
 
@@ -77,6 +84,8 @@ class TileSimulator:
             )
             state, out = rollout_step(params, state, push, self.learned, self.config, True)
             self.owned = P.update_state(self.owned, state, rows)
+            owned = self.owned
+            check_finite(owned["q"], owned["qd"], owned["rod"], t, owned["id"])
             comps = np.stack([c[0][rows] for c in out.components], axis=1)
             self._records.append((t, self.owned["id"], self.owned["q"], self.owned["qd"],
                                   self.owned["rod"], out.force[0][rows], comps))  # fmt: skip

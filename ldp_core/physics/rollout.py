@@ -21,6 +21,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
+from ..errors import SimulationError
 from ..skeleton import DT
 from . import constants as K
 from .backend import namespace
@@ -465,6 +466,27 @@ def _balance_lstm(learned, streams, hidden, frame):
     return out, tuple(b + wake * (a - b) for a, b in zip(new, hidden, strict=True))
 
 
+def check_finite(q, qd, rod, t: int, people=None) -> None:
+    """Raise ``SimulationError`` if step t left anybody's q, q̇ (..., N, 4) or rod (..., N)
+    non-finite (numpy only). The scene limits keep this from happening; this keeps a scene
+    or a model beyond them from failing later with an unrelated error. people: a name or
+    id per row N."""
+    if not isinstance(q, np.ndarray):
+        return
+    ok = np.isfinite(q).all(axis=-1) & np.isfinite(qd).all(axis=-1) & np.isfinite(rod)
+    if ok.all():
+        return
+    rows = np.flatnonzero(~ok.reshape(-1, ok.shape[-1]).all(axis=0))
+    who = [str(people[r]) if people is not None else str(r) for r in rows[:5]]
+    more = f" and {len(rows) - 5} more" if len(rows) > 5 else ""
+    raise SimulationError(
+        f"the simulation left the finite numbers at step {t + 1} ({(t + 1) * DT:.3f} s) for "
+        f"{'person' if len(rows) == 1 else 'people'} {', '.join(who)}{more}: the scene is "
+        "beyond what the physics can integrate (weaker pushes, heavier people or more room "
+        "between them)"
+    )
+
+
 def rollout(
     inp: RolloutInput,
     steps: int,
@@ -473,6 +495,7 @@ def rollout(
     record_components: bool = False,
     on_step=None,
     dense_pairs: bool | None = None,
+    people=None,
 ) -> RolloutOutput:
     """Simulate ``steps`` steps from ``inp``; frame 0 is the input state: ``rollout_init``,
     then ``rollout_step`` per step.
@@ -486,7 +509,8 @@ def rollout(
     Interactions: on numpy, between the pairs of neighbour lists built every step
     (``neighbours``; work and memory grow with the pairs that interact); on torch, or with
     ``dense_pairs=True``, on dense (B, N, N) pair arrays (the tests' oracle). Both give
-    the same forces (``tests/core/test_sparse.py``).
+    the same forces (``tests/core/test_sparse.py``). A step that leaves anybody's state
+    non-finite raises ``SimulationError`` naming them (``people``: a label per person row).
     """
     xp = namespace(inp.q0, inp.push)
     params, state = rollout_init(inp, learned, config, dense_pairs)
@@ -496,6 +520,7 @@ def rollout(
         state, out = rollout_step(
             params, state, step_input(inp, t), learned, config, record_components
         )  # fmt: skip
+        check_finite(state.q, state.qd, state.rod, t, people)
         if parts is not None:
             for name, value in zip(COMPONENTS, out.components, strict=True):
                 parts[name].append(value)

@@ -190,8 +190,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def entry_name(args) -> str:
     """The variant's name in the JSON and under ``--runs``: ``--variant``, with ``-inner``
-    for ``--select inner`` (both selections of a recipe can stand side by side)."""
-    return args.variant + ("-inner" if args.select == "inner" else "")
+    for ``--select inner`` and ``-seed<k>`` for a training seed other than 0 (selections
+    and seeds of a recipe can stand side by side)."""
+    name = args.variant + ("-inner" if args.select == "inner" else "")
+    return name + (f"-seed{args.seed}" if args.seed else "")
 
 
 def recipe(args):
@@ -361,9 +363,57 @@ def markdown_table(name: str, entry: dict) -> str:
     return "\n".join(rows) + "\n"
 
 
+def _seed_of(name: str) -> tuple[str, int]:
+    """(recipe name, seed) of an entry name (``entry_name``)."""
+    base, _, seed = name.rpartition("-seed")
+    return (base, int(seed)) if base and seed.isdigit() else (name, 0)
+
+
+def paired_table(variants: dict) -> str:
+    """Each variant against ``shipped`` of the same seed and selection, fold by fold: the
+    held-out hipADE difference (m; negative = the variant is better) and the number of
+    folds it wins; '' when there is nothing to pair."""
+    rows = []
+    for name, entry in variants.items():
+        recipe, seed = _seed_of(name)
+        variant, _, select = recipe.partition("-")
+        reference = variants.get(
+            "shipped" + (f"-{select}" if select else "") + (f"-seed{seed}" if seed else "")
+        )
+        if variant == "shipped" or reference is None:
+            continue
+        ref = {f["fold"]: f for f in reference["folds"]}
+        diffs = [(f["fold"], f["held_out"]["hip_ade"] - ref[f["fold"]]["held_out"]["hip_ade"],
+                  f["held_out"]["hip_fde"] - ref[f["fold"]]["held_out"]["hip_fde"])
+                 for f in entry["folds"] if f["fold"] in ref]  # fmt: skip
+        if not diffs:
+            continue
+        cells = " ".join(f"{d:+.4f}" for _, d, _ in diffs)
+        wins = sum(d < 0 for _, d, _ in diffs)
+        mean_ade = sum(d for _, d, _ in diffs) / len(diffs)
+        mean_fde = sum(e for _, _, e in diffs) / len(diffs)
+        rows.append(f"| `{name}` | seed {seed} | {cells} | {mean_ade:+.4f} | {mean_fde:+.4f} "
+                    f"| {wins} / {len(diffs)} |")  # fmt: skip
+    if not rows:
+        return ""
+    head = [
+        "Each variant against `shipped` of the same seed, fold by fold (held-out, m; negative",
+        "= the variant is better):",
+        "",
+        "| variant | seed | hipADE difference per fold | mean hipADE difference "
+        "| mean hipFDE difference | folds won (hipADE) |",
+        "|---|---|---|---|---|---|",
+    ]
+    return "\n".join(head + rows) + "\n"
+
+
 def tables(document: dict) -> str:
-    """The Markdown tables of every variant in a k-fold JSON document."""
-    return "\n".join(markdown_table(n, e) for n, e in document.get("variants", {}).items())
+    """The Markdown tables of every variant in a k-fold JSON document, then the paired
+    comparison (``paired_table``)."""
+    variants = document.get("variants", {})
+    parts = [markdown_table(n, e) for n, e in variants.items()]
+    paired = paired_table(variants)
+    return "\n".join(parts + ([paired] if paired else []))
 
 
 def into_doc(doc: str, text: str) -> str:

@@ -112,3 +112,26 @@ def test_the_tables_replace_what_stands_between_the_markers_only():
     for bad in ("no markers\n", f"{kfold.END}\n{kfold.BEGIN}\n", doc + kfold.BEGIN + "\n"):
         with pytest.raises(DataError, match="--doc: needs one line"):
             kfold.into_doc(bad, "x")
+
+
+def test_seeds_have_their_own_entries_and_pair_with_shipped_of_the_same_seed():
+    def args(variant, seed=0, select="held-out"):
+        return SimpleNamespace(variant=variant, seed=seed, select=select)
+
+    assert kfold.entry_name(args("shipped")) == "shipped"
+    assert kfold.entry_name(args("noise", 1)) == "noise-seed1"
+    assert kfold.entry_name(args("noise", 2, "inner")) == "noise-inner-seed2"
+
+    def entry(ades):
+        return {"folds": [{"fold": j, "held_out": {"hip_ade": a, "hip_fde": 2 * a}}
+                          for j, a in enumerate(ades)]}  # fmt: skip
+
+    variants = {"shipped": entry([0.10, 0.20]), "noise": entry([0.08, 0.21]),
+                "shipped-seed1": entry([0.12, 0.20]), "noise-seed1": entry([0.11, 0.15]),
+                "fde-seed3": entry([0.1, 0.1])}  # fmt: skip
+    rows = [r for r in kfold.paired_table(variants).splitlines() if r.startswith("| `")]
+    assert rows == [
+        "| `noise` | seed 0 | -0.0200 +0.0100 | -0.0050 | -0.0100 | 1 / 2 |",
+        "| `noise-seed1` | seed 1 | -0.0100 -0.0500 | -0.0300 | -0.0600 | 2 / 2 |",
+    ]  # fde-seed3 has no shipped-seed3 to pair with
+    assert kfold.paired_table({"shipped": entry([0.1])}) == ""

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import bpy
 import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -108,3 +109,12 @@ def data_rows() -> list:
             fc.keyframe_points.foreach_get("co", co)
             rows.append((action.name, fc.data_path, fc.array_index, hashlib.sha256(co).hexdigest()))
     return rows
+
+
+def assert_bake_refused(match: str) -> None:
+    """The LDP bake of the current scene raises ``RuntimeError`` matching the regex ``match``
+    and leaves every data-block row as it was (``data_rows``)."""
+    before = data_rows()
+    with pytest.raises(RuntimeError, match=match):
+        bpy.ops.ldp.bake()
+    assert data_rows() == before

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from . import rigs
-from .helpers import data_rows
+from .helpers import assert_bake_refused, data_rows
 from .test_retarget import CHILD, FRAMES, START, _direction_deg, _push, _reference, _scene, _state
 
 #: case: (convention, (height, legs, arms, arm lift), spine bones deleted, the merged bone,
@@ -160,29 +160,26 @@ def test_a_map_without_any_spine_bone_is_refused(fresh):
     assert bpy.ops.ldp.detect_bone_map() == {"FINISHED"}
     entries = {e.name: e for e in target.ldp.bone_map}
     entries["spine_1"].bone = ""
-    before = data_rows()
-    with pytest.raises(RuntimeError, match=r"armature 'Hero': its bone map lacks a spine bone "
-                       r"\(map at least one of spine_1, spine_2, spine_3: the lowest spine "
-                       r"bone above the hips as spine_1; spine joints left empty are placed "
-                       r"between the mapped ones\); pick the bones in the LDP panel"):  # fmt: skip
-        bpy.ops.ldp.bake()
-    assert data_rows() == before
+    assert_bake_refused(
+        r"armature 'Hero': its bone map lacks a spine bone "
+        r"\(map at least one of spine_1, spine_2, spine_3: the lowest spine "
+        r"bone above the hips as spine_1; spine joints left empty are placed "
+        r"between the mapped ones\); pick the bones in the LDP panel"
+    )
     entries["spine_1"].bone = entries["spine_2"].bone = carrier
-    before = data_rows()
-    with pytest.raises(RuntimeError, match=r"bone 'mixamorig:Spine' is mapped to two joints "
-                       r"\(spine_1 and spine_2\); map each bone to one joint \(a rig with "
-                       r"fewer spine bones leaves the spine joints it lacks empty"):  # fmt: skip
-        bpy.ops.ldp.bake()
-    assert data_rows() == before
+    assert_bake_refused(
+        r"bone 'mixamorig:Spine' is mapped to two joints "
+        r"\(spine_1 and spine_2\); map each bone to one joint \(a rig with "
+        r"fewer spine bones leaves the spine joints it lacks empty"
+    )
     # A rig without any spine bone: detection finds none and says so.
     bpy.data.objects.remove(target)
     bpy.context.scene.ldp.pushes.clear()
     target, _ = _merged("Stub", make(), body, (*remove, carrier), "mixamorig:Hips", upper)
     target.ldp.is_character = True
     _push(target)
-    before = data_rows()
-    with pytest.raises(RuntimeError, match=r"armature 'Stub': no bone map fits this rig "
-                       r"\(closest preset 'mixamo' lacks a spine bone \(map at least one of "
-                       r"spine_1, spine_2, spine_3.*\); map them in the LDP panel"):  # fmt: skip
-        bpy.ops.ldp.bake()
-    assert data_rows() == before
+    assert_bake_refused(
+        r"armature 'Stub': no bone map fits this rig "
+        r"\(closest preset 'mixamo' lacks a spine bone \(map at least one of "
+        r"spine_1, spine_2, spine_3.*\); map them in the LDP panel"
+    )

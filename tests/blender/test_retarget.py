@@ -10,7 +10,7 @@ import pytest
 
 from . import rigs
 from .helpers import _fcurves as _curves
-from .helpers import data_rows
+from .helpers import assert_bake_refused, data_rows
 
 START, END = 20, 60  # the push frame (the bake's first frame) and the last frame
 FRAMES = range(1, END + 1)
@@ -206,12 +206,11 @@ def test_a_rig_with_a_missing_joint_is_refused_with_the_list(fresh):
     target = rigs.build("Hero", extra, rigs.body_joints(1.8), bones)
     target.ldp.is_character = True
     _push(target)
-    before = data_rows()
-    with pytest.raises(RuntimeError, match=r"armature 'Hero': no bone map fits this rig "
-                       r"\(closest preset 'mixamo' lacks 1 of the 14 joints every rig needs: "
-                       r"l_forearm\); map them"):  # fmt: skip
-        bpy.ops.ldp.bake()
-    assert data_rows() == before
+    assert_bake_refused(
+        r"armature 'Hero': no bone map fits this rig "
+        r"\(closest preset 'mixamo' lacks 1 of the 14 joints every rig needs: "
+        r"l_forearm\); map them"
+    )
 
 
 def test_a_rig_without_toe_bones(fresh):
@@ -327,10 +326,7 @@ def test_a_hip_bone_without_local_location_is_refused(fresh):
     target.data.bones["pelvis"].use_local_location = False
     target.ldp.is_character = True
     _push(target)
-    before = data_rows()
-    with pytest.raises(RuntimeError, match=r"the hip bone 'pelvis' carries the root motion"):
-        bpy.ops.ldp.bake()
-    assert data_rows() == before
+    assert_bake_refused(r"the hip bone 'pelvis' carries the root motion")
 
 
 def test_a_bystander_that_is_never_touched_keeps_its_own_animation(fresh):

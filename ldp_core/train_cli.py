@@ -58,6 +58,13 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         help="Single-person IPM checkpoint: validation hipADE + this weight x hipFDE "
         "(default: %(default)s).",
     )
+    tr.add_argument(
+        "--input-noise",
+        type=float,
+        default=None,
+        help="Single-person IPM: sigma of the noise on the networks' state inputs during "
+        "training, in units of their input scale; 0 = off (default: the recipe's 0.05).",
+    )
     tr.add_argument("--smoke", action="store_true", help="Tiny configuration (a few steps).")
     tr.set_defaults(run=run)
 
@@ -82,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
         raise LDPError(f"--fraction must be in (0, 1], got {args.fraction}")
     if args.threads < 1:
         raise LDPError(f"--threads must be at least 1, got {args.threads}")
+    if args.input_noise is not None and not 0 <= args.input_noise < 1:
+        raise LDPError(f"--input-noise must be in [0, 1), got {args.input_noise}")
     check_out(Path(args.out), args.overwrite)
     try:
         from .training.pipeline import TrainConfig, train_all  # torch: after the checks
@@ -96,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
         config = replace(
             config, single=replace(config.single, select_fde_weight=args.select_fde_weight)
         )
+    if args.input_noise is not None:
+        config = replace(config, single=replace(config.single, input_noise=args.input_noise))
     if not args.smoke:
         config = replace(config, threads=args.threads)
     train_all(args.data, args.out, config, log=lambda m: print(m, flush=True))

@@ -44,7 +44,11 @@ class TrainConfig:
     nets: IPMNetConfig = field(default_factory=IPMNetConfig)
     single: IPMTrainConfig = field(
         default_factory=lambda: IPMTrainConfig(
-            iterations=900, batch_size=24, validate_every=20, physics=SINGLE_PHYSICS
+            iterations=900,
+            batch_size=24,
+            validate_every=20,
+            input_noise=0.05,
+            physics=SINGLE_PHYSICS,
         )
     )
     group: IPMTrainConfig = field(

@@ -10,6 +10,7 @@ length; the checkpoint with the best validation hip error is kept.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import time
 from dataclasses import dataclass, field
@@ -20,7 +21,7 @@ import torch
 from ..physics.inputs import TrialBatch, batch_trials
 from ..physics.mapping import pendulum_to_hip
 from ..physics.rollout import PhysicsConfig, RolloutInput, rollout
-from .ipm_model import IPMNets, TorchLearnedForces
+from .ipm_model import SELF_SCALE, IPMNets, TorchLearnedForces
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,12 @@ class IPMTrainConfig:
     #: Checkpoint score = validation hipADE + select_fde_weight · hipFDE (m); 0 = hipADE
     #: alone (the shipped runs).
     select_fde_weight: float = 0.0
+    #: σ of Gaussian noise on the six state features ``[θ, φ, ẋ, ẏ, θ̇, φ̇]`` the self-force
+    #: LSTM and the rod MLP see during training steps, in units of their input scale
+    #: (``ipm_model.SELF_SCALE``: 0.05 → 0.005 rad, 0.05 m/s and rad/s); 0 = off. The
+    #: physics state is never perturbed, validation rollouts see clean inputs. Chosen by
+    #: k-fold cross-validation (docs/TRAINING.md, "k-fold cross-validation").
+    input_noise: float = 0.0
     seed: int = 0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
 
@@ -142,10 +149,43 @@ def _horizon(cfg: IPMTrainConfig, it: int) -> int:
     return cfg.horizons[k]
 
 
+@contextlib.contextmanager
+def input_noise(nets: IPMNets, sigma: float):
+    """While active, Gaussian noise on the six state features ``[θ, φ, ẋ, ẏ, θ̇, φ̇]``
+    (features 0-5: rad, m/s, rad/s) of every self-force LSTM and rod-MLP call, σ ·
+    ``SELF_SCALE`` per feature, drawn anew each call from torch's generator; only where
+    gradients are on (training steps; validation rollouts run under ``no_grad``)."""
+    if sigma <= 0:
+        yield
+        return
+    scale = sigma * torch.tensor(SELF_SCALE[:6])
+
+    def hook(module, args):
+        if not torch.is_grad_enabled():
+            return None
+        features, *rest = args
+        noise = torch.randn(features.shape[0], 6) * scale
+        return (torch.cat([features[:, :6] + noise, features[:, 6:]], dim=-1), *rest)
+
+    handles = [nets.self_force.register_forward_pre_hook(hook),
+               nets.rod.register_forward_pre_hook(hook)]  # fmt: skip
+    try:
+        yield
+    finally:
+        for handle in handles:
+            handle.remove()
+
+
 def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, log=print,
                    tag: str = "ipm") -> dict:  # fmt: skip
-    """Fit ``nets`` by backpropagating through rollouts of ``fit`` trials; keep the best
-    validation checkpoint (loaded into ``nets`` on return). Returns a history dict."""
+    """Fit ``nets`` by backpropagating through rollouts of ``fit`` trials (with
+    ``cfg.input_noise`` on the networks' state inputs); keep the best validation
+    checkpoint (loaded into ``nets`` on return). Returns a history dict."""
+    with input_noise(nets, cfg.input_noise):
+        return _train_rollouts(nets, fit, val, cfg, params, log, tag)
+
+
+def _train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params, log, tag) -> dict:
     rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)
     params = list(nets.parameters()) if params is None else list(params)

@@ -1,6 +1,6 @@
 """k-fold cross-validation of the single-person IPM stage over the training split.
 
-    .venv/bin/python scripts/studies/kfold.py --data ../shared/data/fzj_push --variant shipped \
+    .venv/bin/python scripts/studies/kfold.py --data ../shared/data/fzj_push --variant noise \
         --threads 1 --json docs/kfold.json
     .venv/bin/python scripts/studies/kfold.py --table --json docs/kfold.json --doc docs/TRAINING.md
 
@@ -34,7 +34,6 @@ commit and date.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import copy
 import datetime as dt
 import json
@@ -61,24 +60,28 @@ BEGIN, END = "<!-- kfold tables: begin -->", "<!-- kfold tables: end -->"
 
 
 class Variant(NamedTuple):
-    """A recipe choice: ``IPMTrainConfig`` overrides and input noise during training (a
-    NamedTuple, not a dataclass: the tests load this script without registering it)."""
+    """A recipe choice: ``IPMTrainConfig`` overrides (a NamedTuple, not a dataclass: the
+    tests load this script without registering it)."""
 
     description: str
     overrides: dict = {}  # never mutated
-    #: σ of Gaussian noise on the state features, in units of their input scale (0 = off).
-    input_noise: float = 0.0
 
 
 VARIANTS = {
-    "shipped": Variant("the shipped single-person IPM recipe (TrainConfig().single)"),
+    "baseline": Variant(
+        "the single-person IPM recipe without input noise (shipped until the noise recipe: "
+        "TrainConfig().single with input_noise 0)",
+        overrides={"input_noise": 0.0},
+    ),
     "noise": Variant(
-        "shipped + Gaussian noise on the networks' state inputs during training "
-        "(σ = 0.05 × input scale: 0.005 rad on θ, φ; 0.05 m/s, rad/s on the velocities)",
-        input_noise=0.05,
+        "baseline + Gaussian noise on the networks' state inputs during training "
+        "(σ = 0.05 × input scale: 0.005 rad on θ, φ; 0.05 m/s, rad/s on the velocities); "
+        "the shipped recipe",
+        overrides={"input_noise": 0.05},
     ),
     "fde": Variant(
-        "shipped, checkpoint chosen on hipADE + hipFDE", overrides={"select_fde_weight": 1.0}
+        "baseline, checkpoint chosen on hipADE + hipFDE",
+        overrides={"input_noise": 0.0, "select_fde_weight": 1.0},
     ),
 }
 
@@ -127,42 +130,10 @@ def fold_split(trials: Sequence[T], k: int, j: int, select: str = "held-out"):
     return fit, val, held
 
 
-@contextlib.contextmanager
-def input_noise(nets, sigma: float):
-    """While active, Gaussian noise on the six state features ``[θ, φ, ẋ, ẏ, θ̇, φ̇]``
-    (features 0-5, rad and m/s / rad/s) of every self-force LSTM and rod-MLP step,
-    σ · ``ipm_model.SELF_SCALE`` per feature, drawn anew each step from torch's generator;
-    only where gradients are on (training steps: the validation rollouts run under
-    ``no_grad`` and see clean inputs). The physics state itself is not perturbed."""
-    if sigma <= 0:
-        yield
-        return
-    import torch
-
-    from ldp_core.training.ipm_model import SELF_SCALE
-
-    scale = sigma * torch.tensor(SELF_SCALE[:6])
-
-    def hook(module, args):
-        if not torch.is_grad_enabled():
-            return None
-        features, *rest = args
-        noise = torch.randn(features.shape[0], 6) * scale
-        return (torch.cat([features[:, :6] + noise, features[:, 6:]], dim=-1), *rest)
-
-    handles = [nets.self_force.register_forward_pre_hook(hook),
-               nets.rod.register_forward_pre_hook(hook)]  # fmt: skip
-    try:
-        yield
-    finally:
-        for handle in handles:
-            handle.remove()
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="kfold.py", description=__doc__.split("\n\n")[0])
     add_data_argument(parser)
-    parser.add_argument("--variant", default="shipped", choices=sorted(VARIANTS),
+    parser.add_argument("--variant", default="noise", choices=sorted(VARIANTS),
                         help="recipe to cross-validate (default: %(default)s)")  # fmt: skip
     parser.add_argument("--folds", type=int, default=4, help="k (default: %(default)s)")
     parser.add_argument("--fold", type=int, nargs="+", help="run these folds only (default: all)")
@@ -223,8 +194,7 @@ def train_fold(folder: Path, fit, val, config, args, tag: str, log) -> dict:
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
     nets = IPMNets(config.nets)
-    with input_noise(nets, VARIANTS[args.variant].input_noise):
-        history = train_rollouts(nets, fit, val, config.single, log=log, tag=tag)
+    history = train_rollouts(nets, fit, val, config.single, log=log, tag=tag)
     export_with_restoration(folder, nets, copy.deepcopy(nets), Path(args.restoration_from),
                             config)  # fmt: skip
     record = {
@@ -280,7 +250,7 @@ def run_fold(j: int, trials, config, args, log) -> dict:
 
 
 #: Checkpoint rules scored from a run's validation history: score = hipADE + w · hipFDE
-#: (``ade`` is the shipped rule, ``IPMTrainConfig.select_fde_weight`` = 0), and the last
+#: (``ade`` is the recipe's rule, ``IPMTrainConfig.select_fde_weight`` = 0), and the last
 #: iteration (no choice).
 RULES = {"ade": 0.0, "ade_plus_fde": 1.0, "last": None}
 
@@ -349,7 +319,7 @@ def markdown_table(name: str, entry: dict) -> str:
             "",
             f"`{name}`, checkpoint rules on the held-out fold (hipADE / hipFDE, m, at iteration):",
             "",
-            "| fold | hipADE (shipped rule) | hipADE + hipFDE | last iteration |",
+            "| fold | hipADE (the recipe's rule) | hipADE + hipFDE | last iteration |",
             "|---|---|---|---|",
         ]
         for f in entry["folds"]:
@@ -370,7 +340,7 @@ def _seed_of(name: str) -> tuple[str, int]:
 
 
 def paired_table(variants: dict) -> str:
-    """Each variant against ``shipped`` of the same seed and selection, fold by fold: the
+    """Each variant against ``baseline`` of the same seed and selection, fold by fold: the
     held-out hipADE difference (m; negative = the variant is better) and the number of
     folds it wins; '' when there is nothing to pair."""
     rows = []
@@ -378,9 +348,9 @@ def paired_table(variants: dict) -> str:
         recipe, seed = _seed_of(name)
         variant, _, select = recipe.partition("-")
         reference = variants.get(
-            "shipped" + (f"-{select}" if select else "") + (f"-seed{seed}" if seed else "")
+            "baseline" + (f"-{select}" if select else "") + (f"-seed{seed}" if seed else "")
         )
-        if variant == "shipped" or reference is None:
+        if variant == "baseline" or reference is None:
             continue
         ref = {f["fold"]: f for f in reference["folds"]}
         diffs = [(f["fold"], f["held_out"]["hip_ade"] - ref[f["fold"]]["held_out"]["hip_ade"],
@@ -397,7 +367,7 @@ def paired_table(variants: dict) -> str:
     if not rows:
         return ""
     head = [
-        "Each variant against `shipped` of the same seed, fold by fold (held-out, m; negative",
+        "Each variant against `baseline` of the same seed, fold by fold (held-out, m; negative",
         "= the variant is better):",
         "",
         "| variant | seed | hipADE difference per fold | mean hipADE difference "
@@ -468,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "smoke": args.smoke,
         "restoration_from": display_path(Path(args.restoration_from)),
-        "input_noise": VARIANTS[args.variant].input_noise,
+        "input_noise": config.single.input_noise,
         "single_config": json.loads(json.dumps(asdict(config.single), default=str)),
         "seconds": time.time() - start,
         "summary": summarise(folds),

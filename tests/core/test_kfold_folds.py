@@ -90,8 +90,8 @@ def test_the_table_shows_every_fold_and_the_mean():
 
     folds = [fold(0, 0.1), fold(1, 0.2)]
     entry = {"k": 2, "select": "held-out", "folds": folds, "summary": kfold.summarise(folds)}
-    lines = kfold.markdown_table("shipped", entry).splitlines()
-    assert lines[0].startswith("`shipped` (2 folds, checkpoint chosen on the held-out fold")
+    lines = kfold.markdown_table("baseline", entry).splitlines()
+    assert lines[0].startswith("`baseline` (2 folds, checkpoint chosen on the held-out fold")
     assert lines[4] == "| 0 | 7 | 10 | 0.1000 | 0.2000 | 0.1100 | 0.5000 | 0.5000 |"
     assert lines[5].startswith("| 1 | 8 | 10 | 0.2000 | 0.4000 | 0.2100 |")
     assert lines[6].startswith("| mean ± std | | | 0.1500 ± 0.0707 | 0.3000 ± 0.1414 |")
@@ -100,7 +100,7 @@ def test_the_table_shows_every_fold_and_the_mean():
     )
     assert lines[14].startswith("| mean ± std | 0.1500 ± 0.0707 / 0.3000 ± 0.1414 |")
     assert len(lines) == 15
-    inner = kfold.markdown_table("shipped-inner", {**entry, "select": "inner"}).splitlines()
+    inner = kfold.markdown_table("baseline-inner", {**entry, "select": "inner"}).splitlines()
     assert "inner carve" in inner[0] and len(inner) == 7
 
 
@@ -114,11 +114,11 @@ def test_the_tables_replace_what_stands_between_the_markers_only():
             kfold.into_doc(bad, "x")
 
 
-def test_seeds_have_their_own_entries_and_pair_with_shipped_of_the_same_seed():
+def test_seeds_have_their_own_entries_and_pair_with_baseline_of_the_same_seed():
     def args(variant, seed=0, select="held-out"):
         return SimpleNamespace(variant=variant, seed=seed, select=select)
 
-    assert kfold.entry_name(args("shipped")) == "shipped"
+    assert kfold.entry_name(args("baseline")) == "baseline"
     assert kfold.entry_name(args("noise", 1)) == "noise-seed1"
     assert kfold.entry_name(args("noise", 2, "inner")) == "noise-inner-seed2"
 
@@ -126,12 +126,12 @@ def test_seeds_have_their_own_entries_and_pair_with_shipped_of_the_same_seed():
         return {"folds": [{"fold": j, "held_out": {"hip_ade": a, "hip_fde": 2 * a}}
                           for j, a in enumerate(ades)]}  # fmt: skip
 
-    variants = {"shipped": entry([0.10, 0.20]), "noise": entry([0.08, 0.21]),
-                "shipped-seed1": entry([0.12, 0.20]), "noise-seed1": entry([0.11, 0.15]),
+    variants = {"baseline": entry([0.10, 0.20]), "noise": entry([0.08, 0.21]),
+                "baseline-seed1": entry([0.12, 0.20]), "noise-seed1": entry([0.11, 0.15]),
                 "fde-seed3": entry([0.1, 0.1])}  # fmt: skip
     rows = [r for r in kfold.paired_table(variants).splitlines() if r.startswith("| `")]
     assert rows == [
         "| `noise` | seed 0 | -0.0200 +0.0100 | -0.0050 | -0.0100 | 1 / 2 |",
         "| `noise-seed1` | seed 1 | -0.0100 -0.0500 | -0.0300 | -0.0600 | 2 / 2 |",
-    ]  # fde-seed3 has no shipped-seed3 to pair with
-    assert kfold.paired_table({"shipped": entry([0.1])}) == ""
+    ]  # fde-seed3 has no baseline-seed3 to pair with
+    assert kfold.paired_table({"baseline": entry([0.1])}) == ""

@@ -19,6 +19,7 @@ REPO = Path(__file__).resolve().parents[2]
 @dataclasses.dataclass
 class _Single:
     select_fde_weight: float = 0.0
+    input_noise: float = 0.05
 
 
 @dataclasses.dataclass
@@ -87,12 +88,16 @@ def test_options_reach_the_configuration(train, tmp_path):
     config = train.calls[0][1]
     assert (config.fraction, config.seed, config.threads) == (0.25, 3, 4)
     assert config.single.select_fde_weight == 1.0
+    assert config.single.input_noise == 0.05  # the recipe's, unless given
+    assert train("--out", str(tmp_path / "b"), "--input-noise", "0") == 0
+    assert train.calls[1][1].single.input_noise == 0.0
 
 
 @pytest.mark.parametrize(
     ("argv", "named"),
     [(("--fraction", "0"), "--fraction"), (("--fraction", "1.5"), "--fraction"),
-     (("--threads", "0"), "--threads")],
+     (("--threads", "0"), "--threads"), (("--input-noise", "-0.1"), "--input-noise"),
+     (("--input-noise", "nan"), "--input-noise")],
 )  # fmt: skip
 def test_bad_values_are_refused_with_one_line(train, capsys, tmp_path, argv, named):
     err = refused(train, capsys, "--out", str(tmp_path / "a"), *argv)

@@ -1,5 +1,5 @@
 """scripts/studies/kfold.py end to end with tiny training (``--smoke``, one fold), its
-``--reuse`` and ``--table`` paths, and the input noise of its ``noise`` variant."""
+``--reuse`` and ``--table`` paths, and the input noise of the training recipe."""
 
 import importlib.util
 import json
@@ -13,6 +13,7 @@ torch = pytest.importorskip("torch")
 from ldp_core.data import load_trials  # noqa: E402
 from ldp_core.training.ipm_model import IPMNetConfig, IPMNets  # noqa: E402
 from ldp_core.training.splits import carve_validation  # noqa: E402
+from ldp_core.training.train_ipm import input_noise  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.torch
@@ -37,7 +38,7 @@ def test_smoke_fold_scores_its_held_out_trials_and_reuse_rescores(data_dir, tmp_
     argv = ["--data", str(data_dir), "--smoke", "--fold", "1", "--runs", str(tmp_path / "runs"),
             "--restoration-from", str(REPO_ROOT / "models"), "--json", str(out)]  # fmt: skip
     assert kfold.main(argv) == 0
-    entry = json.loads(out.read_text())["variants"]["shipped"]
+    entry = json.loads(out.read_text())["variants"]["noise"]
     (fold,) = entry["folds"]
     _, val = carve_validation(load_trials(data_dir, "single", "train"))
     assert fold["held_out_trials"] == [t.name for t in val]  # fold 1 of 4 is the carve
@@ -49,10 +50,10 @@ def test_smoke_fold_scores_its_held_out_trials_and_reuse_rescores(data_dir, tmp_
     assert fold["rules"]["ade"]["hip_fde"] == pytest.approx(fold["held_out"]["hip_fde"], rel=1e-4)
     assert not fold["reused"] and entry["k"] == 4 and entry["smoke"]
     assert entry["command"].startswith(".venv/bin/python scripts/studies/kfold.py --data")
-    assert (tmp_path / "runs" / "shipped" / "fold_1" / "ldp.json").is_file()
+    assert (tmp_path / "runs" / "noise" / "fold_1" / "ldp.json").is_file()
 
     assert kfold.main([*argv, "--reuse"]) == 0
-    again = json.loads(out.read_text())["variants"]["shipped"]["folds"][0]
+    again = json.loads(out.read_text())["variants"]["noise"]["folds"][0]
     assert again["reused"] and again["held_out"] == fold["held_out"]
     capsys.readouterr()
     assert kfold.main([*argv, "--reuse", "--folds", "5"]) == 2  # fold 1 of 5 is another fold
@@ -63,12 +64,11 @@ def test_smoke_fold_scores_its_held_out_trials_and_reuse_rescores(data_dir, tmp_
 
 
 def test_input_noise_perturbs_the_state_features_of_training_steps_only():
-    kfold = _kfold()
     nets = IPMNets(IPMNetConfig(lstm_hidden=4, rod_hidden=4, interaction_hidden=(4,)))
     seen = []
     nets.rod.register_forward_hook(lambda module, args, out: seen.append(args[0].clone()))
     features = torch.ones(3, 13)
-    with kfold.input_noise(nets, 0.05):
+    with input_noise(nets, 0.05):
         nets.rod(features)
         with torch.no_grad():
             nets.rod(features)
@@ -78,3 +78,13 @@ def test_input_noise_perturbs_the_state_features_of_training_steps_only():
     assert torch.equal(noisy[:, 6:], features[:, 6:])
     scaled = (noisy[:, :6] - 1) / torch.tensor([0.1, 0.1, 1.0, 1.0, 1.0, 1.0])
     assert 0 < scaled.abs().max() < 0.05 * 6
+
+
+def test_the_variants_name_the_noise_they_train_with():
+    kfold = _kfold()
+    from ldp_core.training.pipeline import TrainConfig
+
+    assert TrainConfig().single.input_noise == 0.05  # the shipped recipe: the noise variant
+    assert kfold.VARIANTS["noise"].overrides["input_noise"] == TrainConfig().single.input_noise
+    assert kfold.VARIANTS["baseline"].overrides["input_noise"] == 0.0
+    assert kfold.VARIANTS["fde"].overrides["input_noise"] == 0.0

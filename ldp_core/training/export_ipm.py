@@ -146,3 +146,63 @@ def add_artist_stage(model_dir: Path, nets: ArtistNets, config: dict, physics: P
     export_artist(nets, model_dir, meta, prefix)
     ipm["artist"] = {"prefix": prefix, "friction_mu": None, "physics": asdict(physics)}
     return write_manifest(model_dir, ipm)
+
+
+def carry_artist_stage(source: Path, model_dir: Path, prefix: str = "ipm_artist") -> Path:
+    """Add the artist stage of the model set ``source`` to the set ``model_dir``, unchanged:
+    its LSTM weights (read from the ONNX file), μ and preset levels (its sidecar) are loaded
+    into ``ArtistNets`` and exported with ``add_artist_stage``, so the sidecar takes this
+    set's run id and data hash and records ``carried_from`` (the source's run id and the
+    file's SHA-256). The artist stage does not depend on the IPM or restoration stages
+    (``train_artist``). Raises ``ModelError`` for another data hash or when the exported
+    network's outputs differ from the source's (max |Δ| > 1e-5 on 256 random inputs).
+    Returns the manifest path."""
+    import math
+
+    import numpy as np
+    import onnx
+    import onnxruntime as ort
+    from onnx import numpy_helper
+
+    from ..runtime.model_set import read_model_set
+
+    source, model_dir = Path(source), Path(model_dir)
+    src_manifest = read_model_set(source)
+    if "artist" not in src_manifest["ipm"]:
+        raise ModelError(f"{source}: the model set has no artist stage to carry")
+    if src_manifest["data_hash"] != read_model_set(model_dir)["data_hash"]:
+        raise ModelError(f"{source} and {model_dir} were trained on different data (data_hash)")
+    src_prefix = src_manifest["ipm"]["artist"]["prefix"]
+    onnx_path = source / f"{ipm_file(src_prefix, SELF_FORCE)}.onnx"
+    sidecar = read_sidecar(onnx_path)
+    meta = sidecar["meta"]
+    weights = {
+        i.name: numpy_helper.to_array(i) for i in onnx.load(str(onnx_path)).graph.initializer
+    }
+    nets = ArtistNets(int(meta["lstm_hidden"]))
+    state = nets.state_dict()
+    for name in state:
+        if name.startswith("self_force."):
+            state[name] = torch.as_tensor(weights[name.removeprefix("self_force.")].copy())
+    state["log_mu"] = torch.tensor(math.log(meta["friction_mu"]))
+    presets = [meta["presets_N"][label] for label in nets.presets()]
+    state["log_preset"] = torch.log(torch.tensor(presets, dtype=torch.float32))
+    nets.load_state_dict(state)
+    settings = dict((meta.get("training_config") or {}).get("artist") or {})
+    settings.pop("physics", None)
+    settings["carried_from"] = {"run_id": meta.get("run_id"), "sha256": sidecar["sha256"]}
+    physics = PhysicsConfig(**src_manifest["ipm"]["artist"]["physics"])
+    manifest = add_artist_stage(model_dir, nets, settings, physics, prefix)
+
+    rng = np.random.default_rng(0)
+    hidden = int(meta["lstm_hidden"])
+    feeds = {"features": rng.normal(size=(256, 9)).astype(np.float32),
+             "h": rng.normal(size=(256, hidden)).astype(np.float32),
+             "c": rng.normal(size=(256, hidden)).astype(np.float32)}  # fmt: skip
+    new_path = model_dir / f"{ipm_file(prefix, SELF_FORCE)}.onnx"
+    outs = [ort.InferenceSession(str(p), providers=["CPUExecutionProvider"]).run(None, feeds)
+            for p in (onnx_path, new_path)]  # fmt: skip
+    worst = max(float(np.abs(a - b).max()) for a, b in zip(*outs, strict=True))
+    if worst > 1e-5:
+        raise ModelError(f"carrying the artist stage changed its outputs (max |Δ| {worst:.2e})")
+    return manifest

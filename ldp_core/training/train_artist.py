@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..errors import one_line_errors
 from ..physics.inputs import batch_trials
 from ..physics.mapping import pendulum_to_hip
 from ..physics.rollout import PhysicsConfig, RolloutInput, rollout
@@ -405,6 +406,7 @@ def add_to_model_set(data_dir, model_dir, cfg: ArtistTrainConfig = ArtistTrainCo
     return {k: v for k, v in history.items() if k != "loss"}
 
 
+@one_line_errors("train_artist")
 def main(argv=None) -> int:
     """``python -m ldp_core.training.train_artist --model-dir DIR``: train the artist stage
     and add it to an existing model set (the set's manifest is rewritten)."""
@@ -424,7 +426,16 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument("--fraction", type=float, default=1.0,
                         help="share of the fit trials (0.25 for models/fraction_25)")  # fmt: skip
+    parser.add_argument("--from-set", metavar="DIR",
+                        help="train nothing: carry the artist stage of the model set DIR "
+                        "into --model-dir unchanged (its outputs are checked)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.from_set:
+        from .export_ipm import carry_artist_stage
+
+        carry_artist_stage(Path(args.from_set), Path(args.model_dir))
+        print(f"[artist] carried the artist stage of {args.from_set} into {args.model_dir}")
+        return 0
     torch.set_num_threads(args.threads)
     cfg = ArtistTrainConfig(iterations=args.iterations, seed=args.seed)
     add_to_model_set(args.data, args.model_dir, cfg, fraction=args.fraction)

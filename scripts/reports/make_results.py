@@ -371,8 +371,9 @@ def loso_section(loso: dict | None, source: str | None, heading: bool = True) ->
     return lines
 
 
-#: The seeds variant whose eval mean ± std joins the headline tables.
-HEADLINE_SEEDS = "full"
+#: The seeds variant whose eval mean ± std joins the headline tables: the shipped recipe
+#: (``scripts/studies/seeds.py --name full_noise --group``: both IPM stages per seed).
+HEADLINE_SEEDS = "full_noise"
 
 
 def seeds_headline_row(scenario: str, seeds: dict | None) -> list[list[str]]:
@@ -383,7 +384,8 @@ def seeds_headline_row(scenario: str, seeds: dict | None) -> list[list[str]]:
         return []
     n = ev["mpjpe"]["n"]
     cells = [_pm(ev.get(k)) if k in ev else "—" for _, k in METRICS]
-    return [[f"LDP, {n} seeds of the IPM stage (mean ± std)", *cells, "", "", ""]]
+    stages = "IPM stages" if variant.get("group") else "IPM stage"
+    return [[f"LDP, {n} seeds of the {stages} (mean ± std)", *cells, "", "", ""]]
 
 
 def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
@@ -393,25 +395,32 @@ def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
     if not variants:
         return []
     header = ["variant", "seeds", "val. hipADE m (IPM)", "val. hipFDE m (IPM)", "val. MPJPE m",
-              "val. FSE cm", "eval MPJPE m", "eval hipADE m", "eval hipFDE m"]  # fmt: skip
+              "val. FSE cm", "eval MPJPE m", "eval hipADE m", "eval hipFDE m",
+              "group: val. MPJPE m", "group: eval MPJPE / hipADE / hipFDE m"]  # fmt: skip
     rows = []
     for name, variant in variants.items():
         summary = variant["summary"]
         single = summary.get("single", {})
         ev = summary.get("evaluation", {}).get("single", {})
         val, test = ev.get("validation", {}), ev.get("eval", {})
+        group = summary.get("evaluation", {}).get("group", {})
+        g_val, g_test = group.get("validation", {}), group.get("eval", {})
+        g_eval = (
+            " / ".join(_pm(g_test[k]) for k in ("mpjpe", "hip_ade", "hip_fde")) if g_test else "—"
+        )
         rows.append([f"`{name}`", ", ".join(str(s["seed"]) for s in variant["seeds"]),
                      _pm(single.get("val_hip_ade")), _pm(single.get("val_hip_fde")),
                      _pm(val.get("mpjpe")), _pm(val.get("fse")), _pm(test.get("mpjpe")),
-                     _pm(test.get("hip_ade")), _pm(test.get("hip_fde"))])  # fmt: skip
+                     _pm(test.get("hip_ade")), _pm(test.get("hip_fde")),
+                     _pm(g_val.get("mpjpe")), g_eval if g_test else "—"])  # fmt: skip
     frozen = (seeds or {}).get("frozen", {}).get("single")
     if frozen:
         val, test = frozen["validation"], frozen["eval"]
         rows.append(["frozen pose (same trials)", "—", _num(val["hip_ade"]), _num(val["hip_fde"]),
                      _num(val["mpjpe"]), _num(val["fse"]), _num(test["mpjpe"]),
-                     _num(test["hip_ade"]), _num(test["hip_fde"])])  # fmt: skip
+                     _num(test["hip_ade"]), _num(test["hip_fde"]), "", ""])  # fmt: skip
     lines = [
-        "## Seeds (single person)",
+        "## Seeds",
         "",
         f"From `{source}`, written by `scripts/studies/seeds.py` (one command per variant, "
         "below). Each "

@@ -65,6 +65,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--horizons", type=int, nargs="+", help="rollout horizon curriculum")
     parser.add_argument("--weight-decay", type=float, help="AdamW weight decay")
     parser.add_argument("--select-fde-weight", type=float, help="checkpoint: ADE + w·FDE")
+    parser.add_argument("--input-noise", type=float,
+                        help="sigma of the training noise on the state inputs (0 = off; "
+                        "default: the recipe's)")  # fmt: skip
     parser.add_argument("--group", action="store_true", help="also train the group stage")
     parser.add_argument("--restoration-from", help="model folder whose restoration to use")
     parser.add_argument(
@@ -90,6 +93,7 @@ def stage_config(args):
         "horizons": tuple(args.horizons) if args.horizons else None,
         "weight_decay": args.weight_decay,
         "select_fde_weight": args.select_fde_weight,
+        "input_noise": args.input_noise,
     }
     return replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
 

@@ -209,11 +209,23 @@ def test_loso_section_reports_each_fold_and_the_mean(make_results):
 def test_seeds_join_the_headline_table_and_their_section(make_results):
     stat = lambda m, s: {"mean": m, "std": s, "n": 3}  # noqa: E731
     ev = {k: stat(0.12, 0.004) for k in ("mpjpe", "hip_ade", "hip_fde", "fse")}
-    variant = {"command": "python scripts/seeds.py --name full", "seeds": [{"seed": i} for i in
-               range(3)], "summary": {"single": {"val_hip_ade": stat(0.09, 0.01)},
+    variant = {"command": "python scripts/seeds.py --name full_noise",
+               "seeds": [{"seed": i} for i in range(3)],
+               "summary": {"single": {"val_hip_ade": stat(0.09, 0.01)},
                "evaluation": {"single": {"validation": ev, "eval": ev}}}}  # fmt: skip
     frozen = {k: 0.5 for k in ("mpjpe", "hip_ade", "hip_fde", "fse")}
-    seeds = {"variants": {"full": variant, "other": variant},
+    grouped = {
+        **variant,
+        "group": True,
+        "summary": {
+            **variant["summary"],
+            "evaluation": {
+                **variant["summary"]["evaluation"],
+                "group": {"validation": ev, "eval": ev},
+            },
+        },
+    }
+    seeds = {"variants": {"full_noise": variant, "other": grouped},
              "frozen": {"single": {"validation": frozen, "eval": frozen}}}  # fmt: skip
     evals = {"model": {"metrics": {k: 0.1 for k in ("mpjpe", "hip_ade", "hip_fde", "mble", "fse",
              "fse_ground_truth", "trials", "sequences", "person_frames")}}}  # fmt: skip
@@ -222,11 +234,16 @@ def test_seeds_join_the_headline_table_and_their_section(make_results):
     assert row[:5] == ["0.120 ± 0.004"] * 3 + ["—", "0.120 ± 0.004"]
     assert "seeds of the IPM" not in "\n".join(
         make_results.scenario_section("group", evals, {"model": "LDP"}, seeds)
-    )
+    )  # the headline variant has no group stage
+    headline = {**seeds, "variants": {"full_noise": grouped}}
+    block = "\n".join(make_results.scenario_section("group", evals, {"model": "LDP"}, headline))
+    assert _row(block, "Group", "LDP, 3 seeds of the IPM stages (mean ± std)")[0] == "0.120 ± 0.004"
     text = "\n".join(make_results.seeds_section(seeds, "docs/seeds.json"))
-    assert _row(text, "Seeds (single person)", "`other`")[:2] == ["0, 1, 2", "0.090 ± 0.010"]
-    assert "* `full`: `python scripts/seeds.py --name full`" in text
-    assert _row(text, "Seeds (single person)", "frozen pose (same trials)")[1:3] == ["0.500"] * 2
+    assert _row(text, "Seeds", "`other`")[:2] == ["0, 1, 2", "0.090 ± 0.010"]
+    assert _row(text, "Seeds", "`other`")[-1] == " / ".join(["0.120 ± 0.004"] * 3)
+    assert _row(text, "Seeds", "`full_noise`")[-2:] == ["—", "—"]
+    assert "* `full_noise`: `python scripts/seeds.py --name full_noise`" in text
+    assert _row(text, "Seeds", "frozen pose (same trials)")[1:3] == ["0.500"] * 2
 
 
 def test_quarter_model_is_compared_with_standing_still(make_results):

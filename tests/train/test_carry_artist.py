@@ -12,7 +12,7 @@ pytest.importorskip("onnx")
 
 from ldp_core.errors import ModelError  # noqa: E402
 from ldp_core.physics.rollout import PhysicsConfig  # noqa: E402
-from ldp_core.runtime.model_set import read_model_set  # noqa: E402
+from ldp_core.runtime.model_set import read_model_set, write_manifest  # noqa: E402
 from ldp_core.training.export_ipm import carry_artist_stage  # noqa: E402
 from ldp_core.training.train_artist import main as train_artist  # noqa: E402
 
@@ -21,9 +21,15 @@ pytestmark = pytest.mark.torch
 
 
 def _set_without_artist(tmp_path: Path) -> Path:
-    """The 25 % set (no artist stage, the shipped set's data) in a temporary folder."""
+    """The 25 % set (the shipped set's data, another run) in a temporary folder, its artist
+    stage (where it has one) taken out of the files and the manifest."""
     out = tmp_path / "dst"
     shutil.copytree(MODELS / "fraction_25", out)
+    ipm = read_model_set(out)["ipm"]
+    if "artist" in ipm:
+        for path in out.glob(f"{ipm['artist']['prefix']}_*"):
+            path.unlink()
+        write_manifest(out, {k: v for k, v in ipm.items() if k != "artist"})
     return out
 
 
@@ -51,9 +57,10 @@ def test_the_carried_stage_is_the_source_network_under_the_new_run(tmp_path):
 
 def test_a_source_without_an_artist_stage_is_refused(tmp_path, capsys):
     dst = _set_without_artist(tmp_path)
+    source = _set_without_artist(tmp_path / "source")
     with pytest.raises(ModelError, match="no artist stage to carry"):
-        carry_artist_stage(MODELS / "fraction_25", dst)
+        carry_artist_stage(source, dst)
     before = (dst / "ldp.json").read_bytes()
-    assert train_artist(["--model-dir", str(dst), "--from-set", str(MODELS / "fraction_25")]) != 0
+    assert train_artist(["--model-dir", str(dst), "--from-set", str(source)]) != 0
     assert "no artist stage" in capsys.readouterr().err
     assert (dst / "ldp.json").read_bytes() == before

@@ -57,8 +57,10 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--split",
         default="eval",
-        choices=("train", "eval", "all"),
-        help="Trials of this split of the paper (default: %(default)s).",
+        choices=("train", "eval", "all", "validation"),
+        help="Trials of this split of the paper; validation = the trials carved from the "
+        "training split (ldp_core/training/splits.py), where designs are chosen "
+        "(default: %(default)s).",
     )
     which = ev.add_mutually_exclusive_group(required=True)
     which.add_argument("--baseline", choices=sorted(BASELINES), help="A built-in baseline.")
@@ -122,7 +124,12 @@ def _evaluate_command(args: argparse.Namespace) -> int:
     else:
         predictor = _load_model(args.model, foot_contact=not args.no_foot_contact)
     print(f"loading {args.scenario} trials ({args.split}) from {data_dir}", file=sys.stderr)
-    trials = load_trials(data_dir, args.scenario, split)
+    if split == "validation":
+        from .training.splits import carve_validation  # numpy only
+
+        trials = carve_validation(load_trials(data_dir, args.scenario, "train"))[1]
+    else:
+        trials = load_trials(data_dir, args.scenario, split)
     results = evaluate(trials, predictor, save_dir=args.save_predictions, progress=_progress)
     results.update(
         data_dir=str(data_dir),

@@ -153,3 +153,18 @@ def test_baseline_and_model_are_exclusive():
     with pytest.raises(SystemExit) as info:
         main(["evaluate", "--scenario", "single", "--baseline", "frozen", "--model", "x"])
     assert info.value.code == 2
+
+
+@pytest.mark.data
+def test_the_validation_split_is_the_carve_of_the_training_split(data_dir, tmp_path):
+    from ldp_core.training.splits import carve_validation
+
+    out = tmp_path / "val.json"
+    argv = ["evaluate", "--data", str(data_dir), "--scenario", "single", "--baseline", "frozen"]
+    assert main([*argv, "--split", "validation", "--out", str(out)]) == 0
+    results = json.loads(out.read_text())
+    val = carve_validation(load_trials(data_dir, "single", "train"))[1]
+    assert results["split"] == "validation" and results["num_trials"] == len(val) == 8
+    val_mpjpe = json.loads(out.read_text())["metrics"]["mpjpe"]
+    assert main([*argv, "--out", str(out)]) == 0  # the eval split: other trials
+    assert json.loads(out.read_text())["metrics"]["mpjpe"] != val_mpjpe

@@ -65,8 +65,9 @@ def _edit_sidecar(path: Path, edit) -> None:
     path.write_text(json.dumps(sidecar, indent=1))
 
 
-#: networks per shipped set: ten, plus the artist stage's self-force in models/
-SHIPPED = [(MODELS, 11), (MODELS_25, 10)]
+#: networks per shipped set: ten, plus the artist stage's self-force (both sets are written
+#: by ``ldp train``, which trains the artist stage too; the 25 % set's is unused)
+SHIPPED = [(MODELS, 11), (MODELS_25, 11)]
 
 
 @pytest.mark.parametrize(("folder", "count"), SHIPPED, ids=["models", "fraction_25"])

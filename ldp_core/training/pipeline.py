@@ -38,8 +38,8 @@ GROUP_PHYSICS = PhysicsConfig(keep_friction_in_window=True)
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Every stage's settings; defaults are the full training (the shipped run took 28 min
-    with ``threads=1`` on a 2-core x86_64 machine: ``models/training_summary.json``)."""
+    """Every stage's settings; defaults are the full training (the shipped run took 40 min
+    with ``threads=1`` on a shared 2-core x86_64 machine: ``models/training_summary.json``)."""
 
     nets: IPMNetConfig = field(default_factory=IPMNetConfig)
     single: IPMTrainConfig = field(

@@ -377,13 +377,47 @@ def paired_table(variants: dict) -> str:
     return "\n".join(head + rows) + "\n"
 
 
+def fold_mean_curve(entry: dict) -> list[tuple[int, float]]:
+    """``[(iteration, mean held-out hipADE over the folds)]`` (m) at the iterations every
+    fold validated: what a rule "stop at a fixed iteration" would score, the iteration
+    chosen on the folds' mean rather than on each fold."""
+    curves = [dict(map(tuple, f["history"]["val_hip_ade"])) for f in entry["folds"]]
+    common = sorted(set.intersection(*(set(c) for c in curves))) if curves else []
+    return [(it, sum(c[it] for c in curves) / len(curves)) for it in common]
+
+
+def fixed_iteration_table(variants: dict) -> str:
+    """Per variant: the iteration where the fold-mean held-out hipADE is lowest, that mean,
+    and the mean at the last iteration; '' when no variant has folds."""
+    rows = []
+    for name, entry in variants.items():
+        curve = [(it, m) for it, m in fold_mean_curve(entry) if it > 0]
+        if not curve:
+            continue
+        best = min(curve, key=lambda p: p[1])
+        rows.append(
+            f"| `{name}` | {best[0]} | {best[1]:.4f} | {curve[-1][0]} | {curve[-1][1]:.4f} |"
+        )
+    if not rows:
+        return ""
+    head = [
+        "A fixed stopping iteration, chosen on the folds' mean curve (held-out hipADE averaged",
+        "over the folds at each validated iteration, m; no choice made per fold):",
+        "",
+        "| variant | best iteration of the mean curve | its mean hipADE | last iteration "
+        "| its mean hipADE |",
+        "|---|---|---|---|---|",
+    ]
+    return "\n".join(head + rows) + "\n"
+
+
 def tables(document: dict) -> str:
     """The Markdown tables of every variant in a k-fold JSON document, then the paired
-    comparison (``paired_table``)."""
+    comparison (``paired_table``) and the fixed-iteration rule (``fixed_iteration_table``)."""
     variants = document.get("variants", {})
     parts = [markdown_table(n, e) for n, e in variants.items()]
-    paired = paired_table(variants)
-    return "\n".join(parts + ([paired] if paired else []))
+    extra = [t for t in (paired_table(variants), fixed_iteration_table(variants)) if t]
+    return "\n".join(parts + extra)
 
 
 def into_doc(doc: str, text: str) -> str:

@@ -135,3 +135,18 @@ def test_seeds_have_their_own_entries_and_pair_with_baseline_of_the_same_seed():
         "| `noise-seed1` | seed 1 | -0.0100 -0.0500 | -0.0300 | -0.0600 | 2 / 2 |",
     ]  # fde-seed3 has no baseline-seed3 to pair with
     assert kfold.paired_table({"baseline": entry([0.1])}) == ""
+
+
+def test_the_fixed_iteration_rule_reads_the_folds_mean_curve():
+    def fold(points):
+        return {"history": {"val_hip_ade": [[0, 0.5], *points]}}
+
+    entry = {"folds": [fold([[20, 0.3], [40, 0.1], [60, 0.2]]),
+                       fold([[20, 0.1], [40, 0.2], [60, 0.4]])]}  # fmt: skip
+    its, means = zip(*kfold.fold_mean_curve(entry), strict=True)
+    assert its == (0, 20, 40, 60) and means == pytest.approx([0.5, 0.2, 0.15, 0.3])
+    rows = kfold.fixed_iteration_table({"noise": entry}).splitlines()
+    assert rows[-1] == "| `noise` | 40 | 0.1500 | 60 | 0.3000 |"
+    ragged = {"folds": [fold([[20, 0.3]]), fold([[20, 0.1], [40, 0.2]])]}  # 40: one fold only
+    assert [it for it, _ in kfold.fold_mean_curve(ragged)] == [0, 20]
+    assert kfold.fixed_iteration_table({}) == ""

@@ -79,6 +79,15 @@ VARIANTS = {
         "the shipped recipe",
         overrides={"input_noise": 0.05},
     ),
+    "noise025": Variant(
+        "baseline + half the shipped input noise (σ = 0.025 × input scale)",
+        overrides={"input_noise": 0.025},
+    ),
+    "noise10": Variant(
+        "baseline + twice the shipped input noise (σ = 0.1 × input scale: 0.01 rad on θ, φ; "
+        "0.1 m/s, rad/s on the velocities)",
+        overrides={"input_noise": 0.1},
+    ),
     "fde": Variant(
         "baseline, checkpoint chosen on hipADE + hipFDE",
         overrides={"input_noise": 0.0, "select_fde_weight": 1.0},

@@ -161,9 +161,9 @@ def carry_artist_stage(source: Path, model_dir: Path, prefix: str = "ipm_artist"
 
     import numpy as np
     import onnx
-    import onnxruntime as ort
     from onnx import numpy_helper
 
+    from ..runtime.model_files import OnnxModel
     from ..runtime.model_set import read_model_set
 
     source, model_dir = Path(source), Path(model_dir)
@@ -174,12 +174,13 @@ def carry_artist_stage(source: Path, model_dir: Path, prefix: str = "ipm_artist"
         raise ModelError(f"{source} and {model_dir} were trained on different data (data_hash)")
     src_prefix = src_manifest["ipm"]["artist"]["prefix"]
     onnx_path = source / f"{ipm_file(src_prefix, SELF_FORCE)}.onnx"
-    sidecar = read_sidecar(onnx_path)
-    meta = sidecar["meta"]
+    source_model = OnnxModel.load(onnx_path)  # hash and inputs/outputs checked
+    sidecar, meta = source_model.sidecar, source_model.meta
     weights = {
         i.name: numpy_helper.to_array(i) for i in onnx.load(str(onnx_path)).graph.initializer
     }
-    nets = ArtistNets(int(meta["lstm_hidden"]))
+    hidden = int(meta["lstm_hidden"])
+    nets = ArtistNets(hidden)
     state = nets.state_dict()
     for name in state:
         if name.startswith("self_force."):
@@ -195,14 +196,10 @@ def carry_artist_stage(source: Path, model_dir: Path, prefix: str = "ipm_artist"
     manifest = add_artist_stage(model_dir, nets, settings, physics, prefix)
 
     rng = np.random.default_rng(0)
-    hidden = int(meta["lstm_hidden"])
-    feeds = {"features": rng.normal(size=(256, 9)).astype(np.float32),
-             "h": rng.normal(size=(256, hidden)).astype(np.float32),
-             "c": rng.normal(size=(256, hidden)).astype(np.float32)}  # fmt: skip
-    new_path = model_dir / f"{ipm_file(prefix, SELF_FORCE)}.onnx"
-    outs = [ort.InferenceSession(str(p), providers=["CPUExecutionProvider"]).run(None, feeds)
-            for p in (onnx_path, new_path)]  # fmt: skip
-    worst = max(float(np.abs(a - b).max()) for a, b in zip(*outs, strict=True))
+    feeds = {"features": rng.normal(size=(256, 9)), "h": rng.normal(size=(256, hidden)),
+             "c": rng.normal(size=(256, hidden))}  # fmt: skip
+    carried = OnnxModel.load(model_dir / f"{ipm_file(prefix, SELF_FORCE)}.onnx").run(feeds)
+    worst = max(float(np.abs(v - carried[k]).max()) for k, v in source_model.run(feeds).items())
     if worst > 1e-5:
         raise ModelError(f"carrying the artist stage changed its outputs (max |Δ| {worst:.2e})")
     return manifest

@@ -412,7 +412,7 @@ def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
                      _pm(single.get("val_hip_ade")), _pm(single.get("val_hip_fde")),
                      _pm(val.get("mpjpe")), _pm(val.get("fse")), _pm(test.get("mpjpe")),
                      _pm(test.get("hip_ade")), _pm(test.get("hip_fde")),
-                     _pm(g_val.get("mpjpe")), g_eval if g_test else "—"])  # fmt: skip
+                     _pm(g_val.get("mpjpe")), g_eval])  # fmt: skip
     frozen = (seeds or {}).get("frozen", {}).get("single")
     if frozen:
         val, test = frozen["validation"], frozen["eval"]

@@ -112,6 +112,23 @@ def _write_json(path: Path, payload: dict) -> None:
     write_atomic(path, json.dumps(payload, indent=2) + "\n", what="results")
 
 
+def _warn_trained_on(model_dir: Path, scenario: str, trials) -> None:
+    """Warn (stderr) when the set's IPM for ``scenario`` fitted some of ``trials`` (a set
+    trained with ``single_fit`` "all" fits the validation carve too)."""
+    from .runtime.model_files import read_sidecar
+
+    try:
+        meta = read_sidecar(model_dir / f"ipm_{scenario}_self_force.onnx")["meta"]
+    except ModelError:
+        return  # the predictor's own load reports a broken set
+    fitted = set(meta.get(f"ipm_{scenario}_fit_trials") or ())
+    overlap = sum(t.name in fitted for t in trials)
+    if overlap:
+        print(f"warning: the {scenario}-person IPM of {model_dir} was trained on {overlap} of "
+              f"these {len(trials)} validation trials (fixed-iteration recipe on every "
+              "training trial): its numbers here are not held out", file=sys.stderr)  # fmt: skip
+
+
 def _evaluate_command(args: argparse.Namespace) -> int:
     if args.out and Path(args.out).is_dir():
         raise DataError(
@@ -128,6 +145,8 @@ def _evaluate_command(args: argparse.Namespace) -> int:
         from .training.splits import carve_validation  # numpy only
 
         trials = carve_validation(load_trials(data_dir, args.scenario, "train"))[1]
+        if not args.baseline:
+            _warn_trained_on(Path(args.model), args.scenario, trials)
     else:
         trials = load_trials(data_dir, args.scenario, split)
     results = evaluate(trials, predictor, save_dir=args.save_predictions, progress=_progress)

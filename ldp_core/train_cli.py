@@ -65,6 +65,28 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         help="Single-person IPM: sigma of the noise on the networks' state inputs during "
         "training, in units of their input scale; 0 = off (default: the recipe's 0.05).",
     )
+    tr.add_argument(
+        "--single-fit",
+        choices=("carve", "all"),
+        default=None,
+        help="Single-person IPM: 'carve' fits the fit trials and keeps the best validation "
+        "checkpoint; 'all' fits every training trial and keeps --stop-iteration "
+        "(default: the recipe's).",
+    )
+    tr.add_argument(
+        "--stop-iteration",
+        type=int,
+        default=None,
+        help="Single-person IPM: end at this iteration of the schedule and keep it; "
+        "0 = choose on validation (default: the recipe's).",
+    )
+    tr.add_argument(
+        "--average-from",
+        type=int,
+        default=None,
+        help="Single-person IPM, with a stop: keep the average of the weights from this "
+        "iteration to the stop; 0 = the stop's own (default: the recipe's).",
+    )
     tr.add_argument("--smoke", action="store_true", help="Tiny configuration (a few steps).")
     tr.set_defaults(run=run)
 
@@ -91,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
         raise LDPError(f"--threads must be at least 1, got {args.threads}")
     if args.input_noise is not None and not 0 <= args.input_noise < 1:
         raise LDPError(f"--input-noise must be in [0, 1), got {args.input_noise}")
+    for flag in ("stop_iteration", "average_from"):
+        value = getattr(args, flag)
+        if value is not None and value < 0:
+            raise LDPError(f"--{flag.replace('_', '-')} must be >= 0, got {value}")
     check_out(Path(args.out), args.overwrite)
     try:
         from .training.pipeline import TrainConfig, train_all  # torch: after the checks
@@ -100,13 +126,21 @@ def run(args: argparse.Namespace) -> int:
             "install it with scripts/setup_env.sh train"
         ) from None
     config = TrainConfig.smoke() if args.smoke else TrainConfig()
-    config = replace(config, fraction=args.fraction, seed=args.seed)
+    config = replace(config, seed=args.seed).data_efficiency(args.fraction)
+    single: dict = {}
     if args.select_fde_weight:
-        config = replace(
-            config, single=replace(config.single, select_fde_weight=args.select_fde_weight)
-        )
+        single["select_fde_weight"] = args.select_fde_weight
     if args.input_noise is not None:
-        config = replace(config, single=replace(config.single, input_noise=args.input_noise))
+        single["input_noise"] = args.input_noise
+    if args.stop_iteration is not None:  # that iteration's weights, no averaging
+        single.update(stop_iteration=args.stop_iteration, average_from=0)
+    if args.average_from is not None:
+        single["average_from"] = args.average_from
+    top = {} if args.single_fit is None else {"single_fit": args.single_fit}
+    try:
+        config = replace(config, single=replace(config.single, **single), **top)
+    except ValueError as exc:  # the configs' own checks, e.g. --single-fit all without a stop
+        raise LDPError(f"ldp train: {exc}") from None
     if not args.smoke:
         config = replace(config, threads=args.threads)
     train_all(args.data, args.out, config, log=lambda m: print(m, flush=True))

@@ -57,7 +57,7 @@ class FootContactConfig:
     #: restored foot is once that has moved more than ``replant_distance`` cm (horizontally)
     #: from where it was planted; inf = never (hold it for the whole contact).
     replant_distance: float = 8.0
-    step_frames: int = 4  # frames of the step in the air between two planted spots
+    step_frames: int = 20  # frames of the step in the air between two planted spots
     step_height: float = 5.0  # cm, toe and ankle lift at the middle of the step
     #: 0: the foot rises and falls on a sin(π·u) bell while it moves across on a smoothstep
     #: (u: the step's phase). > 0: it rises to ``step_height`` over this fraction of the
@@ -66,10 +66,21 @@ class FootContactConfig:
     step_rise: float = 0.0
     #: Lift the foot by up to ``step_height`` while it blends between its planted spot and
     #: the restored foot (before and after a contact), so it does not slide on the ground.
-    lift_blends: bool = True
+    lift_blends: bool = False
     #: A toe below the floor (z < 0) is in contact whatever its speed, and a planted spot
     #: below the floor is raised onto it (restored feet can sink and slide under it).
     floor_contacts: bool = True
+    #: One foot in the air at a time: a re-plant that would start while the other foot is
+    #: off the ground (its own re-plant, or a swing of the restored foot outside its
+    #: contacts), or less than ``double_support_frames`` before or after, waits until it can
+    #: (the planted foot holds meanwhile); a step that cannot land within its contact is not
+    #: taken. Off: each leg's re-plants are placed on their own.
+    exclusive_steps: bool = False
+    double_support_frames: int = 2
+    #: A re-plant starts this many frames before the restored ankle is ``replant_distance``
+    #: away (the motion is known ahead), so a long step lands where the foot is going
+    #: instead of trailing it; never before ``min_frames`` frames of the planted segment.
+    lead_frames: int = 8
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -142,7 +153,7 @@ def split_contacts(
             if hit.size == 0:
                 segments.append((s, stop))
                 break
-            end = s + 1 + int(hit[0])
+            end = max(s + 1 + int(hit[0]) - cfg.lead_frames, s + cfg.min_frames)
             nxt = end + cfg.step_frames
             if stop - nxt < cfg.min_frames:  # no room to land: stay planted to the end
                 segments.append((s, stop))
@@ -151,6 +162,76 @@ def split_contacts(
             steps.append((s, end, nxt))
             s = nxt
     return segments, steps
+
+
+def split_contacts_exclusive(
+    contacts: list[list[tuple[int, int]]], ankles: list[np.ndarray], frames: int,
+    cfg: FootContactConfig,
+) -> list[tuple[list[tuple[int, int]], list[tuple[int, int, int]]]]:  # fmt: skip
+    """``split_contacts`` of both legs at once with ``cfg.exclusive_steps``: re-plants in
+    the order of the frames where they are due, each one moved later (never earlier) until
+    the other leg is on the ground from ``double_support_frames`` before its lift-off to as
+    long after its landing. Returns ``(segments, steps)`` per leg as ``split_contacts``."""
+    limit = cfg.replant_distance / CM_PER_M
+    gap = max(int(cfg.double_support_frames), 0)
+    air = []  # per leg: frames the foot is off the ground (outside contacts, then steps)
+    for legs_contacts in contacts:
+        a = np.ones(frames, dtype=bool)
+        for start, stop in legs_contacts:
+            a[start:stop] = False
+        air.append(a)
+    out = [([], []) for _ in contacts]
+    # per leg: (contact index, segment start) of the segment being split; None = done
+    cursor: list[tuple[int, int] | None] = [
+        (0, legs_contacts[0][0]) if legs_contacts else None for legs_contacts in contacts
+    ]
+
+    def due(leg: int) -> int | None:
+        k, s = cursor[leg]
+        stop = contacts[leg][k][1]
+        drift = np.linalg.norm(ankles[leg][s + 1 : stop, :2] - ankles[leg][s, :2], axis=-1)
+        hit = np.flatnonzero(drift > limit)
+        if hit.size == 0:
+            return None
+        return max(s + 1 + int(hit[0]) - cfg.lead_frames, s + cfg.min_frames)
+
+    def close_segment(leg: int, stop: int) -> None:
+        k, s = cursor[leg]
+        out[leg][0].append((s, stop))
+        k += 1
+        cursor[leg] = (k, contacts[leg][k][0]) if k < len(contacts[leg]) else None
+
+    while any(c is not None for c in cursor):
+        pending = []
+        for leg, c in enumerate(cursor):
+            if c is None:
+                continue
+            end = due(leg) if np.isfinite(limit) else None
+            if end is None:
+                close_segment(leg, contacts[leg][c[0]][1])
+                continue
+            pending.append((end, leg))
+        if not pending:
+            continue
+        end, leg = min(pending)
+        k, s = cursor[leg]
+        stop = contacts[leg][k][1]
+        others = [a for i, a in enumerate(air) if i != leg]
+        start = None
+        for f in range(end, stop - cfg.step_frames - cfg.min_frames + 1):
+            lo, hi = max(f - gap, 0), min(f + cfg.step_frames + gap, frames)
+            if not any(a[lo:hi].any() for a in others):
+                start = f
+                break
+        if start is None:  # no room to step and land: stay planted to the contact's end
+            close_segment(leg, stop)
+            continue
+        nxt = start + cfg.step_frames
+        out[leg][0].append((s, start))
+        out[leg][1].append((s, start, nxt))
+        air[leg][start:nxt] = True
+        cursor[leg] = (k, nxt)
+    return out
 
 
 def _within_reach(goal: np.ndarray, hip: np.ndarray, reach: float) -> np.ndarray:
@@ -280,13 +361,18 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
     rot = motion.rotations.copy()
     pos = forward_kinematics(motion.offsets, motion.root_positions, rot)
     glob = global_rotations(rot)
-    for hip_j, knee_j, ankle_j, toe_j in LEGS:
-        contacts = detect_contacts(pos[:, toe_j], cfg)
+    detected = [detect_contacts(pos[:, leg[3]], cfg) for leg in LEGS]
+    if cfg.exclusive_steps:
+        planned = split_contacts_exclusive(detected, [pos[:, leg[2]] for leg in LEGS], frames,
+                                           cfg)  # fmt: skip
+    else:
+        pairs = zip(detected, LEGS, strict=True)
+        planned = [split_contacts(c, pos[:, leg[2]], cfg) for c, leg in pairs]
+    for (hip_j, knee_j, ankle_j, toe_j), (contacts, steps) in zip(LEGS, planned, strict=True):
         if not contacts:
             continue
         thigh = float(np.linalg.norm(motion.offsets[knee_j]))
         shin = float(np.linalg.norm(motion.offsets[ankle_j]))
-        contacts, steps = split_contacts(contacts, pos[:, ankle_j], cfg)
         reach = 0.995 * cfg.max_reach * (thigh + shin)
         weight, anchor = contact_weights(contacts, frames, cfg.blend_frames)
         spot = pos[:, [ankle_j, toe_j]].copy()  # planted (ankle, toe) per anchor frame

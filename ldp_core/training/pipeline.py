@@ -7,7 +7,9 @@ included, fine-tuned through group rollouts; (3) body restoration (CVAE-lower/up
 (4) ONNX export with sidecars and the ``ldp.json`` manifest (every file with its SHA-256
 and the run id, ``runtime.model_set``); (5) the artist self-force and its push presets
 (``train_artist``), added to the set. Every choice of
-checkpoint is made on the validation trials carved from the training split.
+checkpoint is made on the validation trials carved from the training split, except the
+single-person IPM's: it fits every training trial for a fixed schedule chosen by k-fold
+cross-validation (``TrainConfig.single_fit``; docs/TRAINING.md).
 """
 
 from __future__ import annotations
@@ -45,9 +47,11 @@ class TrainConfig:
     single: IPMTrainConfig = field(
         default_factory=lambda: IPMTrainConfig(
             iterations=900,
-            batch_size=24,
+            batch_size=32,  # every fit trial in each step (as in the k-fold runs)
             validate_every=20,
             input_noise=0.05,
+            stop_iteration=440,
+            average_from=340,
             physics=SINGLE_PHYSICS,
         )
     )
@@ -65,16 +69,42 @@ class TrainConfig:
     pretrain_iterations: int = 0  # validated off: see train_group.pretrain_interaction
     restoration: RestorationConfig = field(default_factory=RestorationConfig)
     fraction: float = 1.0  # share of the fit trials used (data-efficiency experiment)
+    #: "carve": the single IPM stage fits the fit trials and chooses its checkpoint on the
+    #: validation carve; "all": it fits every training trial of the carve (fit +
+    #: validation) and keeps ``single.stop_iteration`` (required), chosen on the k-fold
+    #: curves. The other stages keep the carve either way.
+    single_fit: str = "all"
     seed: int = 0
     threads: int = 2
+
+    def __post_init__(self) -> None:
+        if self.single_fit not in ("carve", "all"):
+            raise ValueError(f"single_fit: expected 'carve' or 'all', got {self.single_fit!r}")
+        if self.single_fit == "all" and not self.single.stop_iteration:
+            raise ValueError("fitting every training trial (single_fit 'all') needs a stop "
+                             "iteration above 0: there is no validation carve to choose a "
+                             "checkpoint on")  # fmt: skip
+        if self.single_fit == "all" and self.fraction < 1.0:
+            raise ValueError("fitting every training trial (single_fit 'all') does not go "
+                             "with a fraction < 1 (that takes single_fit 'carve')")  # fmt: skip
+
+    def data_efficiency(self, fraction: float) -> TrainConfig:
+        """The recipe for ``fraction`` < 1 of the fit trials (the paper's data-efficiency
+        experiment): the single-person IPM on that share of the carve's fit trials with
+        its checkpoint chosen on the carve's validation trials (the fixed stop was chosen
+        on folds of the whole training split); ``fraction`` 1: this config."""
+        if fraction >= 1.0:
+            return self
+        single = replace(self.single, stop_iteration=0, average_from=0)
+        return replace(self, single=single, single_fit="carve", fraction=fraction)
 
     @classmethod
     def smoke(cls) -> TrainConfig:
         """A few steps of every stage (tests)."""
         return cls(
             nets=IPMNetConfig(lstm_hidden=16, rod_hidden=8, interaction_hidden=(16, 16)),
-            single=IPMTrainConfig(iterations=2, horizons=(10,), validate_every=1,
-                                  physics=SINGLE_PHYSICS),
+            single=IPMTrainConfig(iterations=3, horizons=(10,), validate_every=1,
+                                  stop_iteration=2, average_from=1, physics=SINGLE_PHYSICS),
             group=IPMTrainConfig(iterations=2, batch_size=2, horizons=(10,), validate_every=1,
                                  physics=GROUP_PHYSICS),
             artist=ArtistTrainConfig.smoke(),
@@ -109,9 +139,15 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
             "validation trials (validation carved from the training split)")  # fmt: skip
 
     nets = IPMNets(config.nets)
+    single_fit, single_val = split["single"]
+    if config.single_fit == "all":
+        single_fit, single_val = single_fit + single_val, []
+        log(f"[single] fits all {len(single_fit)} trials, fixed stop at iteration "
+            f"{config.single.stop_iteration} (no validation choice)")  # fmt: skip
     stages["ipm_single"] = train_rollouts(
-        nets, *split["single"], replace(config.single, seed=config.seed), log=log, tag="single"
-    )
+        nets, single_fit, single_val, replace(config.single, seed=config.seed), log=log,
+        tag="single",
+    )  # fmt: skip
     # Groups get their own copy, fine-tuned whole: on validation this beats training only
     # the interaction MLP (docs/ablation_ipm.json) but makes single people worse.
     group_nets = copy.deepcopy(nets)
@@ -143,6 +179,9 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
         "data_hash": data_hash(data_dir),
         "fit_trials": {s: [t.name for t in split[s][0]] for s in split},
         "validation_trials": {s: [t.name for t in split[s][1]] for s in split},
+        # The single-person IPM's own fit list (with single_fit "all", the carve's
+        # validation trials too: validation numbers of that stage are then not held out).
+        "ipm_single_fit_trials": [t.name for t in single_fit],
     }
     ipm_sets = {
         "single": (nets, config.single.physics),

@@ -4,7 +4,8 @@ A fold holds one subject out: the model is trained on every single-person trial 
 and eval split) of the other three subjects and tested on every trial of the held-out
 one, whom it never sees. Within the three subjects, ``subject_fold`` carves the
 validation trials by the rule of ``splits.carve_validation`` (every 4th trial of each
-subject, starting with the 2nd); checkpoints and restoration epochs are chosen on them.
+subject, starting with the 2nd); the restoration's epochs are chosen on them, and the
+single-person IPM fits them too under the shipped recipe's fixed stop (``single_fit``).
 
 A fold trains a reduced model (``FoldConfig``): the single-person IPM stage and the
 restoration on the fold's single-person trials only. There is no group stage; the
@@ -29,7 +30,7 @@ from ..errors import DataError
 from ..runtime.model_files import data_hash
 from .export_ipm import export_model_set
 from .ipm_model import IPMNetConfig, IPMNets
-from .pipeline import GROUP_PHYSICS, SINGLE_PHYSICS, TrainConfig, _jsonable
+from .pipeline import GROUP_PHYSICS, TrainConfig, _jsonable
 from .splits import VALIDATION_EVERY, VALIDATION_OFFSET
 from .train_ipm import IPMTrainConfig, ipm_rollouts, train_rollouts
 from .train_restoration import RestorationConfig, train_restoration
@@ -39,17 +40,15 @@ SUBJECTS = ("X05", "X07", "X08", "X09")
 
 @dataclass(frozen=True)
 class FoldConfig:
-    """Budget of one fold. Defaults: the shipped single-person IPM recipe with 600 instead
-    of 900 iterations (the shipped run's best validation checkpoint was at 360; the
-    horizon curriculum 30 → 60 → full keeps its thirds), and the default restoration
-    networks and epochs on the fold's single-person sequences (with a 600 s guard)."""
+    """Budget of one fold. Defaults: the shipped single-person IPM recipe
+    (``TrainConfig().single`` and ``single_fit``: input noise, every fit and validation
+    trial of the three subjects, the fixed stop and its weight average), and the default
+    restoration networks and epochs on the fold's single-person sequences (with a 600 s
+    guard; its epochs chosen on the fold's validation trials)."""
 
     nets: IPMNetConfig = field(default_factory=IPMNetConfig)
-    single: IPMTrainConfig = field(
-        default_factory=lambda: IPMTrainConfig(
-            iterations=600, batch_size=32, validate_every=20, physics=SINGLE_PHYSICS
-        )
-    )
+    single: IPMTrainConfig = field(default_factory=lambda: TrainConfig().single)
+    single_fit: str = field(default_factory=lambda: TrainConfig().single_fit)
     restoration: RestorationConfig = field(
         default_factory=lambda: RestorationConfig(time_budget_s=600.0)
     )
@@ -60,7 +59,8 @@ class FoldConfig:
     def smoke(cls) -> FoldConfig:
         """A few steps of every stage (tests): the stages of ``TrainConfig.smoke``."""
         train = TrainConfig.smoke()
-        return cls(nets=train.nets, single=train.single, restoration=train.restoration)
+        return cls(nets=train.nets, single=train.single, single_fit=train.single_fit,
+                   restoration=train.restoration)  # fmt: skip
 
 
 def subject_fold(trials, held_out: str) -> tuple[list, list, list]:
@@ -107,11 +107,13 @@ def train_fold(data_dir, held_out: str, out_dir, config: FoldConfig = FoldConfig
         f"subjects; {len(test)} test trials of {held_out}")  # fmt: skip
 
     nets = IPMNets(config.nets)
+    ipm_fit, ipm_val = (fit + val, []) if config.single_fit == "all" else (fit, val)
     stages = {
         "ipm_single": train_rollouts(
-            nets, fit, val, replace(config.single, seed=config.seed), log=log, tag="single"
+            nets, ipm_fit, ipm_val, replace(config.single, seed=config.seed), log=log,
+            tag="single",
         )
-    }
+    }  # fmt: skip
     restoration = replace(config.restoration, seed=config.seed, threads=config.threads)
     rollouts = None
     if restoration.ipm_source != "recorded":  # the fold's own physics drives restoration
@@ -130,6 +132,7 @@ def train_fold(data_dir, held_out: str, out_dir, config: FoldConfig = FoldConfig
         "held_out_subject": held_out,
         "fit_trials": {"single": [t.name for t in fit]},
         "validation_trials": {"single": [t.name for t in val]},
+        "ipm_single_fit_trials": [t.name for t in ipm_fit],
     }
     ipm_sets = {
         "single": (nets, config.single.physics),

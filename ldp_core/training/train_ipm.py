@@ -51,8 +51,24 @@ class IPMTrainConfig:
     #: physics state is never perturbed, validation rollouts see clean inputs. Chosen by
     #: k-fold cross-validation (docs/TRAINING.md, "k-fold cross-validation").
     input_noise: float = 0.0
+    #: > 0: a fixed stop instead of a validation choice. Training follows the schedule of
+    #: ``iterations`` (curriculum thirds, learning-rate decay) but ends at this iteration and
+    #: keeps its weights whatever the validation says (validation, if any, is only logged;
+    #: ``val`` may be empty). Chosen on the k-fold curves (docs/TRAINING.md).
+    stop_iteration: int = 0
+    #: With ``stop_iteration``: > 0 keeps the uniform average of the weights after every
+    #: iteration from this one to the stop (stochastic weight averaging) instead of the last.
+    average_from: int = 0
     seed: int = 0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.stop_iteration <= self.iterations:
+            raise ValueError(f"the stop iteration {self.stop_iteration} must be in 0 … "
+                             f"{self.iterations} (the schedule's iterations)")  # fmt: skip
+        if self.average_from and not 0 < self.average_from <= self.stop_iteration:
+            raise ValueError(f"averaging from iteration {self.average_from} needs a stop "
+                             f"iteration at or after it (got {self.stop_iteration})")  # fmt: skip
 
 
 def to_torch(batch: TrialBatch) -> TrialBatch:
@@ -193,12 +209,24 @@ def _train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params, log, t
     decay = torch.optim.lr_scheduler.LinearLR(
         opt, 1.0, cfg.final_lr_fraction, total_iters=max(cfg.iterations, 1)
     )
-    val_batch = to_torch(batch_trials(val))
-    ade, fde = validation_errors(nets, val_batch, cfg)
-    score = ade + cfg.select_fde_weight * fde
-    best = (ade, 0, copy.deepcopy(nets.state_dict()), score)
-    log(f"[{tag}] start: validation hip error {ade:.4f} m")
-    history = {"val_hip": [(0, ade)], "val_fde": [(0, fde)], "loss": []}
+    fixed = cfg.stop_iteration > 0
+    last = cfg.stop_iteration if fixed else cfg.iterations
+    val_batch = to_torch(batch_trials(val)) if val else None
+    history = {"val_hip": [], "val_fde": [], "loss": []}
+    # best = (validation hipADE, iteration, weights, checkpoint score)
+    best = (float("nan"), 0, None, float("inf"))
+    if val_batch is not None:
+        ade, fde = validation_errors(nets, val_batch, cfg)
+        history["val_hip"].append((0, ade))
+        history["val_fde"].append((0, fde))
+        best = (ade, 0, copy.deepcopy(nets.state_dict()), ade + cfg.select_fde_weight * fde)
+        log(f"[{tag}] start: validation hip error {ade:.4f} m")
+    elif not fixed:
+        raise ValueError("train_rollouts: validation trials are needed to choose a checkpoint "
+                         "(or set stop_iteration)")  # fmt: skip
+    else:
+        log(f"[{tag}] start: no validation trials, fixed stop at iteration {last}")
+    average, averaged = None, 0
     start = time.time()
     # Trials of similar length share a batch, so little compute is spent on padding.
     order = sorted(range(len(fit)), key=lambda i: fit[i].num_frames)
@@ -207,7 +235,7 @@ def _train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params, log, t
     if cfg.mirror:
         batches += [mirror_batch(b) for b in batches]
     batches = [to_torch(b) for b in batches]
-    for it in range(1, cfg.iterations + 1):
+    for it in range(1, last + 1):
         batch = batches[rng.integers(len(batches))]
         loss, hip = rollout_loss(nets, batch, _horizon(cfg, it), cfg)
         opt.zero_grad()
@@ -216,19 +244,50 @@ def _train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params, log, t
         opt.step()
         decay.step()
         history["loss"].append(float(loss.detach()))
-        if it % cfg.validate_every == 0 or it == cfg.iterations:
-            v, fde = validation_errors(nets, val_batch, cfg)
-            history["val_hip"].append((it, v))
-            history["val_fde"].append((it, fde))
-            score = v + cfg.select_fde_weight * fde
-            if score < best[3]:
-                best = (v, it, copy.deepcopy(nets.state_dict()), score)
+        if cfg.average_from and it >= cfg.average_from:
+            average, averaged = _running_mean(average, nets.state_dict(), averaged)
+        if it % cfg.validate_every == 0 or it == last:
+            text = ""
+            if val_batch is not None:
+                v, fde = validation_errors(nets, val_batch, cfg)
+                history["val_hip"].append((it, v))
+                history["val_fde"].append((it, fde))
+                score = v + cfg.select_fde_weight * fde
+                if not fixed and score < best[3]:
+                    best = (v, it, copy.deepcopy(nets.state_dict()), score)
+                text = f"val hip {v:.4f} fde {fde:.4f} "
+                if not fixed:
+                    text += f"(best {best[0]:.4f} @ {best[1]}) "
             log(
                 f"[{tag}] it {it}/{cfg.iterations} horizon {_horizon(cfg, it)} "
                 f"loss {history['loss'][-1]:.4f} train hip {float(hip.detach()):.4f} "
-                f"val hip {v:.4f} fde {fde:.4f} "
-                f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
+                f"{text}{time.time() - start:.0f}s"
             )
-    nets.load_state_dict(best[2])
+    if fixed:
+        if average is not None:
+            nets.load_state_dict(average)
+            log(f"[{tag}] kept the average of the weights of iterations "
+                f"{cfg.average_from}-{last}")  # fmt: skip
+        v = None  # no validation trials: no validation number
+        if val_batch is not None:
+            v, fde = validation_errors(nets, val_batch, cfg)
+            log(f"[{tag}] kept iteration {last}: val hip {v:.4f} fde {fde:.4f}")
+        best = (v, last, None, None)
+    else:
+        nets.load_state_dict(best[2])
     history.update(best_val_hip=best[0], best_iteration=best[1], seconds=time.time() - start)
     return history
+
+
+def _running_mean(average: dict | None, state: dict, count: int) -> tuple[dict, int]:
+    """The uniform mean of ``count`` state dicts updated with ``state`` (a copy the first
+    time; floating tensors only, others keep the latest)."""
+    if average is None:
+        return copy.deepcopy(state), 1
+    count += 1
+    for key, value in state.items():
+        if value.is_floating_point():
+            average[key] += (value - average[key]) / count
+        else:
+            average[key] = value.clone()
+    return average, count

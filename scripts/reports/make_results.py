@@ -408,9 +408,13 @@ def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
         g_eval = (
             " / ".join(_pm(g_test[k]) for k in ("mpjpe", "hip_ade", "hip_fde")) if g_test else "—"
         )
+        # The shipped recipe fits the validation carve too (single_fit "all"): its
+        # single-person validation numbers would be training numbers, so none are shown.
+        fitted = any(s.get("single_fit") == "all" for s in variant["seeds"])
+        val_cells = ["fitted", "fitted"] if fitted else [_pm(val.get("mpjpe")), _pm(val.get("fse"))]
         rows.append([f"`{name}`", ", ".join(str(s["seed"]) for s in variant["seeds"]),
                      _pm(single.get("val_hip_ade")), _pm(single.get("val_hip_fde")),
-                     _pm(val.get("mpjpe")), _pm(val.get("fse")), _pm(test.get("mpjpe")),
+                     *val_cells, _pm(test.get("mpjpe")),
                      _pm(test.get("hip_ade")), _pm(test.get("hip_fde")),
                      _pm(g_val.get("mpjpe")), g_eval])  # fmt: skip
     frozen = (seeds or {}).get("frozen", {}).get("single")
@@ -427,7 +431,10 @@ def seeds_section(seeds: dict | None, source: str | None) -> list[str]:
         "seed retrains the single-person IPM stage and is scored with the restoration of the "
         "model folder named in its command; validation = the trials carved from the training "
         "split (`ldp_core/training/splits.py`), where every choice is made; the eval columns "
-        "are reported, never used to choose. Mean ± sample std over the seeds.",
+        'are reported, never used to choose; "fitted": the variant\'s single-person IPM '
+        "trains on the validation trials too (the shipped recipe's fixed stop, chosen by "
+        "k-fold), so it has no single-person validation number. Mean ± sample std over the "
+        "seeds.",
         "",
         *_table(header, rows),
         "",

@@ -37,6 +37,7 @@ import argparse
 import copy
 import datetime as dt
 import json
+import math
 import sys
 import time
 from collections import defaultdict
@@ -75,8 +76,7 @@ VARIANTS = {
     ),
     "noise": Variant(
         "baseline + Gaussian noise on the networks' state inputs during training "
-        "(σ = 0.05 × input scale: 0.005 rad on θ, φ; 0.05 m/s, rad/s on the velocities); "
-        "the shipped recipe",
+        "(σ = 0.05 × input scale: 0.005 rad on θ, φ; 0.05 m/s, rad/s on the velocities)",
         overrides={"input_noise": 0.05},
     ),
     "noise025": Variant(
@@ -87,6 +87,21 @@ VARIANTS = {
         "baseline + twice the shipped input noise (σ = 0.1 × input scale: 0.01 rad on θ, φ; "
         "0.1 m/s, rad/s on the velocities)",
         overrides={"input_noise": 0.1},
+    ),
+    "fixed380": Variant(
+        "noise, stopped at iteration 380 of the 900-iteration schedule with no checkpoint "
+        "choice (the smoothed minimum of the noise seeds' pooled fold-mean curve)",
+        overrides={"input_noise": 0.05, "stop_iteration": 380},
+    ),
+    "swa": Variant(
+        "noise, stopped at iteration 440 of the 900-iteration schedule, keeping the average "
+        "of the weights of iterations 340-440 (no checkpoint choice); the shipped recipe",
+        overrides={"input_noise": 0.05, "stop_iteration": 440, "average_from": 340},
+    ),
+    "swa600": Variant(
+        "noise, stopped at iteration 600 of the 900-iteration schedule (the end of the "
+        "horizon-60 third), keeping the average of the weights of iterations 340-600",
+        overrides={"input_noise": 0.05, "stop_iteration": 600, "average_from": 340},
     ),
     "fde": Variant(
         "baseline, checkpoint chosen on hipADE + hipFDE",
@@ -181,8 +196,13 @@ def recipe(args):
     from ldp_core.training.pipeline import TrainConfig
 
     base = TrainConfig.smoke() if args.smoke else TrainConfig()
-    single = replace(base.single, **VARIANTS[args.variant].overrides, seed=args.seed)
-    return replace(base, single=single, seed=args.seed, threads=args.threads)
+    # Variants start from the recipe's schedule with its checkpoint chosen on the held-out
+    # fold (no fixed stop); a fixed-stop variant sets its own.
+    unchosen = {"stop_iteration": 0, "average_from": 0}
+    overrides = {**unchosen, **VARIANTS[args.variant].overrides}
+    single = replace(base.single, **overrides, seed=args.seed)
+    # (k-fold deals its own fit and held-out trials: the carve setting is not used)
+    return replace(base, single=single, single_fit="carve", seed=args.seed, threads=args.threads)
 
 
 def _metrics(trials, predictor) -> dict:
@@ -301,10 +321,13 @@ def markdown_table(name: str, entry: dict) -> str:
     """One variant's folds as Markdown tables (m), mean ± std the last row: the chosen
     checkpoint's held-out scores; under held-out selection also the hip errors each
     checkpoint rule (``RULES``) would have given on the fold."""
-    held = entry["select"] == "held-out"
+    held = entry["select"] == "held-out" and not _fixed_stop(entry)
+    if _fixed_stop(entry):
+        how = f"a fixed stop at iteration {entry['single_config']['stop_iteration']}, no choice"
+    else:
+        how = f"checkpoint chosen on the {'held-out fold' if held else 'inner carve'}"
     rows = [
-        f"`{name}` ({entry['k']} folds, checkpoint chosen on the "
-        f"{'held-out fold' if held else 'inner carve'}; m):",
+        f"`{name}` ({entry['k']} folds, {how}; m):",
         "",
         "| fold | held-out trials | checkpoint | hipADE | hipFDE | MPJPE "
         "| frozen hipADE | frozen hipFDE |",
@@ -359,7 +382,9 @@ def paired_table(variants: dict) -> str:
         reference = variants.get(
             "baseline" + (f"-{select}" if select else "") + (f"-seed{seed}" if seed else "")
         )
-        if variant == "baseline" or reference is None:
+        # A fixed-stop variant chose nothing on the fold; baseline chose its checkpoint there:
+        # that pairing would favour baseline (``unchosen_table`` compares them fairly).
+        if variant == "baseline" or reference is None or _fixed_stop(entry):
             continue
         ref = {f["fold"]: f for f in reference["folds"]}
         diffs = [(f["fold"], f["held_out"]["hip_ade"] - ref[f["fold"]]["held_out"]["hip_ade"],
@@ -400,10 +425,12 @@ def fixed_iteration_table(variants: dict) -> str:
     and the mean at the last iteration; '' when no variant has folds."""
     rows = []
     for name, entry in variants.items():
+        if _fixed_stop(entry):  # its curve is of the raw weights, not of what it keeps
+            continue
         curve = [(it, m) for it, m in fold_mean_curve(entry) if it > 0]
         if not curve:
             continue
-        best = min(curve, key=lambda p: p[1])
+        best = min(curve, key=lambda p: _worst_if_nan(p[1]))
         rows.append(
             f"| `{name}` | {best[0]} | {best[1]:.4f} | {curve[-1][0]} | {curve[-1][1]:.4f} |"
         )
@@ -420,12 +447,72 @@ def fixed_iteration_table(variants: dict) -> str:
     return "\n".join(head + rows) + "\n"
 
 
+def _worst_if_nan(value: float) -> float:
+    """A validation error that is NaN (a rollout that blew up: baseline fold 0 at
+    iteration 300) ranks last instead of making ``min`` depend on the order."""
+    return math.inf if math.isnan(value) else value
+
+
+def _fixed_stop(entry: dict) -> bool:
+    return bool(entry.get("single_config", {}).get("stop_iteration"))
+
+
+def unchosen_scores(entry: dict) -> dict[str, float]:
+    """Held-out hipADE (m, mean over the folds) of rules that make no choice on the fold
+    they are scored on: a fixed-stop variant's own held-out score (``stop``); for a variant
+    whose checkpoint was chosen on the held-out fold, the last iteration (``last``) and the
+    iteration chosen on the *other* folds' mean curve (``other folds``: leave one fold
+    out, the honest version of ``fixed_iteration_table``)."""
+    folds = entry["folds"]
+    if _fixed_stop(entry):
+        return {"stop": sum(f["held_out"]["hip_ade"] for f in folds) / len(folds)}
+    curves = [dict(map(tuple, f["history"]["val_hip_ade"])) for f in folds]
+    common = sorted(set.intersection(*(set(c) for c in curves)) - {0}) if curves else []
+    if len(folds) < 2 or not common:
+        return {}
+    picked = []
+    for k, own in enumerate(curves):
+        others = [c for i, c in enumerate(curves) if i != k]
+        it = min(common, key=lambda i: _worst_if_nan(sum(c[i] for c in others)))
+        picked.append(own[it])
+    return {"last": sum(c[common[-1]] for c in curves) / len(curves),
+            "other folds": sum(picked) / len(picked)}  # fmt: skip
+
+
+def unchosen_table(variants: dict) -> str:
+    """Per recipe and rule (``unchosen_scores``), the fold-mean held-out hipADE of each
+    seed and their mean ± std; '' when there is nothing to show."""
+    by_recipe: dict[tuple[str, str], list[tuple[int, float]]] = defaultdict(list)
+    for name, entry in variants.items():
+        recipe, seed = _seed_of(name)
+        for rule, value in unchosen_scores(entry).items():
+            by_recipe[(recipe, rule)].append((seed, value))
+    if not by_recipe:
+        return ""
+    rows = [
+        "Held-out hipADE with no choice made on the fold it is scored on (m, the mean over",
+        "the folds per seed; `stop`: a fixed-stop recipe; `last`: the last iteration;",
+        "`other folds`: the iteration where the mean curve of the other folds is lowest):",
+        "",
+        "| recipe | rule | per seed | mean ± std over seeds |",
+        "|---|---|---|---|",
+    ]
+    for (recipe, rule), values in by_recipe.items():
+        values.sort()
+        cells = ", ".join(f"{v:.4f} (seed {s})" for s, v in values)
+        stat = mean_std([v for _, v in values])
+        spread = f" ± {stat['std']:.4f}" if len(values) > 1 else ""
+        rows.append(f"| `{recipe}` | {rule} | {cells} | {stat['mean']:.4f}{spread} |")
+    return "\n".join(rows) + "\n"
+
+
 def tables(document: dict) -> str:
     """The Markdown tables of every variant in a k-fold JSON document, then the paired
     comparison (``paired_table``) and the fixed-iteration rule (``fixed_iteration_table``)."""
     variants = document.get("variants", {})
     parts = [markdown_table(n, e) for n, e in variants.items()]
-    extra = [t for t in (paired_table(variants), fixed_iteration_table(variants)) if t]
+    extra = [t for t in (paired_table(variants), fixed_iteration_table(variants),
+                         unchosen_table(variants)) if t]  # fmt: skip
     return "\n".join(parts + extra)
 
 

@@ -4,10 +4,12 @@
         --seeds 0 1 2 --threads 1 --restoration-from models/ --json docs/seeds.json
 
 Trains the single-person IPM stage (``ldp_core.training.train_ipm``, the settings of
-``TrainConfig().single`` unless overridden) once per seed on the fit trials of
-``carve_validation`` (``--fraction`` as in ``ldp train``), and records each seed's
-validation hipADE / hipFDE (m, IPM rollout, at the checkpoint its rule chooses) with the
-whole validation history. ``--group`` also fine-tunes the group copy (stage 2) per seed.
+``TrainConfig().single`` unless overridden) once per seed as ``ldp train`` does: with the
+shipped recipe on every training trial for its fixed stop (``TrainConfig.single_fit``
+"all": no validation numbers for that stage), with ``--fraction`` < 1 on the fit trials of
+``carve_validation``, recording each seed's validation hipADE / hipFDE (m, IPM rollout, at
+the checkpoint its rule chooses) with the whole validation history. ``--group`` also
+fine-tunes the group copy (stage 2) per seed.
 
 With ``--restoration-from DIR`` every seed becomes a loadable model set under
 ``<runs>/<name>/seed_<k>/`` (git-ignored): the seed's IPM networks with the four
@@ -83,11 +85,20 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def stage_config(args):
-    """The single-person IPM settings of ``TrainConfig`` with the command line's overrides."""
+def train_config(args):
+    """``TrainConfig`` for ``--fraction`` (``TrainConfig.data_efficiency``) with the
+    command line's single-stage overrides."""
     from ldp_core.training.pipeline import TrainConfig
 
-    cfg = TrainConfig().single
+    base = TrainConfig().data_efficiency(args.fraction)
+    return replace(base, single=stage_config(args, base.single))
+
+
+def stage_config(args, cfg=None):
+    """The single-person IPM settings of ``TrainConfig`` (or ``cfg``) with the command
+    line's overrides."""
+    if cfg is None:
+        cfg = train_config(args).single
     overrides = {
         "iterations": args.iterations,
         "horizons": tuple(args.horizons) if args.horizons else None,
@@ -131,24 +142,24 @@ def run_seed(seed: int, args, data_dir: Path, log) -> dict:
     import torch
 
     from ldp_core.training.ipm_model import IPMNets
-    from ldp_core.training.pipeline import TrainConfig
     from ldp_core.training.splits import carve_validation
     from ldp_core.training.train_ipm import train_rollouts
 
     torch.manual_seed(seed)
     torch.set_num_threads(args.threads)
     start = time.time()
-    config = replace(TrainConfig(), single=stage_config(args), fraction=args.fraction, seed=seed,
-                     threads=args.threads)  # fmt: skip
+    config = replace(train_config(args), seed=seed, threads=args.threads)
     split = {
         s: carve_validation(load_trials(data_dir, s, "train"), args.fraction)
         for s in ("single", "group")
     }
+    if config.single_fit == "all":  # as train_all: every training trial, a fixed stop
+        split["single"] = (split["single"][0] + split["single"][1], [])
     nets = IPMNets(config.nets)
     tag = f"{args.name} seed {seed}"
     single = train_rollouts(nets, *split["single"], replace(config.single, seed=seed), log=log,
                             tag=tag)  # fmt: skip
-    out = {"seed": seed, "single": _ipm_summary(single)}
+    out = {"seed": seed, "single_fit": config.single_fit, "single": _ipm_summary(single)}
     group_nets = copy.deepcopy(nets)
     if args.group:
         group = train_rollouts(group_nets, *split["group"], replace(config.group, seed=seed),
@@ -168,6 +179,9 @@ def _ipm_summary(history: dict) -> dict:
     alone, hipADE + hipFDE) would have chosen from the same run's history."""
     best = history["best_iteration"]
     fde = dict(history["val_fde"])
+    if not history["val_hip"]:  # fitted every training trial: no validation numbers
+        return {"best_iteration": best, "val_hip_ade": None, "val_hip_fde": None, "rules": {},
+                "seconds": history["seconds"], "history": {}}  # fmt: skip
     rules = {}
     for rule, weight in (("ade", 0.0), ("ade_plus_fde", 1.0)):
         it, ade = min(history["val_hip"], key=lambda p: p[1] + weight * fde[p[0]])
@@ -220,7 +234,7 @@ def summarise(seeds: list[dict]) -> dict:
     """Mean ± std over the seeds of every recorded number."""
     out = {}
     for stage in ("single", "group"):
-        if all(stage in s for s in seeds):
+        if all(stage in s and s[stage]["val_hip_ade"] is not None for s in seeds):
             out[stage] = {
                 k: mean_std([s[stage][k] for s in seeds]) for k in ("val_hip_ade", "val_hip_fde")
             }

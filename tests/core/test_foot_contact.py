@@ -1,5 +1,7 @@
 """Foot-contact cleanup on synthetic motions (numpy only, no data folder)."""
 
+from dataclasses import replace
+
 import numpy as np
 
 from ldp_core.bvh import Motion
@@ -15,6 +17,7 @@ from ldp_core.runtime.foot_contact import (
     rotation_between,
     solve_leg,
     split_contacts,
+    split_contacts_exclusive,
 )
 from ldp_core.skeleton import NUM_JOINTS, TOES
 
@@ -136,8 +139,9 @@ def test_random_motions_stay_finite_with_exact_bones():
 
 
 def test_a_foot_left_far_behind_is_replanted_with_a_lifted_step():
-    # 45 frames sliding 0.5 cm/frame = 22 cm: more than the 8 cm re-plant distance.
-    motion = _sliding_motion(frames=60, slide_frames=45, step_m=0.005)
+    # 105 frames sliding 0.5 cm/frame = 52 cm: several times the 8 cm re-plant distance
+    # (and its steps of 20 frames).
+    motion = _sliding_motion(frames=120, slide_frames=105, step_m=0.005)
     cfg = FootContactConfig()
     before = motion_positions(motion)
     after = motion_positions(clean_motion(motion, cfg))
@@ -152,7 +156,7 @@ def test_a_foot_left_far_behind_is_replanted_with_a_lifted_step():
             drift = np.linalg.norm(after[start:stop, toe] - after[start, toe], axis=-1)
             assert drift.max() < 1e-6, drift.max()
         # Never farther behind the restored foot than the re-plant distance (+ one step).
-        lag = np.linalg.norm(after[:45, toe, :2] - before[:45, toe, :2], axis=-1)
+        lag = np.linalg.norm(after[:105, toe, :2] - before[:105, toe, :2], axis=-1)
         assert lag.max() < (cfg.replant_distance + 0.5 * (cfg.step_frames + 1)) / 100.0
     assert foot_skate(after[None]) < 0.05 * foot_skate(before[None])
 
@@ -177,6 +181,50 @@ def test_a_rising_step_moves_across_only_while_half_its_lift_high():
                 low = np.minimum(lift[1:], lift[:-1]) < 0.5 * cfg.step_height / 100.0 - 1e-9
                 low_moves.append(across[low].max(initial=0.0))
         assert (max(low_moves) > 1e-3) == brushes, low_moves
+
+
+def _air(steps, contacts, frames):
+    air = np.ones(frames, dtype=bool)
+    for start, stop in contacts:
+        air[start:stop] = False
+    for _, end, nxt in steps:
+        air[end:nxt] = True
+    return air
+
+
+def test_exclusive_steps_keep_one_foot_on_the_ground():
+    # Both feet slide together, so each leg alone re-plants both at the same frames.
+    motion = _sliding_motion(frames=120, slide_frames=110, step_m=0.005)
+    before = motion_positions(motion)
+    cfg = FootContactConfig(step_frames=16)
+    ankles = [before[:, toe - 1] for toe in TOES]
+    contacts = [detect_contacts(before[:, toe], cfg) for toe in TOES]
+    alone = [split_contacts(c, a, cfg) for c, a in zip(contacts, ankles, strict=True)]
+    air = [_air(st, c, 120) for (_, st), c in zip(alone, contacts, strict=True)]
+    # (from frame 110 the synthetic body jumps: both feet up in the motion itself)
+    assert (air[0] & air[1])[:110].any()  # the legs on their own: both feet up at once
+    ex = replace(cfg, exclusive_steps=True)
+    planned = split_contacts_exclusive(contacts, ankles, 120, ex)
+    air = [_air(st, c, 120) for (_, st), c in zip(planned, contacts, strict=True)]
+    assert not (air[0] & air[1])[:110].any()
+    for (segments, steps), c in zip(planned, contacts, strict=True):
+        assert len(steps) >= 2
+        for _, end, nxt in steps:  # the other foot planted around each step
+            assert nxt - end == ex.step_frames
+        # Segments and steps tile the contact: planted, in the air, planted again.
+        covered = sorted([(a, b) for a, b in segments] + [(e, n) for _, e, n in steps])
+        assert covered[0][0] == c[0][0] and covered[-1][1] == c[-1][1]
+        assert all(b == a2 for (_, b), (a2, _) in zip(covered, covered[1:], strict=False))
+    gap = ex.double_support_frames
+    (_, right), (_, left) = planned
+    for _, end, nxt in right:
+        for _, end2, nxt2 in left:
+            assert nxt + gap <= end2 or nxt2 + gap <= end, (right, left)
+    # The cleaned motion keeps it: never both toes lifted 3 cm at once.
+    after = motion_positions(clean_motion(motion, ex))
+    lifted = after[:110, list(TOES), 2] - after[0, list(TOES), 2] > 0.03
+    assert lifted.any()
+    assert not (lifted[:, 0] & lifted[:, 1]).any()
 
 
 def test_replanting_off_holds_the_foot_for_the_whole_contact():

@@ -20,18 +20,34 @@ REPO = Path(__file__).resolve().parents[2]
 class _Single:
     select_fde_weight: float = 0.0
     input_noise: float = 0.05
+    iterations: int = 900
+    stop_iteration: int = 440
+    average_from: int = 340
 
 
 @dataclasses.dataclass
 class _Config:
+    """The parts of ``pipeline.TrainConfig`` the command line sets, with its one check."""
+
     fraction: float = 1.0
     seed: int = 0
     threads: int = 1
     single: _Single = dataclasses.field(default_factory=_Single)
+    single_fit: str = "all"
+
+    def __post_init__(self):
+        if self.single_fit == "all" and not self.single.stop_iteration:
+            raise ValueError("fitting every training trial needs a stop iteration above 0")
 
     @classmethod
     def smoke(cls):
         return cls()
+
+    def data_efficiency(self, fraction):
+        if fraction >= 1.0:
+            return self
+        single = dataclasses.replace(self.single, stop_iteration=0, average_from=0)
+        return dataclasses.replace(self, single=single, single_fit="carve", fraction=fraction)
 
 
 @pytest.fixture
@@ -93,11 +109,39 @@ def test_options_reach_the_configuration(train, tmp_path):
     assert train.calls[1][1].single.input_noise == 0.0
 
 
+def test_the_single_stage_schedule_reaches_the_configuration(train, tmp_path):
+    # The recipe: every training trial, the fixed stop and its weight average.
+    assert train("--out", str(tmp_path / "a")) == 0
+    config = train.calls[-1][1]
+    assert (config.single_fit, config.single.stop_iteration, config.single.average_from) == (
+        "all", 440, 340)  # fmt: skip
+    # --fraction < 1: the carve and a checkpoint chosen on it (TrainConfig.data_efficiency).
+    assert train("--out", str(tmp_path / "b"), "--fraction", "0.25") == 0
+    config = train.calls[-1][1]
+    assert (config.single_fit, config.single.stop_iteration) == ("carve", 0)
+    # A stop of one's own keeps that iteration's weights unless --average-from says so.
+    assert train("--out", str(tmp_path / "c"), "--stop-iteration", "500") == 0
+    assert (train.calls[-1][1].single.stop_iteration, train.calls[-1][1].single.average_from) == (
+        500, 0)  # fmt: skip
+    argv = ("--out", str(tmp_path / "d"), "--single-fit", "carve", "--stop-iteration", "0")
+    assert train(*argv) == 0
+    assert (train.calls[-1][1].single_fit, train.calls[-1][1].single.stop_iteration) == (
+        "carve", 0)  # fmt: skip
+
+
+def test_fitting_every_trial_without_a_stop_is_refused(train, capsys, tmp_path):
+    argv = ("--out", str(tmp_path / "a"), "--single-fit", "all", "--stop-iteration", "0")
+    err = refused(train, capsys, *argv)
+    assert err.startswith("ldp: error:") and "stop iteration" in err and err.count("\n") == 1
+
+
 @pytest.mark.parametrize(
     ("argv", "named"),
     [(("--fraction", "0"), "--fraction"), (("--fraction", "1.5"), "--fraction"),
      (("--threads", "0"), "--threads"), (("--input-noise", "-0.1"), "--input-noise"),
-     (("--input-noise", "nan"), "--input-noise")],
+     (("--input-noise", "nan"), "--input-noise"),
+     (("--stop-iteration", "-1"), "--stop-iteration"),
+     (("--average-from", "-5"), "--average-from")],
 )  # fmt: skip
 def test_bad_values_are_refused_with_one_line(train, capsys, tmp_path, argv, named):
     err = refused(train, capsys, "--out", str(tmp_path / "a"), *argv)

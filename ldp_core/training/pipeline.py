@@ -40,7 +40,7 @@ GROUP_PHYSICS = PhysicsConfig(keep_friction_in_window=True)
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Every stage's settings; defaults are the full training (the shipped run took 40 min
+    """Every stage's settings; defaults are the full training (the shipped run took 38 min
     with ``threads=1`` on a shared 2-core x86_64 machine: ``models/training_summary.json``)."""
 
     nets: IPMNetConfig = field(default_factory=IPMNetConfig)
@@ -74,12 +74,19 @@ class TrainConfig:
     #: validation) and keeps ``single.stop_iteration`` (required), chosen on the k-fold
     #: curves. The other stages keep the carve either way.
     single_fit: str = "all"
+    #: What the group stage fine-tunes: "single" (a copy of the single-person stage) or
+    #: "carve" (a single-person model trained on the carve's fit trials with its checkpoint
+    #: chosen on validation, as before the fixed stop; ``group_start_nets``).
+    group_start: str = "carve"
     seed: int = 0
     threads: int = 2
 
     def __post_init__(self) -> None:
         if self.single_fit not in ("carve", "all"):
             raise ValueError(f"single_fit: expected 'carve' or 'all', got {self.single_fit!r}")
+        if self.group_start not in ("single", "carve"):
+            raise ValueError(f"group_start: expected 'single' or 'carve', got "
+                             f"{self.group_start!r}")  # fmt: skip
         if self.single_fit == "all" and not self.single.stop_iteration:
             raise ValueError("fitting every training trial (single_fit 'all') needs a stop "
                              "iteration above 0: there is no validation carve to choose a "
@@ -112,6 +119,23 @@ class TrainConfig:
             restoration=replace(RestorationConfig.smoke(), ipm_source="both"),
             threads=1,
         )  # fmt: skip
+
+
+def group_start_nets(config: TrainConfig, nets: IPMNets, fit, val, log=print):
+    """The networks the group stage fine-tunes (a new copy) and the history of any extra
+    training they needed (else None). ``group_start`` "single": a copy of the single-person
+    stage's ``nets``; "carve": a single-person model trained as before the fixed stop — on
+    the carve's ``fit`` trials, its checkpoint chosen on ``val`` — from the same seed."""
+    same = config.single_fit == "carve" and not config.single.stop_iteration  # already that
+    if config.group_start == "single" or same:
+        return copy.deepcopy(nets), None
+    torch.manual_seed(config.seed)  # the initial weights of a run of that recipe
+    start = IPMNets(config.nets)
+    cfg = replace(config.single, stop_iteration=0, average_from=0, seed=config.seed)
+    log(f"[group start] a single-person model on the carve ({len(fit)} fit / {len(val)} "
+        "validation trials, checkpoint chosen on validation) for the group stage")  # fmt: skip
+    history = train_rollouts(start, fit, val, cfg, log=log, tag="group start")
+    return start, history
 
 
 def _subset(trials, limit):
@@ -150,7 +174,9 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
     )  # fmt: skip
     # Groups get their own copy, fine-tuned whole: on validation this beats training only
     # the interaction MLP (docs/ablation_ipm.json) but makes single people worse.
-    group_nets = copy.deepcopy(nets)
+    group_nets, group_start = group_start_nets(config, nets, *split["single"], log=log)
+    if group_start is not None:
+        stages["ipm_group_start"] = group_start
     stages["interaction_pretrain"] = pretrain_interaction(
         group_nets, data_dir, *split["group"], GROUP_PHYSICS, config.pretrain_iterations,
         seed=config.seed, log=log,

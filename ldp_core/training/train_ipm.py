@@ -196,7 +196,9 @@ def train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params=None, lo
                    tag: str = "ipm") -> dict:  # fmt: skip
     """Fit ``nets`` by backpropagating through rollouts of ``fit`` trials (with
     ``cfg.input_noise`` on the networks' state inputs); keep the best validation
-    checkpoint (loaded into ``nets`` on return). Returns a history dict."""
+    checkpoint, or with ``cfg.stop_iteration`` the weights at the stop (their average from
+    ``cfg.average_from``), loaded into ``nets`` on return. Returns a history dict
+    (``best_val_hip`` None when there were no validation trials)."""
     with input_noise(nets, cfg.input_noise):
         return _train_rollouts(nets, fit, val, cfg, params, log, tag)
 
@@ -271,7 +273,7 @@ def _train_rollouts(nets: IPMNets, fit, val, cfg: IPMTrainConfig, params, log, t
         v = None  # no validation trials: no validation number
         if val_batch is not None:
             v, fde = validation_errors(nets, val_batch, cfg)
-            log(f"[{tag}] kept iteration {last}: val hip {v:.4f} fde {fde:.4f}")
+            log(f"[{tag}] kept weights at the stop ({last}): val hip {v:.4f} fde {fde:.4f}")
         best = (v, last, None, None)
     else:
         nets.load_state_dict(best[2])

@@ -40,8 +40,18 @@ def random_nets(seed=0):
 
 def test_smoke_training_runs_every_stage_and_exports(smoke_models, data_dir):
     out, summary = smoke_models
-    for stage in ("ipm_single", "interaction_pretrain", "ipm_group", "restoration"):
+    for stage in ("ipm_single", "ipm_group_start", "interaction_pretrain", "ipm_group",
+                  "restoration"):  # fmt: skip
         assert stage in summary["stages"]
+    # The single-person stage fitted every trial to its fixed stop (no validation choice);
+    # the group stage's start chose its checkpoint on the carve's validation trials.
+    single = summary["stages"]["ipm_single"]
+    assert single["best_iteration"] == TrainConfig.smoke().single.stop_iteration
+    assert single["best_val_hip"] is None and single["val_hip"] == []
+    assert summary["stages"]["ipm_group_start"]["val_hip"]
+    meta = json.loads((out / "ipm_single_self_force.json").read_text())["meta"]
+    fitted = set(meta["ipm_single_fit_trials"])
+    assert set(meta["validation_trials"]["single"]) <= fitted
     manifest = read_manifest(out)  # verifies every file, run id and physics setting
     assert manifest == json.loads((out / "ldp.json").read_text())
     restoration = json.loads((out / "restore_lower_decoder.json").read_text())["meta"]
@@ -160,3 +170,17 @@ def test_inference_does_not_import_torch(smoke_models):
         f"load_predictor({str(out)!r}); assert 'torch' not in sys.modules, 'torch imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_validation_of_a_set_that_fitted_it_warns(smoke_models, data_dir, capsys):
+    """The recipe's single-person IPM fits the validation carve too: ``ldp evaluate --split
+    validation`` says its single-person numbers are not held out (groups: no warning)."""
+    from ldp_core.cli import main
+
+    out, _ = smoke_models
+    args = ["evaluate", "--data", str(data_dir), "--split", "validation", "--model", str(out)]
+    assert main([*args, "--scenario", "single"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: the single-person IPM" in err and "not held out" in err
+    assert main([*args, "--scenario", "group"]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -47,7 +47,9 @@ class TrainConfig:
     single: IPMTrainConfig = field(
         default_factory=lambda: IPMTrainConfig(
             iterations=900,
-            batch_size=32,  # every fit trial in each step (as in the k-fold runs)
+            # More than any fit list (32 here, 32-35 in a leave-one-subject-out fold): every
+            # fit trial in each step, as in the k-fold runs the fixed stop was chosen on.
+            batch_size=64,
             validate_every=20,
             input_noise=0.05,
             stop_iteration=440,

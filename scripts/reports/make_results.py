@@ -330,19 +330,32 @@ def loso_section(loso: dict | None, source: str | None, heading: bool = True) ->
     minutes = [fold["training_seconds"] / 60 for fold in folds]
     weight = single.get("select_fde_weight") or 0.0
     rule = f"validation hipADE + {weight:g} × hipFDE" if weight else "validation hipADE"
+    stop = single.get("stop_iteration") or 0
+    if stop:  # the shipped recipe: no checkpoint choice
+        average = single.get("average_from") or 0
+        kept = f"the average of the weights of iterations {average}–{stop}" if average else (
+            f"iteration {stop}")  # fmt: skip
+        fitted = "every trial of the three" if config.get("single_fit") == "all" else (
+            "the fit trials")  # fmt: skip
+        rule = (
+            f"none: a fixed stop, {kept} of the {single.get('iterations')}-iteration "
+            f"schedule, fitted on {fitted}"
+        )
+    noise = single.get("input_noise") or 0.0
     title = "## Generalisation to new people (leave-one-subject-out, single person)"
     lines = [
         *([title, ""] if heading else []),
         f"From `{source}`, written by `{loso['command']}` at commit {loso['commit']}. Each fold "
         "trains on every single-person trial (train and eval split) of three subjects, with "
-        "validation trials carved from them for the checkpoints, and is tested on every trial "
-        "of the fourth subject, whom its training never saw. Reduced budget "
-        f"(`ldp_core/training/subject_folds.py`): the single-person IPM stage with "
-        f"{single.get('iterations')} iterations (shipped: 900) and the restoration trained on "
-        "the fold's single-person sequences only (shipped: single and group sequences); no "
-        f"group stage. Training took {min(minutes):.1f}–{max(minutes):.1f} min per fold. Mean ± "
-        f"std: over the folds (sample std), each fold's numbers pooled over its person-frames. "
-        f"IPM checkpoint rule: {rule}.",
+        "validation trials carved from them (for the restoration's epochs and any IPM "
+        "checkpoint), and is tested on every trial of the fourth subject, whom its training "
+        "never saw. Reduced budget "
+        f"(`ldp_core/training/subject_folds.py`): the single-person IPM stage "
+        f"({single.get('iterations')}-iteration schedule, input noise σ {noise:g}) and the "
+        "restoration trained on the fold's single-person sequences only (shipped: single and "
+        f"group sequences); no group stage. Training took {min(minutes):.1f}–"
+        f"{max(minutes):.1f} min per fold. Mean ± std: over the folds (sample std), each "
+        f"fold's numbers pooled over its person-frames. IPM checkpoint rule: {rule}.",
         "",
         *_table(header, rows),
         "",
@@ -372,8 +385,8 @@ def loso_section(loso: dict | None, source: str | None, heading: bool = True) ->
 
 
 #: The seeds variant whose eval mean ± std joins the headline tables: the shipped recipe
-#: (``scripts/studies/seeds.py --name full_noise --group``: both IPM stages per seed).
-HEADLINE_SEEDS = "full_noise"
+#: (``scripts/studies/seeds.py --name swa --group``: both IPM stages per seed, the fixed stop).
+HEADLINE_SEEDS = "swa"
 
 
 def seeds_headline_row(scenario: str, seeds: dict | None) -> list[list[str]]:
@@ -525,14 +538,34 @@ WALL_KEYS = ("seconds", "wall_seconds", "wall_time_s", "wall_time", "total_secon
 BULK_KEYS = ("stats", "models", "paths")
 
 
-def training_section(summary: dict | None, source: str | None) -> list[str]:
-    """Whatever the training summary holds: wall time, machine, stages, validation numbers."""
+def artist_carried(model_dir: Path | None) -> dict | None:
+    """The ``carried_from`` record of the set's artist stage (``train_artist --from-set``),
+    or None (no set, no artist stage, or trained with the set)."""
+    sidecar = None if model_dir is None else Path(model_dir) / "ipm_artist_self_force.json"
+    if sidecar is None or not sidecar.is_file():
+        return None
+    meta = json.loads(sidecar.read_text()).get("meta", {})
+    return ((meta.get("training_config") or {}).get("artist") or {}).get("carried_from")
+
+
+def training_section(summary: dict | None, source: str | None,
+                     carried: dict | None = None) -> list[str]:  # fmt: skip
+    """Whatever the training summary holds: wall time, machine, stages, validation numbers;
+    ``carried``: the ``carried_from`` record of the set's artist stage, if it was carried."""
     lines = ["## Training", ""]
     if summary is None:
         return lines + ["No training summary given (`--training-log`).", ""]
     if not isinstance(summary, dict):
         return lines + [f"`{source}` does not hold a JSON object; nothing to report.", ""]
     lines += [f"From `{source}`.", ""]
+    if carried:
+        lines += [
+            "The set's artist stage was carried unchanged from the set of run "
+            f"`{str(carried.get('run_id'))[:8]}…` (`train_artist --from-set`; its own record is "
+            "`training_summary_artist.json` beside the set): the `artist` rows below are this "
+            "run's own artist stage, which is not in the set.",
+            "",
+        ]
     wall = next((summary[k] for k in WALL_KEYS if isinstance(summary.get(k), int | float)), None)
     facts = []
     if wall is not None:
@@ -690,7 +723,8 @@ def render(results: dict, context: dict) -> str:
         "",
     ]
     lines += speed_section(context.get("benchmark"), context.get("benchmark_source"))
-    lines += training_section(context.get("training"), context.get("training_source"))
+    lines += training_section(context.get("training"), context.get("training_source"),
+                              context.get("artist_carried"))  # fmt: skip
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -745,6 +779,7 @@ def main(argv: list[str] | None = None) -> int:
         "model_25": model_25_text,
         "training": summary,
         "training_source": args.training_log,
+        "artist_carried": artist_carried(model_dir),
         "benchmark": bench,
         "benchmark_source": args.benchmark,
         "seeds": seeds,

@@ -202,14 +202,33 @@ def test_loso_section_reports_each_fold_and_the_mean(make_results):
     # sample std of 0.2 and 0.4 is 0.1414; of the frozen 0.5 and 0.3 as well
     assert mean[2] == "0.300 ± 0.141" and mean[6] == "0.400 ± 0.141"
     assert "| X05 | 3 | 0.200 / 0.100 / 0.400 | 0.100 / 0.100 / 0.400 |" in text
-    assert "X07 | 10 |" not in text and "600 iterations" in text
+    assert "X07 | 10 |" not in text and "600-iteration schedule" in text
+    assert "IPM checkpoint rule: validation hipADE." in text
+    # The shipped recipe: a fixed stop with a weight average on every fit trial.
+    loso["config"] = {
+        "single_fit": "all",
+        "single": {
+            "iterations": 900,
+            "stop_iteration": 440,
+            "average_from": 340,
+            "input_noise": 0.05,
+        },
+    }
+    text = "\n".join(make_results.loso_section(loso, "docs/loso.json"))
+    assert "input noise σ 0.05" in text
+    assert (
+        "IPM checkpoint rule: none: a fixed stop, the average of the weights of "
+        "iterations 340–440 of the 900-iteration schedule, fitted on every trial of the "
+        "three."
+    ) in text
     assert make_results.loso_section(None, None) == []
 
 
 def test_seeds_join_the_headline_table_and_their_section(make_results):
     stat = lambda m, s: {"mean": m, "std": s, "n": 3}  # noqa: E731
+    name = make_results.HEADLINE_SEEDS  # the shipped recipe's variant
     ev = {k: stat(0.12, 0.004) for k in ("mpjpe", "hip_ade", "hip_fde", "fse")}
-    variant = {"command": "python scripts/seeds.py --name full_noise",
+    variant = {"command": f"python scripts/seeds.py --name {name}",
                "seeds": [{"seed": i} for i in range(3)],
                "summary": {"single": {"val_hip_ade": stat(0.09, 0.01)},
                "evaluation": {"single": {"validation": ev, "eval": ev}}}}  # fmt: skip
@@ -225,7 +244,7 @@ def test_seeds_join_the_headline_table_and_their_section(make_results):
             },
         },
     }
-    seeds = {"variants": {"full_noise": variant, "other": grouped},
+    seeds = {"variants": {name: variant, "other": grouped},
              "frozen": {"single": {"validation": frozen, "eval": frozen}}}  # fmt: skip
     evals = {"model": {"metrics": {k: 0.1 for k in ("mpjpe", "hip_ade", "hip_fde", "mble", "fse",
              "fse_ground_truth", "trials", "sequences", "person_frames")}}}  # fmt: skip
@@ -235,14 +254,18 @@ def test_seeds_join_the_headline_table_and_their_section(make_results):
     assert "seeds of the IPM" not in "\n".join(
         make_results.scenario_section("group", evals, {"model": "LDP"}, seeds)
     )  # the headline variant has no group stage
-    headline = {**seeds, "variants": {"full_noise": grouped}}
+    headline = {**seeds, "variants": {name: grouped}}
     block = "\n".join(make_results.scenario_section("group", evals, {"model": "LDP"}, headline))
     assert _row(block, "Group", "LDP, 3 seeds of the IPM stages (mean ± std)")[0] == "0.120 ± 0.004"
     text = "\n".join(make_results.seeds_section(seeds, "docs/seeds.json"))
     assert _row(text, "Seeds", "`other`")[:2] == ["0, 1, 2", "0.090 ± 0.010"]
     assert _row(text, "Seeds", "`other`")[-1] == " / ".join(["0.120 ± 0.004"] * 3)
-    assert _row(text, "Seeds", "`full_noise`")[-2:] == ["—", "—"]
-    assert "* `full_noise`: `python scripts/seeds.py --name full_noise`" in text
+    assert _row(text, "Seeds", f"`{name}`")[-2:] == ["—", "—"]
+    assert f"* `{name}`: `python scripts/seeds.py --name {name}`" in text
+    # A variant whose single-person IPM fitted the carve shows no validation MPJPE / FSE.
+    fitted = {**grouped, "seeds": [{"seed": i, "single_fit": "all"} for i in range(3)]}
+    text = "\n".join(make_results.seeds_section({**seeds, "variants": {"fit": fitted}}, "x"))
+    assert _row(text, "Seeds", "`fit`")[3:5] == ["fitted", "fitted"]
     assert _row(text, "Seeds", "frozen pose (same trials)")[1:3] == ["0.500"] * 2
 
 
@@ -253,3 +276,10 @@ def test_quarter_model_is_compared_with_standing_still(make_results):
     text = "\n".join(make_results.quarter_vs_frozen(results))
     assert "| single | hipFDE m | 0.900 | 0.800 | not better |" in text
     assert "| single | MPJPE m | 0.300 | 0.400 | better |" in text and "group" not in text
+
+
+def test_a_carried_artist_stage_is_said_in_the_training_section(make_results):
+    summary = {"seconds": 60.0, "stages": {"artist": {"seconds": 5.0}}}
+    text = "\n".join(make_results.training_section(summary, "s.json", {"run_id": "819415a1ff"}))
+    assert "carried unchanged from the set of run `819415a1…`" in text
+    assert "carried" not in "\n".join(make_results.training_section(summary, "s.json"))

@@ -31,7 +31,7 @@ def test_shipped_restoration_reproduces_the_documented_table(data_dir, capsys):
     assert printed["frozen pose on GT hip"] == row("frozen first pose on the recorded hip")
     # Restoration must beat the frozen pose on every part (else the networks are broken):
     # by 20 % overall and on the legs, by 15 % on the upper body, which moves least (the
-    # noise-recipe set: 3.71 / 3.48 / 3.86 cm against 5.14 / 5.69 / 4.76 cm, upper 0.81x).
+    # fixed-stop set: 3.72 / 3.48 / 3.88 cm against 5.14 / 5.69 / 4.76 cm, upper 0.82x).
     restored, frozen = (list(map(float, printed[k])) for k in printed)
     bounds = (0.8, 0.8, 0.85)  # all, lower, upper
     assert all(r < b * f for r, f, b in zip(restored, frozen, bounds, strict=True))

@@ -84,7 +84,13 @@ def test_the_variants_name_the_noise_they_train_with():
     kfold = _kfold()
     from ldp_core.training.pipeline import TrainConfig
 
-    assert TrainConfig().single.input_noise == 0.05  # the shipped recipe: the noise variant
+    assert TrainConfig().single.input_noise == 0.05  # the shipped recipe: the swa variant
     assert kfold.VARIANTS["noise"].overrides["input_noise"] == TrainConfig().single.input_noise
+    swa, single = kfold.VARIANTS["swa"].overrides, TrainConfig().single
+    assert (single.input_noise, single.stop_iteration, single.average_from) == (
+        swa["input_noise"], swa["stop_iteration"], swa["average_from"])  # fmt: skip
+    # The folds were full batches (22-24 fit trials): the recipe keeps every fit trial in
+    # each step however many there are (32 shipped, up to 35 in a subject fold).
+    assert single.batch_size >= 35
     assert kfold.VARIANTS["baseline"].overrides["input_noise"] == 0.0
     assert kfold.VARIANTS["fde"].overrides["input_noise"] == 0.0

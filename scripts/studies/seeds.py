@@ -70,6 +70,13 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--input-noise", type=float,
                         help="sigma of the training noise on the state inputs (0 = off; "
                         "default: the recipe's)")  # fmt: skip
+    parser.add_argument("--single-fit", choices=("carve", "all"),
+                        help="single-person IPM: the carve's fit trials with a checkpoint, "
+                        "or every training trial with a fixed stop (default: the "
+                        "recipe's)")  # fmt: skip
+    parser.add_argument("--stop-iteration", type=int,
+                        help="single-person IPM: keep this iteration (0 = choose on the carve; "
+                        "no weight average; default: the recipe's)")  # fmt: skip
     parser.add_argument("--group", action="store_true", help="also train the group stage")
     parser.add_argument("--group-from", metavar="NAME",
                         help="with --group: take each seed's group-stage networks from the "
@@ -97,7 +104,8 @@ def train_config(args):
     from ldp_core.training.pipeline import TrainConfig
 
     base = TrainConfig().data_efficiency(args.fraction)
-    return replace(base, single=stage_config(args, base.single))
+    top = {} if getattr(args, "single_fit", None) is None else {"single_fit": args.single_fit}
+    return replace(base, single=stage_config(args, base.single), **top)
 
 
 def stage_config(args, cfg=None):
@@ -112,6 +120,8 @@ def stage_config(args, cfg=None):
         "select_fde_weight": args.select_fde_weight,
         "input_noise": args.input_noise,
     }
+    if getattr(args, "stop_iteration", None) is not None:
+        overrides.update(stop_iteration=args.stop_iteration, average_from=0)
     return replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
 
 

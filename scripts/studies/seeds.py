@@ -38,7 +38,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from ldp_core.data import add_data_argument, load_trials, resolve_data_dir
-from ldp_core.errors import DataError, one_line_errors
+from ldp_core.errors import one_line_errors
 from ldp_core.fileio import write_atomic
 from ldp_core.provenance import script_command
 
@@ -78,12 +78,6 @@ def _parser() -> argparse.ArgumentParser:
                         help="single-person IPM: keep this iteration (0 = choose on the carve; "
                         "no weight average; default: the recipe's)")  # fmt: skip
     parser.add_argument("--group", action="store_true", help="also train the group stage")
-    parser.add_argument("--group-from", metavar="NAME",
-                        help="with --group: take each seed's group-stage networks from the "
-                        "stored seed sets of variant NAME (same --runs, --json and "
-                        "--restoration-from) instead of training them; for a recipe whose "
-                        "group stage is NAME's (TrainConfig.group_start 'carve' is the "
-                        "full_noise recipe's group stage)")  # fmt: skip
     parser.add_argument("--restoration-from", help="model folder whose restoration to use")
     parser.add_argument(
         "--runs", default="runs/seeds", help="folder of the seed model sets (default: %(default)s)"
@@ -177,10 +171,7 @@ def run_seed(seed: int, args, data_dir: Path, log) -> dict:
                             tag=tag)  # fmt: skip
     out = {"seed": seed, "single_fit": config.single_fit, "single": _ipm_summary(single)}
     group_nets = copy.deepcopy(nets)
-    if args.group and args.group_from:
-        out["group"] = _group_record(args, seed)
-        out["group_from"] = args.group_from
-    elif args.group:
+    if args.group:
         from ldp_core.training.pipeline import group_start_nets
 
         single_carve = carve_validation(load_trials(data_dir, "single", "train"), args.fraction)
@@ -193,43 +184,10 @@ def run_seed(seed: int, args, data_dir: Path, log) -> dict:
     if args.restoration_from:
         folder = Path(args.runs) / args.name / f"seed_{seed}"
         export_with_restoration(folder, nets, group_nets, Path(args.restoration_from), config)
-        if args.group_from:
-            take_group_stage(folder, Path(args.runs) / args.group_from / f"seed_{seed}")
         out["evaluation"] = evaluate_set(folder, data_dir, args.group)
     out["seconds"] = time.time() - start
     log(f"[{tag}] {json.dumps({k: v for k, v in out.items() if k != 'single'})[:300]}")
     return out
-
-
-def _group_record(args, seed: int) -> dict:
-    """The group-stage record of ``seed`` in variant ``--group-from`` of ``--json``."""
-    document = json.loads(Path(args.json).read_text()) if Path(args.json).is_file() else {}
-    variant = document.get("variants", {}).get(args.group_from)
-    seeds = {s["seed"]: s for s in (variant or {}).get("seeds", [])}
-    if seed not in seeds or "group" not in seeds[seed]:
-        raise DataError(f"--group-from {args.group_from}: no group stage of seed {seed} in "
-                        f"{args.json}")  # fmt: skip
-    return seeds[seed]["group"]
-
-
-def take_group_stage(target: Path, source: Path) -> None:
-    """Replace the group IPM networks of the seed set ``target`` by those of ``source`` and
-    rewrite its manifest (``runtime.model_set.write_manifest``: every file hashed, the
-    sidecars' run id and data hash checked, the group μ and physics from ``source``'s)."""
-    from ldp_core.runtime.model_set import read_model_set, write_manifest
-
-    tm, sm = read_model_set(target), read_model_set(source)
-    for key in ("run_id", "data_hash"):
-        if tm[key] != sm[key]:
-            raise DataError(f"{source} and {target} differ in {key}: the group stage cannot "
-                            "be taken over")  # fmt: skip
-    prefix = sm["ipm"]["group"]["prefix"]
-    if tm["ipm"]["group"]["prefix"] != prefix:
-        raise DataError(f"{target}: its group networks are not named {prefix}_*")
-    for name in [f for f in sm["files"] if f.startswith(prefix + "_")]:
-        shutil.copyfile(source / name, target / name)
-    write_manifest(target, {**tm["ipm"], "group": sm["ipm"]["group"]})
-    read_model_set(target)
 
 
 def _ipm_summary(history: dict) -> dict:
@@ -349,9 +307,6 @@ def main(argv: list[str] | None = None) -> int:
     start = time.time()
     if args.rescore:
         return rescore(args, argv, log)
-    if args.group_from and not (args.group and args.restoration_from):
-        print("seeds: error: --group-from needs --group and --restoration-from", file=sys.stderr)
-        return 2
     data_dir = resolve_data_dir(args.data)
     seeds = [run_seed(seed, args, data_dir, log) for seed in args.seeds]
     path = Path(args.json)

@@ -131,6 +131,18 @@ def contact_weights(
     return weight, anchor
 
 
+def replant_due(ankle: np.ndarray, s: int, stop: int, cfg: FootContactConfig) -> int | None:
+    """The frame a foot planted at ``s`` (contact ending at ``stop``) lifts off for a
+    re-plant: ``cfg.lead_frames`` before the restored ankle (``(T, 3)`` m) is first more
+    than ``cfg.replant_distance`` cm (horizontally) from where it was at ``s``, never before
+    ``cfg.min_frames`` frames of the planted segment; None when it never gets that far."""
+    drift = np.linalg.norm(ankle[s + 1 : stop, :2] - ankle[s, :2], axis=-1)
+    hit = np.flatnonzero(drift > cfg.replant_distance / CM_PER_M)
+    if hit.size == 0:
+        return None
+    return max(s + 1 + int(hit[0]) - cfg.lead_frames, s + cfg.min_frames)
+
+
 def split_contacts(
     contacts: list[tuple[int, int]], ankle: np.ndarray, cfg: FootContactConfig
 ) -> tuple[list[tuple[int, int]], list[tuple[int, int, int]]]:
@@ -143,17 +155,14 @@ def split_contacts(
     land on."""
     if not np.isfinite(cfg.replant_distance):
         return list(contacts), []
-    limit = cfg.replant_distance / CM_PER_M
     segments, steps = [], []
     for start, stop in contacts:
         s = start
         while True:
-            drift = np.linalg.norm(ankle[s + 1 : stop, :2] - ankle[s, :2], axis=-1)
-            hit = np.flatnonzero(drift > limit)
-            if hit.size == 0:
+            end = replant_due(ankle, s, stop, cfg)
+            if end is None:
                 segments.append((s, stop))
                 break
-            end = max(s + 1 + int(hit[0]) - cfg.lead_frames, s + cfg.min_frames)
             nxt = end + cfg.step_frames
             if stop - nxt < cfg.min_frames:  # no room to land: stay planted to the end
                 segments.append((s, stop))
@@ -172,7 +181,6 @@ def split_contacts_exclusive(
     the order of the frames where they are due, each one moved later (never earlier) until
     the other leg is on the ground from ``double_support_frames`` before its lift-off to as
     long after its landing. Returns ``(segments, steps)`` per leg as ``split_contacts``."""
-    limit = cfg.replant_distance / CM_PER_M
     gap = max(int(cfg.double_support_frames), 0)
     air = []  # per leg: frames the foot is off the ground (outside contacts, then steps)
     for legs_contacts in contacts:
@@ -186,15 +194,6 @@ def split_contacts_exclusive(
         (0, legs_contacts[0][0]) if legs_contacts else None for legs_contacts in contacts
     ]
 
-    def due(leg: int) -> int | None:
-        k, s = cursor[leg]
-        stop = contacts[leg][k][1]
-        drift = np.linalg.norm(ankles[leg][s + 1 : stop, :2] - ankles[leg][s, :2], axis=-1)
-        hit = np.flatnonzero(drift > limit)
-        if hit.size == 0:
-            return None
-        return max(s + 1 + int(hit[0]) - cfg.lead_frames, s + cfg.min_frames)
-
     def close_segment(leg: int, stop: int) -> None:
         k, s = cursor[leg]
         out[leg][0].append((s, stop))
@@ -206,7 +205,10 @@ def split_contacts_exclusive(
         for leg, c in enumerate(cursor):
             if c is None:
                 continue
-            end = due(leg) if np.isfinite(limit) else None
+            k, s = c
+            end = None
+            if np.isfinite(cfg.replant_distance):
+                end = replant_due(ankles[leg], s, contacts[leg][k][1], cfg)
             if end is None:
                 close_segment(leg, contacts[leg][c[0]][1])
                 continue

@@ -123,6 +123,12 @@ class TrainConfig:
         )  # fmt: skip
 
 
+def single_stage_trials(single_fit: str, fit: list, val: list) -> tuple[list, list]:
+    """``(fit, validation)`` trials of the single-person IPM stage from the carve's:
+    ``single_fit`` "all" fits both (no validation), "carve" keeps them apart."""
+    return (fit + val, []) if single_fit == "all" else (fit, val)
+
+
 def group_start_nets(config: TrainConfig, nets: IPMNets, fit, val, log=print):
     """The networks the group stage fine-tunes (a new copy) and the history of any extra
     training they needed (else None). ``group_start`` "single": a copy of the single-person
@@ -165,9 +171,8 @@ def train_all(data_dir, out_dir, config: TrainConfig = TrainConfig(), log=print,
             "validation trials (validation carved from the training split)")  # fmt: skip
 
     nets = IPMNets(config.nets)
-    single_fit, single_val = split["single"]
+    single_fit, single_val = single_stage_trials(config.single_fit, *split["single"])
     if config.single_fit == "all":
-        single_fit, single_val = single_fit + single_val, []
         log(f"[single] fits all {len(single_fit)} trials, fixed stop at iteration "
             f"{config.single.stop_iteration} (no validation choice)")  # fmt: skip
     stages["ipm_single"] = train_rollouts(

@@ -30,7 +30,7 @@ from ..errors import DataError
 from ..runtime.model_files import data_hash
 from .export_ipm import export_model_set
 from .ipm_model import IPMNetConfig, IPMNets
-from .pipeline import GROUP_PHYSICS, TrainConfig, _jsonable
+from .pipeline import GROUP_PHYSICS, TrainConfig, _jsonable, single_stage_trials
 from .splits import VALIDATION_EVERY, VALIDATION_OFFSET
 from .train_ipm import IPMTrainConfig, ipm_rollouts, train_rollouts
 from .train_restoration import RestorationConfig, train_restoration
@@ -107,7 +107,7 @@ def train_fold(data_dir, held_out: str, out_dir, config: FoldConfig = FoldConfig
         f"subjects; {len(test)} test trials of {held_out}")  # fmt: skip
 
     nets = IPMNets(config.nets)
-    ipm_fit, ipm_val = (fit + val, []) if config.single_fit == "all" else (fit, val)
+    ipm_fit, ipm_val = single_stage_trials(config.single_fit, fit, val)
     stages = {
         "ipm_single": train_rollouts(
             nets, ipm_fit, ipm_val, replace(config.single, seed=config.seed), log=log,

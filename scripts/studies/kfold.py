@@ -411,12 +411,19 @@ def paired_table(variants: dict) -> str:
     return "\n".join(head + rows) + "\n"
 
 
+def fold_curves(entry: dict) -> tuple[list[dict], list[int]]:
+    """Each fold's held-out hipADE curve ``{iteration: m}`` and the iterations every fold
+    validated (sorted)."""
+    curves = [dict(map(tuple, f["history"]["val_hip_ade"])) for f in entry["folds"]]
+    common = sorted(set.intersection(*(set(c) for c in curves))) if curves else []
+    return curves, common
+
+
 def fold_mean_curve(entry: dict) -> list[tuple[int, float]]:
     """``[(iteration, mean held-out hipADE over the folds)]`` (m) at the iterations every
     fold validated: what a rule "stop at a fixed iteration" would score, the iteration
     chosen on the folds' mean rather than on each fold."""
-    curves = [dict(map(tuple, f["history"]["val_hip_ade"])) for f in entry["folds"]]
-    common = sorted(set.intersection(*(set(c) for c in curves))) if curves else []
+    curves, common = fold_curves(entry)
     return [(it, sum(c[it] for c in curves) / len(curves)) for it in common]
 
 
@@ -466,8 +473,8 @@ def unchosen_scores(entry: dict) -> dict[str, float]:
     folds = entry["folds"]
     if _fixed_stop(entry):
         return {"stop": sum(f["held_out"]["hip_ade"] for f in folds) / len(folds)}
-    curves = [dict(map(tuple, f["history"]["val_hip_ade"])) for f in folds]
-    common = sorted(set.intersection(*(set(c) for c in curves)) - {0}) if curves else []
+    curves, common = fold_curves(entry)
+    common = [it for it in common if it > 0]
     if len(folds) < 2 or not common:
         return {}
     picked = []

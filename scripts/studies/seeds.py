@@ -152,6 +152,7 @@ def run_seed(seed: int, args, data_dir: Path, log) -> dict:
     import torch
 
     from ldp_core.training.ipm_model import IPMNets
+    from ldp_core.training.pipeline import single_stage_trials
     from ldp_core.training.splits import carve_validation
     from ldp_core.training.train_ipm import train_rollouts
 
@@ -163,8 +164,7 @@ def run_seed(seed: int, args, data_dir: Path, log) -> dict:
         s: carve_validation(load_trials(data_dir, s, "train"), args.fraction)
         for s in ("single", "group")
     }
-    if config.single_fit == "all":  # as train_all: every training trial, a fixed stop
-        split["single"] = (split["single"][0] + split["single"][1], [])
+    split["single"] = single_stage_trials(config.single_fit, *split["single"])  # as train_all
     nets = IPMNets(config.nets)
     tag = f"{args.name} seed {seed}"
     single = train_rollouts(nets, *split["single"], replace(config.single, seed=seed), log=log,

@@ -175,10 +175,11 @@ class ArtistNets(nn.Module):
     """The learned parts of artist scenes: the balance-frame LSTM, friction μ, and the
     force level (N) of each push preset, learned with them (``train_artist``)."""
 
-    def __init__(self, hidden: int = 128, preset_init=(150.0, 200.0, 250.0)):
+    def __init__(self, hidden: int = 128, preset_init=(150.0, 200.0, 250.0),
+                 friction_init: float = K.FRICTION):  # fmt: skip
         super().__init__()
         self.self_force = BalanceLSTM(hidden)
-        self.log_mu = nn.Parameter(torch.tensor(math.log(K.FRICTION)))
+        self.log_mu = nn.Parameter(torch.tensor(math.log(friction_init)))
         self.log_preset = nn.Parameter(torch.log(torch.tensor(preset_init)))
 
     def mu(self):

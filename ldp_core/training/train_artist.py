@@ -92,6 +92,24 @@ class ArtistTrainConfig:
     #: the horizon covers the recordings (the mean of the travels, where the L1 state loss
     #: fits their median); 0 = off, as in the shipped recipe (tried at 1: docs/TRAINING.md)
     travel_weight: float = 0.0
+    #: weight of the pushed people's end-travel error in the checkpoint score (the mean over
+    #: the validation trials of |hip displacement at the recording's end − the recorded|,
+    #: m): 0 = hipADE + speed left only, whose choice favours the short pushes' early frames
+    checkpoint_travel_weight: float = 0.0
+    #: weight of the line prior (``line_loss``): lines of ``line_people`` fit poses,
+    #: ``line_spacings`` m apart, the back one pushed from behind with each preset for
+    #: ``line_duration`` steps; the pushed person must travel at least as far as anybody in
+    #: front of them over ``line_steps`` (recorded lines: 0.64 m, the front person 0.31 m).
+    #: 0 = off
+    line_weight: float = 0.0
+    line_people: int = 5
+    line_spacings: tuple[float, ...] = (0.33, 0.45)
+    line_duration: int = 12
+    line_steps: int = 180
+    #: ground friction μ (N·s/m) the stage starts from (learned with the network); with
+    #: the PD's velocity gain it is the viscous damper the learned reaction must overcome
+    #: to keep stepping
+    friction_init: float = 100.0
     physics: PhysicsConfig = field(default_factory=lambda: ARTIST_PHYSICS)
 
     @classmethod
@@ -200,6 +218,49 @@ def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistT
     return loss, hip_err
 
 
+class LineBatch:
+    """Lines for the line prior (``ArtistTrainConfig.line_weight``): the first poses and
+    masses of the first ``people`` fit trials' pushed people, standing along +x
+    ``spacing`` m apart (person 0 at the back, x = 0), one row per (spacing, preset);
+    person 0 is pushed from behind for ``duration`` steps."""
+
+    def __init__(self, trials, people: int, spacings, duration: int, steps: int):
+        if len(trials) < people:
+            raise ValueError(f"the line prior needs {people} fit trials, got {len(trials)}")
+        tb = batch_trials(list(trials)[:people])
+        q0 = np.asarray(tb.inputs.q0)[:, 0].copy()  # (P, 4)
+        q0[:, 1] = 0.0
+        rows = len(spacings) * len(PRESET_LABELS)
+
+        def line(a):  # (P, ...) → (rows, P, ...)
+            a = torch.as_tensor(np.asarray(a), dtype=torch.float32)
+            return a[None].repeat(rows, *([1] * a.dim()))
+
+        self.q0 = line(q0)
+        self.q0[..., 0] = torch.tensor([s * k for s in spacings for _ in PRESET_LABELS
+                                        for k in range(people)]).reshape(rows, people)  # fmt: skip
+        self.rod0 = line(np.asarray(tb.inputs.rod0)[:, 0])
+        self.mass = line(np.asarray(tb.inputs.mass)[:, 0])
+        self.height = line(np.asarray(tb.cart_height)[:, 0])
+        self.present = torch.ones_like(self.mass)
+        self.label = torch.arange(len(PRESET_LABELS)).repeat(len(spacings))
+        self.active = torch.zeros((rows, people, steps))
+        self.active[:, 0, :duration] = 1.0
+
+
+def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
+    """The line prior: hip travels d_i (m) at the end of the lines' rollouts; penalised
+    ``Σ_(i>0) relu(d_i − d_0)`` per line, averaged. Returns (loss, worst ratio max d_i / d_0)."""
+    force = torch.exp(nets.log_preset)[lines.label]
+    out = push_rollout(nets, lines.q0, lines.rod0, lines.mass, lines.height, lines.present,
+                       force, lines.active, cfg.physics)  # fmt: skip
+    hip = pendulum_to_hip(out.q, out.rod, lines.height[..., None])  # (R, P, T, 3)
+    travel = torch.linalg.norm(hip[:, :, -1, :2] - hip[:, :, 0, :2], dim=-1)  # (R, P)
+    excess = torch.relu(travel[:, 1:] - travel[:, :1])
+    worst = (travel[:, 1:].max(dim=1).values / travel[:, 0].clamp(min=1e-3)).max()
+    return excess.sum(dim=1).mean(), float(worst.detach())
+
+
 SWEEP_FRAMES = 12  # 0.2 s pushes of the sweep (the plausibility sweep's duration)
 
 
@@ -250,8 +311,9 @@ def cliff_penalty(travel, growth: float):
 
 @torch.no_grad()
 def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConfig) -> dict:
-    """hipADE (m) over the recordings, hip travel error at their ends (m), and the mean hip
-    speed (m/s) over the last second of the extended rollout (``extra_steps`` ≥ 60)."""
+    """hipADE (m) over the recordings, hip travel at their ends (m: the mean lengths and the
+    mean error of the pushed people's displacements), the mean hip speed (m/s) over the last
+    second of the extended rollout (``extra_steps`` ≥ 60), and the checkpoint score."""
     out = artist_rollout(nets, batch, batch.steps, cfg.physics)
     tt = batch.t_max
     h = batch.height[..., None]
@@ -268,6 +330,7 @@ def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConf
     end_true = hip_t.gather(2, idx)[:, 0, 0, :2] - hip_t[:, 0, 0, :2]
     travel_pred = torch.linalg.norm(end_pred, dim=-1)
     travel_true = torch.linalg.norm(end_true, dim=-1)
+    travel_error = float(torch.linalg.norm(end_pred - end_true, dim=-1).mean())
     speed = _hip_speed(out.q, out.qd, out.rod) * batch.present[..., None]
     tail = float(speed[..., -60:].sum() / (60 * batch.present.sum())) if batch.steps >= 60 else 0.0
     return {
@@ -275,7 +338,8 @@ def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConf
         "travel_pred": float(travel_pred.mean()),
         "travel_true": float(travel_true.mean()),
         "end_speed": tail,
-        "score": ade + tail,
+        "travel_error": travel_error,
+        "score": ade + tail + cfg.checkpoint_travel_weight * travel_error,
     }
 
 
@@ -305,7 +369,7 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
     ``nets`` given with ``cfg.iterations = 0`` resumes at phase 2 (``nets`` = phase 1's
     result). Returns (nets, history)."""
     torch.manual_seed(cfg.seed)
-    nets = nets if nets is not None else ArtistNets(cfg.hidden)
+    nets = nets if nets is not None else ArtistNets(cfg.hidden, friction_init=cfg.friction_init)
     single = ArtistBatch(fit, cfg.extra_steps)
     group_fit = sorted(group_fit, key=lambda t: t.num_frames)
     size = max(1, -(-len(group_fit) // 2))
@@ -315,6 +379,10 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
     if cfg.sweep_weight > 0:
         sweep = SweepBatch(list(fit)[: cfg.sweep_people], cfg.sweep_impulses, cfg.sweep_steps)
     growth = None
+    lines = worst_line = None
+    if cfg.line_weight > 0:
+        lines = LineBatch(fit, cfg.line_people, cfg.line_spacings, cfg.line_duration,
+                          cfg.line_steps)  # fmt: skip
     val_batches = {"single": ArtistBatch(val, max(cfg.extra_steps, 60))}
     if group_val:
         val_batches["group"] = ArtistBatch(list(group_val), max(cfg.extra_steps, 60))
@@ -347,6 +415,9 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
         if sweep is not None:
             extra, growth = sweep_loss(nets, sweep, cfg)
             loss = loss + cfg.sweep_weight * extra
+        if lines is not None:
+            extra, worst_line = line_loss(nets, lines, cfg)
+            loss = loss + cfg.line_weight * extra
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(list(nets.parameters()), cfg.grad_clip)
@@ -364,6 +435,7 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
                 f"train hip {float(hip.detach()):.4f} val {_fmt(v)} presets N: {presets} "
                 f"(best {best[0]:.4f} @ {best[1]}) {time.time() - start:.0f}s"
                 + ("" if growth is None else f"; sweep growth {growth:.2f}")
+                + ("" if worst_line is None else f"; line: farthest / pushed {worst_line:.2f}")
             )
     nets.load_state_dict(best[2])
     history.update(best_iteration=best[1], best=best[3], seconds=time.time() - start,
@@ -374,7 +446,7 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
 def _fmt(scores: dict) -> str:
     return "; ".join(
         f"{k} hipADE {v['hip_ade']:.4f} travel {v['travel_pred']:.3f}/{v['travel_true']:.3f} m "
-        f"end speed {v['end_speed']:.3f} m/s"
+        f"(error {v['travel_error']:.3f}) end speed {v['end_speed']:.3f} m/s"
         for k, v in scores.items()
     )
 

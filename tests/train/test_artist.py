@@ -143,3 +143,54 @@ def test_the_sweep_term_reaches_the_network(data_dir):
     grads = [p.grad for p in nets.self_force.parameters() if p.grad is not None]
     assert np.isfinite(float(loss.detach())) and np.isfinite(worst) and grads
     assert all(torch.isfinite(g).all() for g in grads)
+
+
+def test_the_line_prior_builds_lines_and_reaches_the_network(data_dir):
+    """``LineBatch``: fit poses standing along +x at each spacing, the back one pushed with
+    each preset; ``line_loss`` is finite and differentiable, and it is zero exactly when
+    nobody in front travels farther than the pushed person."""
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import ArtistTrainConfig, LineBatch, line_loss
+
+    trials = load_trials(data_dir, "single", "train")[:3]
+    cfg = replace(ArtistTrainConfig(), line_people=3, line_spacings=(0.4,), line_steps=40)
+    lines = LineBatch(trials, 3, (0.4,), 12, 40)
+    assert lines.q0.shape == (3, 3, 4) and lines.label.tolist() == [0, 1, 2]
+    np.testing.assert_allclose(lines.q0[0, :, 0].numpy(), [0.0, 0.4, 0.8], atol=1e-6)
+    assert float(lines.active[:, 0, :12].min()) == 1.0 and float(lines.active[:, 1:].max()) == 0
+    nets = random_artist(hidden=8)
+    loss, worst = line_loss(nets, lines, cfg)
+    assert np.isfinite(float(loss.detach())) and np.isfinite(worst)
+    assert (float(loss.detach()) == 0.0) == (worst <= 1.0)
+    if float(loss.detach()) > 0:
+        loss.backward()
+        grads = [p.grad for p in nets.self_force.parameters() if p.grad is not None]
+        assert grads and all(torch.isfinite(g).all() for g in grads)
+    with pytest.raises(ValueError, match="needs 5 fit trials"):
+        LineBatch(trials, 5, (0.4,), 12, 40)
+
+
+def test_the_friction_start_and_the_travel_checkpoint_score(data_dir):
+    """``friction_init`` sets the learned μ the stage starts from; the checkpoint score adds
+    ``checkpoint_travel_weight`` × the mean end-travel error of the pushed people."""
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import (
+        ArtistBatch,
+        ArtistTrainConfig,
+        artist_validation,
+    )
+
+    assert float(ArtistNets(8, friction_init=30.0).mu()) == pytest.approx(30.0)
+    trials = load_trials(data_dir, "single", "train")[:2]
+    batch = ArtistBatch(trials, 60)
+    nets = random_artist(hidden=8)
+    plain = artist_validation(nets, batch, ArtistTrainConfig())
+    weighted = artist_validation(nets, batch, replace(ArtistTrainConfig(),
+                                                      checkpoint_travel_weight=2.0))  # fmt: skip
+    assert plain["travel_error"] > 0
+    assert plain["score"] == pytest.approx(plain["hip_ade"] + plain["end_speed"])
+    assert weighted["score"] == pytest.approx(plain["score"] + 2.0 * plain["travel_error"])

@@ -1,0 +1,180 @@
+"""Artist-stage variants: train one onto a copy of a model set, then compare their realism
+reports (validation trials only; never the eval split).
+
+    # train a variant (ArtistTrainConfig options as JSON) onto a copy of models/
+    python scripts/studies/artist_variants.py train --data ../shared/data/fzj_push \\
+        --out runs/artist/mu50 --options '{"friction_init": 50, "checkpoint_travel_weight": 1}'
+    # its realism report on the validation trials (the shipped set's command, --model DIR)
+    python scripts/reports/realism_report.py --model runs/artist/mu50 --no-figures \\
+        --out runs/artist/mu50.md --json runs/artist/mu50.json
+    # the table of every variant, with the selection rule applied
+    python scripts/studies/artist_variants.py summarise --json docs/artist_variants.json \\
+        shipped=docs/realism.json mu50=runs/artist/mu50.json ...
+
+``train`` copies the model set (without ``fraction_25``), trains
+``ArtistTrainConfig(**options)`` on the carve's single-person fit trials
+(``train_artist.add_to_model_set``), and writes ``variant.json`` (the options, the best
+validation score and iteration, the presets and μ) next to the set's files. ``summarise``
+reads realism reports (``realism_report.py --json``) and, where a ``variant.json`` sits
+beside the report's model folder, the training record, and prints one Markdown row per
+variant. The rule (``RULE``) is the one fixed before the first variant's report was read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from ldp_core.fileio import write_atomic
+from ldp_core.provenance import script_command
+
+RULE = (
+    "the most passed targets of the validation report (main table, 6 s shots, side pushes, "
+    "continuity, the line); ties: the lower artist single + group MPJPE; the chosen variant "
+    "ships only if it also passes tests/core/test_plausibility.py"
+)
+
+
+def train(args) -> int:
+    import torch
+
+    from ldp_core.training.train_artist import ArtistTrainConfig, add_to_model_set
+
+    options = json.loads(args.options)
+    out = Path(args.out)
+    if out.exists():
+        raise SystemExit(f"{out} exists; give a new folder")
+    shutil.copytree(args.models, out, ignore=shutil.ignore_patterns("fraction_25"))
+    torch.set_num_threads(args.threads)
+    history = add_to_model_set(args.data, out, ArtistTrainConfig(**options))
+    record = {"options": options, "best_iteration": history["best_iteration"],
+              "best": history["best"], "presets_N": history["presets_N"],
+              "friction_mu": history["friction_mu"], "seconds": history["seconds"]}  # fmt: skip
+    write_atomic(out / "variant.json", json.dumps(record, indent=1) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+def _row(rows: list[dict], name: str) -> dict:
+    return next(r for r in rows if r["row"] == name)
+
+
+def summarise_one(label: str, report: dict) -> dict:
+    """The numbers of one realism report that the variants are compared on."""
+    rows = report["rows"]
+    extras = report["extras"]
+    continuity = extras["continuity"]
+    others = continuity["other_scenes"]
+    side = extras["side_pushes"]
+    shots = extras["long_shots"]["summary"]
+    line = continuity["line"]
+    checks = [r["pass"] for r in rows if r.get("pass") is not None]
+    checks += [shots["at_rest_in_time"] == shots["scenes"], shots["natural"] == shots["people"]]
+    checks += [all(v["hops"] == 0 and v["crossed_people"] == 0 and v["under_floor_people"] == 0
+                   for v in side.values())]  # fmt: skip
+    checks += [continuity["max_change_m"] <= 0.01, line["pushed_share"] >= 0.8]
+    out = {
+        "label": label,
+        "model_id": report["model_id"],
+        "passed": int(sum(bool(c) for c in checks)),
+        "checks": len(checks),
+        "failed": [r["row"] for r in rows if r.get("pass") is False],
+        "single_mpjpe": float(
+            _row(rows, "single MPJPE / hipADE (m)")["values"]["artist"].split(" / ")[0]
+        ),  # fmt: skip
+        "group_mpjpe": float(
+            _row(rows, "group MPJPE / hipADE (m)")["values"]["artist"].split(" / ")[0]
+        ),  # fmt: skip
+    }
+    travel_rows = (
+        ("travel", "single hip travel at the recording's end, mean (m)"),
+        ("travel_025", "single hip travel 0.25 s after the onset, mean (m)"),
+    )
+    for key, name in travel_rows:
+        v = _row(rows, name)["values"]
+        out[key] = {"artist": float(v["artist"]), "recording": float(v["recording"])}
+    out["pushed_ge_08"] = _row(rows, "group: pushed person travels ≥ 0.8× anybody else")[
+        "values"]["artist"]  # fmt: skip
+    out["line5_travel_m"] = line["travel_m"]
+    out["line5_pushed_share"] = line["pushed_share"]
+    out["continuity_line5_cm"] = 100 * continuity["max_change_m"]
+    out["continuity_other_cm"] = 100 * max(
+        c["max_change_m"] for scene in others.values() for c in scene.values()
+    )
+    out["side_hops"] = sum(v["hops"] for v in side.values())
+    out["builtin_strong_travel_m"] = extras["bystanders"]["pushed_travel_m"]
+    model_dir = Path(report["model_dir"])
+    variant = model_dir / "variant.json"
+    if variant.is_file():
+        record = json.loads(variant.read_text())
+        out.update(options=record["options"], best_iteration=record["best_iteration"],
+                   presets_N=record["presets_N"], friction_mu=record["friction_mu"])  # fmt: skip
+    return out
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = [
+        "| variant | options | passed | single / group MPJPE m | single travel m (rec.) | "
+        "0.25 s m (rec.) | pushed ≥ 0.8× | line5 travels m | continuity cm, line5 / others | "
+        "side-push hops | built-in strong push m |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        opts = ", ".join(f"{k} {v}" for k, v in r.get("options", {}).items()) or "–"
+        mark = " (chosen)" if r.get("chosen") else ""
+        lines.append(
+            f"| {r['label']}{mark} | {opts} | {r['passed']} / {r['checks']} | "
+            f"{r['single_mpjpe']:.3f} / {r['group_mpjpe']:.3f} | "
+            f"{r['travel']['artist']:.3f} ({r['travel']['recording']:.3f}) | "
+            f"{r['travel_025']['artist']:.3f} ({r['travel_025']['recording']:.3f}) | "
+            f"{r['pushed_ge_08']} | {', '.join(f'{t:.2f}' for t in r['line5_travel_m'])} | "
+            f"{r['continuity_line5_cm']:.2f} / {r['continuity_other_cm']:.1f} | "
+            f"{r['side_hops']} | {r['builtin_strong_travel_m']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def summarise(args) -> int:
+    rows = []
+    for item in args.reports:
+        label, _, path = item.partition("=")
+        if not path:
+            raise SystemExit(f"give LABEL=REPORT.json, got {item!r}")
+        report = json.loads(Path(path).read_text())
+        if report.get("split") != "validation":
+            raise SystemExit(f"{path}: split {report.get('split')!r}; variants are compared "
+                             "on validation only")  # fmt: skip
+        rows.append(summarise_one(label, report))
+    best = min(rows, key=lambda r: (-r["passed"], r["single_mpjpe"] + r["group_mpjpe"]))
+    for r in rows:
+        r["chosen"] = r is best
+    print(markdown(rows))
+    print(f"\nchosen ({RULE}): {best['label']}")
+    if args.json:
+        command = script_command(__file__, sys.argv[1:])
+        write_atomic(Path(args.json), json.dumps({"command": command, "rule": RULE,
+                                                  "rows": rows}, indent=1) + "\n")  # fmt: skip
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train a variant onto a copy of a model set")
+    t.add_argument("--data", default=None, help="FZJ Push folder (default: LDP_DATA)")
+    t.add_argument("--models", default="models/", help="set to copy (default: %(default)s)")
+    t.add_argument("--out", required=True, help="new folder for the variant's set")
+    t.add_argument("--options", default="{}", help="ArtistTrainConfig options as JSON")
+    t.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    s = sub.add_parser("summarise", help="compare the variants' realism reports")
+    s.add_argument("reports", nargs="+", help="LABEL=REPORT.json (realism_report.py --json)")
+    s.add_argument("--json", help="write the rows to this file")
+    args = parser.parse_args(argv)
+    return train(args) if args.command == "train" else summarise(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,78 @@
+"""scripts/studies/artist_variants.py summarise: the numbers it reads from realism reports
+and the selection rule (most passed targets, then the lower MPJPE), validation only."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+
+from ._synthetic import load_script
+
+variants = load_script("studies/artist_variants")
+
+
+def _row(name, artist, recording="0.0", ok=True):
+    return {"row": name, "values": {"artist": artist, "recording": recording}, "pass": ok}
+
+
+def _report(tmp_path, name, mpjpe="0.110 / 0.080", continuity=0.02, hops=0):
+    report = {
+        "split": "validation",
+        "model_id": name,
+        "model_dir": str(tmp_path / name),
+        "rows": [
+            _row("single MPJPE / hipADE (m)", mpjpe),
+            _row("group MPJPE / hipADE (m)", "0.100 / 0.090"),
+            _row("single hip travel at the recording's end, mean (m)", "0.5", "0.6"),
+            _row("single hip travel 0.25 s after the onset, mean (m)", "0.08", "0.06"),
+            _row("group: pushed person travels ≥ 0.8× anybody else", "12 / 12"),
+            {"row": "single peak hip speed, mean (m/s)", "values": {"artist": "0.6"}},
+        ],
+        "extras": {
+            "continuity": {"max_change_m": continuity,
+                           "line": {"travel_m": [0.4, 0.3], "pushed_share": 1.2},
+                           "other_scenes": {"a.json": {"push ×1.01": {"max_change_m": 0.5}}}},
+            "side_pushes": {"+90": {"hops": hops, "crossed_people": 0, "under_floor_people": 0}},
+            "long_shots": {"summary": {"at_rest_in_time": 3, "scenes": 3, "natural": 4,
+                                       "people": 4}},
+            "bystanders": {"pushed_travel_m": 1.9},
+        },
+    }  # fmt: skip
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(report))
+    return report, path
+
+
+def test_summary_reads_the_report_and_counts_the_targets(tmp_path):
+    report, _ = _report(tmp_path, "a")
+    row = variants.summarise_one("a", report)
+    assert row["single_mpjpe"] == pytest.approx(0.110) and row["group_mpjpe"] == 0.100
+    assert row["travel"] == {"artist": 0.5, "recording": 0.6}
+    assert row["continuity_line5_cm"] == pytest.approx(2.0)
+    assert row["continuity_other_cm"] == pytest.approx(50.0)
+    # 5 table rows with a verdict + rest + natural end + side pushes + continuity + line
+    assert (row["passed"], row["checks"]) == (9, 10)
+    worse = copy.deepcopy(report)
+    worse["rows"][0]["pass"] = False
+    assert variants.summarise_one("b", worse)["passed"] == 8
+
+
+def test_the_rule_prefers_passed_targets_then_mpjpe(tmp_path, capsys):
+    _, a = _report(tmp_path, "a", mpjpe="0.120 / 0.08")
+    _, b = _report(tmp_path, "b", mpjpe="0.100 / 0.07", hops=2)  # better MPJPE, hops
+    _, c = _report(tmp_path, "c", mpjpe="0.110 / 0.08")
+    out = tmp_path / "summary.json"
+    assert variants.main(["summarise", f"a={a}", f"b={b}", f"c={c}", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["label"] for r in rows if r["chosen"]] == ["c"]
+    assert "chosen" in capsys.readouterr().out
+
+
+def test_the_eval_split_is_refused(tmp_path):
+    report, path = _report(tmp_path, "a")
+    report["split"] = "eval"
+    path.write_text(json.dumps(report))
+    with pytest.raises(SystemExit, match="validation only"):
+        variants.main(["summarise", f"a={path}"])

@@ -56,8 +56,8 @@ class FootContactConfig:
     #: Re-planting (a quick step): a planted foot is lifted and set down again where the
     #: restored foot is once that has moved more than ``replant_distance`` cm (horizontally)
     #: from where it was planted; inf = never (hold it for the whole contact).
-    replant_distance: float = 8.0
-    step_frames: int = 20  # frames of the step in the air between two planted spots
+    replant_distance: float = 10.0
+    step_frames: int = 16  # frames of the step in the air between two planted spots
     step_height: float = 5.0  # cm, toe and ankle lift at the middle of the step
     #: 0: the foot rises and falls on a sin(π·u) bell while it moves across on a smoothstep
     #: (u: the step's phase). > 0: it rises to ``step_height`` over this fraction of the
@@ -80,7 +80,13 @@ class FootContactConfig:
     #: A re-plant starts this many frames before the restored ankle is ``replant_distance``
     #: away (the motion is known ahead), so a long step lands where the foot is going
     #: instead of trailing it; never before ``min_frames`` frames of the planted segment.
-    lead_frames: int = 8
+    lead_frames: int = 10
+    #: Swing clearance (cm; 0 = off): outside contacts, blends and re-plants, a restored toe
+    #: lower than this is lifted (ankle and toe together) to this height, fading in and out
+    #: over ``clearance_ramp`` frames from the nearest held frame — a swinging foot that
+    #: brushes the floor skates (FSE) although it is not standing.
+    swing_clearance: float = 3.0
+    clearance_ramp: int = 3
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -354,6 +360,31 @@ def solve_leg(
     rot[idx, ankle_j] = np.swapaxes(g_knee, -1, -2) @ g_ankle
 
 
+def _lift_swings(goal: np.ndarray, weight: np.ndarray, foot: np.ndarray,
+                 cfg: FootContactConfig) -> None:  # fmt: skip
+    """Swing clearance (``cfg.swing_clearance``), in place: on the free frames (weight 0,
+    never frame 0) the goal (``(T, 2, 3)``, ankle and toe) becomes the restored foot
+    ``foot`` (``(T, 2, 3)`` m) raised by ``max(0, clearance − toe height)``, times a
+    smoothstep of the frames to the nearest held frame over ``cfg.clearance_ramp``, at
+    weight 1 (so the IK follows the goal exactly)."""
+    frames = len(weight)
+    held = weight > 0.0
+    held[0] = True
+    free = np.flatnonzero(~held)
+    if free.size == 0:
+        return
+    anchors = np.flatnonzero(held)
+    pos = np.searchsorted(anchors, free)
+    before = free - anchors[np.clip(pos - 1, 0, None)]
+    after = np.where(pos < anchors.size, anchors[np.clip(pos, None, anchors.size - 1)] - free,
+                     frames)  # fmt: skip
+    ramp = _smoothstep(np.minimum(before, after) / (cfg.clearance_ramp + 1.0))
+    need = np.maximum(cfg.swing_clearance / CM_PER_M - foot[free, 1, 2], 0.0) * ramp
+    goal[free] = foot[free]
+    goal[free, :, 2] += need[:, None]
+    weight[free] = np.where(need > 0.0, 1.0, 0.0)
+
+
 def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion:
     """One motion with its foot contacts planted (see the module docstring)."""
     cfg = cfg or FootContactConfig()
@@ -371,7 +402,7 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
         pairs = zip(detected, LEGS, strict=True)
         planned = [split_contacts(c, pos[:, leg[2]], cfg) for c, leg in pairs]
     for (hip_j, knee_j, ankle_j, toe_j), (contacts, steps) in zip(LEGS, planned, strict=True):
-        if not contacts:
+        if not contacts and cfg.swing_clearance <= 0.0:
             continue
         thigh = float(np.linalg.norm(motion.offsets[knee_j]))
         shin = float(np.linalg.norm(motion.offsets[ankle_j]))
@@ -406,6 +437,8 @@ def clean_motion(motion: Motion, cfg: FootContactConfig | None = None) -> Motion
             goal[end:nxt, :, 2] += lift[:, None]
             goal[end:nxt] = _within_reach(goal[end:nxt], pos[end:nxt, hip_j], reach)
             weight[end:nxt] = 1.0
+        if cfg.swing_clearance > 0.0:
+            _lift_swings(goal, weight, pos[:, [ankle_j, toe_j]], cfg)
         idx = np.flatnonzero(weight > 0.0)
         if idx.size == 0:
             continue

@@ -167,7 +167,9 @@ def main(argv=None) -> int:
     t.add_argument("--data", default=None, help="FZJ Push folder (default: LDP_DATA)")
     t.add_argument("--models", default="models/", help="set to copy (default: %(default)s)")
     t.add_argument("--out", required=True, help="new folder for the variant's set")
-    t.add_argument("--options", default="{}", help="ArtistTrainConfig options as JSON")
+    t.add_argument(
+        "--options", default="{}", help="ArtistTrainConfig options as JSON (default: %(default)s)"
+    )
     t.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     s = sub.add_parser("summarise", help="compare the variants' realism reports")
     s.add_argument("reports", nargs="+", help="LABEL=REPORT.json (realism_report.py --json)")

@@ -60,6 +60,8 @@ def _label(cfg: FootContactConfig | None) -> str:
         lift += ", one foot up at a time"
     if cfg.lead_frames:
         lift += f", {cfg.lead_frames} frames ahead"
+    if cfg.swing_clearance > 0:
+        lift += f", swings lifted to {cfg.swing_clearance:g} cm"
     return (f"on, re-plant at {cfg.replant_distance:g} cm, {cfg.step_frames}-frame steps{rise}"
             + lift)  # fmt: skip
 
@@ -204,6 +206,8 @@ def main(argv=None) -> int:
                         "exclusive_steps; default: the shipped setting)")  # fmt: skip
     parser.add_argument("--lead-frames", type=int, nargs="+",
                         help="frames a re-plant starts ahead of its trigger")  # fmt: skip
+    parser.add_argument("--swing-clearance", type=float, nargs="+",
+                        help="cm; lift low swinging toes to this height (0 = off)")  # fmt: skip
     parser.add_argument("--steps", action="store_true",
                         help="also score the body stage's capture-point steps")  # fmt: skip
     parser.add_argument("--artist", action="store_true",
@@ -228,8 +232,9 @@ def main(argv=None) -> int:
             frames, rises = [base.step_frames], [base.step_rise]
         configs += [replace(base, replant_distance=distance, step_frames=f, lift_blends=bool(b),
                             enter_speed=v, step_rise=r, exclusive_steps=bool(x),
-                            lead_frames=lead)
+                            lead_frames=lead, swing_clearance=c)
                     for f in frames for b in args.lift_blends
+                    for c in (args.swing_clearance or [base.swing_clearance])
                     for v in args.enter_speed or [base.enter_speed]
                     for r in rises
                     for x in (args.exclusive or [int(base.exclusive_steps)])

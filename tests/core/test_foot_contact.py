@@ -242,7 +242,8 @@ def test_a_foot_sliding_under_the_floor_is_planted_on_it():
     motion = Motion(motion.offsets, motion.root_positions - [0.0, 0.0, 0.04], motion.rotations)
     before = motion_positions(motion)
     assert before[1:30, list(TOES), 2].max() < 0.0
-    off = motion_positions(clean_motion(motion, FootContactConfig(floor_contacts=False)))
+    plain = FootContactConfig(floor_contacts=False, swing_clearance=0.0)
+    off = motion_positions(clean_motion(motion, plain))
     np.testing.assert_array_equal(off, before)  # never strictly in contact: untouched
     after = motion_positions(clean_motion(motion))
     for toe in TOES:
@@ -277,3 +278,21 @@ def test_solve_leg_reaches_the_target_with_exact_bones():
     np.testing.assert_allclose(bone_lengths(after), bone_lengths(pos), atol=1e-12)
     np.testing.assert_array_equal(rot[0], motion.rotations[0])  # frames not in idx untouched
     assert np.all(after[idx, 15, 0] > after[idx, 14, 0]), "the knee bends towards the pole"
+
+
+def test_a_low_swinging_foot_is_lifted_to_the_clearance():
+    """Toes 1 cm above the floor moving 3 cm a frame never make a contact (too fast), so
+    they skate; with ``swing_clearance`` they are lifted to it (faded in from frame 0 over
+    ``clearance_ramp`` frames), the rest of the body untouched; off, nothing changes."""
+    motion = _sliding_motion(frames=30, slide_frames=30, step_m=0.03)
+    before = motion_positions(motion)
+    off = clean_motion(motion, FootContactConfig(swing_clearance=0.0))
+    np.testing.assert_array_equal(off.rotations, motion.rotations)
+    cfg = FootContactConfig(swing_clearance=3.0, clearance_ramp=3)
+    after = motion_positions(clean_motion(motion, cfg))
+    for toe in TOES:
+        np.testing.assert_allclose(after[5:, toe, 2], 0.03, atol=1e-6)
+        assert np.all(np.diff(after[:6, toe, 2]) >= -1e-9)  # fades in, no pop
+    np.testing.assert_allclose(after[0], before[0], atol=1e-12)
+    np.testing.assert_allclose(after[:, :14], before[:, :14], atol=1e-12)
+    assert foot_skate(after[None]) < 0.2 * foot_skate(before[None])

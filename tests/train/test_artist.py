@@ -184,7 +184,7 @@ def test_the_friction_start_and_the_travel_checkpoint_score(data_dir):
         artist_validation,
     )
 
-    assert float(ArtistNets(8, friction_init=30.0).mu()) == pytest.approx(30.0)
+    assert float(ArtistNets(8, friction_init=30.0).mu().detach()) == pytest.approx(30.0)
     trials = load_trials(data_dir, "single", "train")[:2]
     batch = ArtistBatch(trials, 60)
     nets = random_artist(hidden=8)

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from ..errors import one_line_errors
+from ..physics import constants as K
 from ..physics.inputs import batch_trials
 from ..physics.mapping import pendulum_to_hip
 from ..physics.rollout import PhysicsConfig, RolloutInput, rollout
@@ -109,7 +110,7 @@ class ArtistTrainConfig:
     #: ground friction μ (N·s/m) the stage starts from (learned with the network); with
     #: the PD's velocity gain it is the viscous damper the learned reaction must overcome
     #: to keep stepping
-    friction_init: float = 100.0
+    friction_init: float = K.FRICTION
     physics: PhysicsConfig = field(default_factory=lambda: ARTIST_PHYSICS)
 
     @classmethod
@@ -218,6 +219,13 @@ def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistT
     return loss, hip_err
 
 
+def end_travel(q, rod, height):
+    """Horizontal hip distance (m) from the first to the last frame of rollouts ``q``
+    (..., T, 4), ``rod`` (..., T) of people with cart heights ``height`` (...)."""
+    hip = pendulum_to_hip(q, rod, height[..., None])
+    return torch.linalg.norm(hip[..., -1, :2] - hip[..., 0, :2], dim=-1)
+
+
 class LineBatch:
     """Lines for the line prior (``ArtistTrainConfig.line_weight``): the first poses and
     masses of the first ``people`` fit trials' pushed people, standing along +x
@@ -254,8 +262,7 @@ def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
     force = torch.exp(nets.log_preset)[lines.label]
     out = push_rollout(nets, lines.q0, lines.rod0, lines.mass, lines.height, lines.present,
                        force, lines.active, cfg.physics)  # fmt: skip
-    hip = pendulum_to_hip(out.q, out.rod, lines.height[..., None])  # (R, P, T, 3)
-    travel = torch.linalg.norm(hip[:, :, -1, :2] - hip[:, :, 0, :2], dim=-1)  # (R, P)
+    travel = end_travel(out.q, out.rod, lines.height)  # (R, P)
     excess = torch.relu(travel[:, 1:] - travel[:, :1])
     worst = (travel[:, 1:].max(dim=1).values / travel[:, 0].clamp(min=1e-3)).max()
     return excess.sum(dim=1).mean(), float(worst.detach())
@@ -293,9 +300,7 @@ def sweep_loss(nets: ArtistNets, sweep: SweepBatch, cfg: ArtistTrainConfig):
     active[..., :SWEEP_FRAMES] = 1.0
     out = push_rollout(nets, sweep.q0, sweep.rod0, sweep.mass, sweep.height,
                        torch.ones_like(sweep.mass), sweep.force, active, cfg.physics)  # fmt: skip
-    h = sweep.height[..., None]
-    hip = pendulum_to_hip(out.q[:, 0], out.rod[:, 0], h[:, 0])  # (R, T, 3)
-    travel = torch.linalg.norm(hip[:, -1, :2] - hip[:, 0, :2], dim=-1)
+    travel = end_travel(out.q[:, 0], out.rod[:, 0], sweep.height[:, 0])  # (R,)
     return cliff_penalty(travel.reshape(-1, sweep.levels), cfg.sweep_growth)
 
 

@@ -42,6 +42,7 @@ from .mapping import LeanTrig, lean_trig
 from .neighbours import find_neighbours
 from .self_frame import (
     MIRROR_FEATURES,
+    MIRROR_FEATURES_PUSH,
     MIRROR_OUTPUTS,
     balance_features,
     balance_force,
@@ -50,6 +51,7 @@ from .self_frame import (
     mirror,
     rod_kinematics,
     standing_rod,
+    with_push,
 )
 
 
@@ -128,7 +130,10 @@ class PhysicsConfig:
     features relative to the standing pose (``p − p₀``: a push from the front meets the
     same standing lean as one from behind); lean_aligned: the artist network sees its rod
     with the standing lean turned onto the fall's direction (``self_frame.lean_aligned``:
-    a push from the front or the side meets the lean a push from behind meets).
+    a push from the front or the side meets the lean a push from behind meets);
+    push_input: the artist network also sees the size of the push acting on the person
+    (``self_frame.with_push``), so that a push can start a reaction that a neighbour's bump
+    through the body contact does not.
     """
 
     keep_friction_in_window: bool = False
@@ -147,6 +152,7 @@ class PhysicsConfig:
     balance_frame: bool = False
     balance_relative: bool = False
     lean_aligned: bool = False
+    push_input: bool = False
 
 
 INTERACTION_GATE_SPEED = 0.2  # m/s
@@ -406,7 +412,11 @@ def rollout_step(
         now = balance_features(q, qd, rod, params.mass, frame, stand, kinematics, p_rest)
         rest = balance_features(params.target, 0 * qd, params.rod0, params.mass, frame, stand,
                                 at_rest, p_rest)  # fmt: skip
-        streams = [now, rest, mirror(now, MIRROR_FEATURES), mirror(rest, MIRROR_FEATURES)]
+        signs = MIRROR_FEATURES
+        if config.push_input:
+            now, rest = with_push(now, push.push_force), with_push(rest, None)
+            signs = MIRROR_FEATURES_PUSH
+        streams = [now, rest, mirror(now, signs), mirror(rest, signs)]
         out_nn, hidden = _balance_lstm(learned, xp.stack(streams, axis=0), hidden, frame)
         out = 0.5 * (out_nn[0] - out_nn[1] + mirror(out_nn[2] - out_nn[3], MIRROR_OUTPUTS))
         f_nn, delta_nn = balance_force(out, frame, q, rod, trig)

@@ -29,7 +29,11 @@ division by zero.
 
 Features (..., 9), in the balance frame: ``[p_x, p_y, p_z, ẋ_c, ẏ_c, v_x, v_y, v_z, M]``
 — rod vector (m; with ``PhysicsConfig.balance_relative`` relative to the standing pose's,
-``p − p₀``), cart velocity (m/s), hip velocity relative to the cart (m/s), mass (kg).
+``p − p₀``), cart velocity (m/s), hip velocity relative to the cart (m/s), mass (kg);
+with ``PhysicsConfig.push_input`` a 10th: the size of the push acting on the person now
+(N, ``with_push``) — rotation- and mirror-invariant, so both symmetries still hold; the
+rest twin sees no push (its answer is the standing person's), so somebody never pushed and
+never touched still gets exactly no learned force.
 Network outputs (..., 6) in the balance frame: ``[F_cart,x, F_cart,y, F_hip,x, F_hip,y,
 F_hip,z, Δl]`` (N, m per step). Works on numpy and torch.
 """
@@ -47,6 +51,28 @@ NUM_OUTPUTS = 6
 #: Signs that mirror features / outputs about the frame's x axis (y components negated).
 MIRROR_FEATURES = (1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0, 1.0, 1.0)
 MIRROR_OUTPUTS = (1.0, -1.0, 1.0, -1.0, 1.0, 1.0)
+#: ``MIRROR_FEATURES`` with the push's size (``with_push``), which a mirror leaves alone.
+MIRROR_FEATURES_PUSH = (*MIRROR_FEATURES, 1.0)
+PUSH_SOFTENING = 1.0  # N: the push's size is √(|F|² + s²) − s, smooth at zero
+
+
+def balance_inputs(config) -> int:
+    """Number of network inputs under a ``rollout.PhysicsConfig``: 9, or 10 with the push's
+    size (``push_input``)."""
+    return NUM_FEATURES + (1 if getattr(config, "push_input", False) else 0)
+
+
+def with_push(features, push_force):
+    """features (..., 9) with the size of the push acting now appended (..., 10): push_force
+    (..., 3) N in the person's own axes (None = no push), its size √(|F|² + s²) − s
+    (``PUSH_SOFTENING`` s: zero without a push, with a finite gradient there)."""
+    xp = namespace(features, push_force)
+    if push_force is None:
+        size = 0 * features[..., :1]
+    else:
+        s = PUSH_SOFTENING
+        size = xp.sqrt(xp.sum(push_force * push_force, axis=-1)[..., None] + s * s) - s
+    return xp.concat([features, size + 0 * features[..., :1]], axis=-1)
 
 
 def mirror(x, signs):

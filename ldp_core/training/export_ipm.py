@@ -12,6 +12,7 @@ from torch import nn
 
 from ..errors import ModelError
 from ..physics.rollout import PhysicsConfig
+from ..physics.self_frame import balance_inputs
 from ..runtime.ipm_forces import INTERACTION, ROD_LENGTH, SELF_FORCE, ipm_file
 from ..runtime.model_files import read_sidecar
 from ..runtime.model_set import write_manifest
@@ -99,17 +100,18 @@ def export_artist(nets: ArtistNets, out_dir: Path, meta: dict, prefix: str = "ip
     width. Returns the path."""
     nets = nets.float().eval()
     hidden = nets.self_force.hidden
+    features = nets.self_force.features
     meta = {
         **meta,
         "friction_mu": float(nets.mu().detach()),
         "presets_N": {k: round(v, 3) for k, v in nets.presets().items()},
         "lstm_hidden": hidden,
         "description": "artist self-force, one LSTM step in the balance frame "
-        "(physics.self_frame: 9 features in, 6 outputs)",
+        f"(physics.self_frame: {features} features in, 6 outputs)",
     }
     b = 3
     inputs = {
-        "features": torch.zeros(b, 9),
+        "features": torch.zeros(b, features),
         "h": torch.zeros(b, hidden),
         "c": torch.zeros(b, hidden),
     }
@@ -180,7 +182,8 @@ def carry_artist_stage(source: Path, model_dir: Path, prefix: str = "ipm_artist"
         i.name: numpy_helper.to_array(i) for i in onnx.load(str(onnx_path)).graph.initializer
     }
     hidden = int(meta["lstm_hidden"])
-    nets = ArtistNets(hidden)
+    physics = PhysicsConfig(**src_manifest["ipm"]["artist"]["physics"])
+    nets = ArtistNets(hidden, features=balance_inputs(physics))
     state = nets.state_dict()
     for name in state:
         if name.startswith("self_force."):
@@ -192,11 +195,11 @@ def carry_artist_stage(source: Path, model_dir: Path, prefix: str = "ipm_artist"
     settings = dict((meta.get("training_config") or {}).get("artist") or {})
     settings.pop("physics", None)
     settings["carried_from"] = {"run_id": meta.get("run_id"), "sha256": sidecar["sha256"]}
-    physics = PhysicsConfig(**src_manifest["ipm"]["artist"]["physics"])
     manifest = add_artist_stage(model_dir, nets, settings, physics, prefix)
 
     rng = np.random.default_rng(0)
-    feeds = {"features": rng.normal(size=(256, 9)), "h": rng.normal(size=(256, hidden)),
+    width = nets.self_force.features
+    feeds = {"features": rng.normal(size=(256, width)), "h": rng.normal(size=(256, hidden)),
              "c": rng.normal(size=(256, hidden))}  # fmt: skip
     carried = OnnxModel.load(model_dir / f"{ipm_file(prefix, SELF_FORCE)}.onnx").run(feeds)
     worst = max(float(np.abs(v - carried[k]).max()) for k, v in source_model.run(feeds).items())

@@ -144,6 +144,7 @@ class TorchLearnedForces:
 #: Input scales of the balance-frame features (``physics.self_frame``): rod vector m,
 #: cart velocity m/s, relative hip velocity m/s, mass kg.
 BALANCE_SCALE = (0.2, 0.2, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 100.0)
+PUSH_SCALE = 300.0  # N: the push's size (``PhysicsConfig.push_input``)
 #: Output scales: cart force N (2), hip force N (3); the rod change is tanh-bounded.
 BALANCE_OUT_SCALE = (100.0, 100.0, 100.0, 100.0, 100.0)
 PRESET_LABELS = ("weak", "medium", "strong")
@@ -151,16 +152,21 @@ PRESET_LABELS = ("weak", "medium", "strong")
 
 class BalanceLSTM(nn.Module):
     """The artist self-force, one step in the balance frame (``physics.self_frame``):
-    features (B, 9), h, c (B, H) → outputs (B, 6) ``[F_cart (2) N, F_hip (3) N, Δl m]``,
-    h, c. Starts as physics only (zero output)."""
+    features (B, k), h, c (B, H) → outputs (B, 6) ``[F_cart (2) N, F_hip (3) N, Δl m]``,
+    h, c; k = 9, or 10 with the push's size (``PhysicsConfig.push_input``). Starts as physics
+    only (zero output)."""
 
-    def __init__(self, hidden: int = 128):
+    def __init__(self, hidden: int = 128, features: int = 9):
         super().__init__()
+        if features not in (9, 10):
+            raise ValueError(f"the balance LSTM takes 9 or 10 features, not {features}")
         self.hidden = hidden
-        self.cell = nn.LSTMCell(9, hidden)
+        self.features = features
+        self.cell = nn.LSTMCell(features, hidden)
         self.head = mlp([hidden, hidden, 6])
         _zero_last(self.head)
-        self.register_buffer("in_scale", torch.tensor(BALANCE_SCALE))
+        scale = BALANCE_SCALE + ((PUSH_SCALE,) if features == 10 else ())
+        self.register_buffer("in_scale", torch.tensor(scale))
         self.register_buffer("out_scale", torch.tensor(BALANCE_OUT_SCALE))
 
     def forward(self, features, h, c):
@@ -176,9 +182,9 @@ class ArtistNets(nn.Module):
     force level (N) of each push preset, learned with them (``train_artist``)."""
 
     def __init__(self, hidden: int = 128, preset_init=(150.0, 200.0, 250.0),
-                 friction_init: float = K.FRICTION):  # fmt: skip
+                 friction_init: float = K.FRICTION, features: int = 9):  # fmt: skip
         super().__init__()
-        self.self_force = BalanceLSTM(hidden)
+        self.self_force = BalanceLSTM(hidden, features)
         self.log_mu = nn.Parameter(torch.tensor(math.log(friction_init)))
         self.log_preset = nn.Parameter(torch.log(torch.tensor(preset_init)))
 

@@ -36,7 +36,7 @@ from ..physics import constants as K
 from ..physics.inputs import batch_trials
 from ..physics.mapping import pendulum_to_hip
 from ..physics.rollout import PhysicsConfig, RolloutInput, rollout
-from ..physics.self_frame import rod_kinematics
+from ..physics.self_frame import balance_inputs, rod_kinematics
 from .ipm_model import PRESET_LABELS, ArtistNets, TorchArtistForces
 
 #: Physics of artist scenes (``ldp predict`` uses exactly these): the learned balance-frame
@@ -88,6 +88,12 @@ class ArtistTrainConfig:
     sweep_impulses: tuple[float, ...] = tuple(3.0 * 1.5**k for k in range(9))  # N·s
     sweep_people: int = 2  # fit trials whose first poses are swept
     sweep_steps: int = 240  # 4 s: travel measured at the end
+    #: with the sweep on: the most the lightest push of the sweep (a 3 N·s nudge) may carry
+    #: a person (m; a nudge is a sway, docs/SCENES.md "Dynamics"), and the most any push of
+    #: the sweep may (m; the recordings' 0.15–0.2 s pushes: 1.63 m at their ends, still at
+    #: 1 m/s); None = no such bound. Penalised ``relu(d − bound)`` like the cliff terms
+    sweep_sway_m: float | None = None
+    sweep_cap_m: float | None = None
     seed: int = 0
     #: weight of the squared end-travel error (m²) of each fit trial's pushed person once
     #: the horizon covers the recordings (the mean of the travels, where the L1 state loss
@@ -294,14 +300,27 @@ class SweepBatch:
 def sweep_loss(nets: ArtistNets, sweep: SweepBatch, cfg: ArtistTrainConfig):
     """No cliff in the response (``ArtistTrainConfig.sweep_weight``): hip travel d_k at the
     end of the sweep's rollouts; penalised ``relu(d_(k+1) − g·d_k − 0.03) + relu(d_k −
-    d_(k+1))`` (m) for consecutive impulses, g = ``sweep_growth``. Returns (loss, worst
-    growth (d_(k+1) − 0.03) / d_k)."""
+    d_(k+1))`` (m) for consecutive impulses, g = ``sweep_growth``, plus the bounds
+    ``sweep_sway_m`` (the lightest push) and ``sweep_cap_m`` (every push) where set.
+    Returns (loss, worst growth (d_(k+1) − 0.03) / d_k)."""
     active = torch.zeros((sweep.q0.shape[0], 1, sweep.steps))
     active[..., :SWEEP_FRAMES] = 1.0
     out = push_rollout(nets, sweep.q0, sweep.rod0, sweep.mass, sweep.height,
                        torch.ones_like(sweep.mass), sweep.force, active, cfg.physics)  # fmt: skip
-    travel = end_travel(out.q[:, 0], out.rod[:, 0], sweep.height[:, 0])  # (R,)
-    return cliff_penalty(travel.reshape(-1, sweep.levels), cfg.sweep_growth)
+    travel = end_travel(out.q[:, 0], out.rod[:, 0], sweep.height[:, 0]).reshape(-1, sweep.levels)
+    loss, growth = cliff_penalty(travel, cfg.sweep_growth)
+    return loss + bound_penalty(travel, cfg.sweep_sway_m, cfg.sweep_cap_m), growth
+
+
+def bound_penalty(travel, sway: float | None, cap: float | None):
+    """Bounds on travels ``(P, K)`` m at rising impulses: per person ``relu(d_0 − sway) +
+    Σ_k relu(d_k − cap)`` (a None bound contributes nothing), averaged over the people."""
+    loss = 0 * travel.sum()
+    if sway is not None:
+        loss = loss + torch.relu(travel[:, 0] - sway).mean()
+    if cap is not None:
+        loss = loss + torch.relu(travel - cap).sum(dim=1).mean()
+    return loss
 
 
 def cliff_penalty(travel, growth: float):
@@ -374,7 +393,9 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
     ``nets`` given with ``cfg.iterations = 0`` resumes at phase 2 (``nets`` = phase 1's
     result). Returns (nets, history)."""
     torch.manual_seed(cfg.seed)
-    nets = nets if nets is not None else ArtistNets(cfg.hidden, friction_init=cfg.friction_init)
+    if nets is None:
+        inputs = balance_inputs(cfg.physics)
+        nets = ArtistNets(cfg.hidden, friction_init=cfg.friction_init, features=inputs)
     single = ArtistBatch(fit, cfg.extra_steps)
     group_fit = sorted(group_fit, key=lambda t: t.num_frames)
     size = max(1, -(-len(group_fit) // 2))

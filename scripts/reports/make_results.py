@@ -560,8 +560,9 @@ def training_section(summary: dict | None, source: str | None,
     lines += [f"From `{source}`.", ""]
     if carried:
         lines += [
-            "The set's artist stage was carried unchanged from the set of run "
-            f"`{str(carried.get('run_id'))[:8]}…` (`train_artist --from-set`; its own record is "
+            "The set's artist stage was carried unchanged from another model set (network "
+            f"`{str(carried.get('sha256'))[:12]}…`, trained onto a set of run "
+            f"`{str(carried.get('run_id'))[:8]}…`; `train_artist --from-set`; its own record is "
             "`training_summary_artist.json` beside the set): the `artist` rows below are this "
             "run's own artist stage, which is not in the set.",
             "",

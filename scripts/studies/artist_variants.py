@@ -12,9 +12,12 @@ reports (validation trials only; never the eval split).
         shipped=docs/realism.json mu50=runs/artist/mu50.json ...
 
 ``train`` copies the model set (without ``fraction_25``), trains
-``ArtistTrainConfig(**options)`` on the carve's single-person fit trials
+``ArtistTrainConfig(**options)`` (``"physics": {...}`` switches of ``PhysicsConfig`` over
+``ARTIST_PHYSICS``, e.g. ``{"push_input": true}``) on the carve's single-person fit trials
 (``train_artist.add_to_model_set``), and writes ``variant.json`` (the options, the best
-validation score and iteration, the presets and μ) next to the set's files. ``summarise``
+validation score and iteration, the presets and μ) next to the set's files, with the stage's
+own ``training_log_artist.txt`` and ``training_summary_artist.json`` in place of the copied
+set's. ``summarise``
 reads realism reports (``realism_report.py --json``) and, where a ``variant.json`` sits
 beside the report's model folder, the training record, and prints one Markdown row per
 variant. The rule (``RULE``) is the one fixed before the first variant's report was read.
@@ -39,17 +42,31 @@ RULE = (
 
 
 def train(args) -> int:
+    from dataclasses import replace
+
     import torch
 
-    from ldp_core.training.train_artist import ArtistTrainConfig, add_to_model_set
+    from ldp_core.training.train_artist import ARTIST_PHYSICS, ArtistTrainConfig, add_to_model_set
 
     options = json.loads(args.options)
+    settings = dict(options)
+    if "physics" in settings:  # switches of PhysicsConfig over the artist physics
+        settings["physics"] = replace(ARTIST_PHYSICS, **settings["physics"])
     out = Path(args.out)
     if out.exists():
         raise SystemExit(f"{out} exists; give a new folder")
     shutil.copytree(args.models, out, ignore=shutil.ignore_patterns("fraction_25"))
     torch.set_num_threads(args.threads)
-    history = add_to_model_set(args.data, out, ArtistTrainConfig(**options))
+    lines: list[str] = []
+
+    def log(message: str) -> None:
+        print(message, flush=True)
+        lines.append(message)
+
+    history = add_to_model_set(args.data, out, ArtistTrainConfig(**settings), log=log)
+    # the stage's own record, replacing the copied set's (as a shipped set has it)
+    write_atomic(out / "training_log_artist.txt", "\n".join(lines) + "\n")
+    write_atomic(out / "training_summary_artist.json", json.dumps(history, indent=1) + "\n")
     record = {"options": options, "best_iteration": history["best_iteration"],
               "best": history["best"], "presets_N": history["presets_N"],
               "friction_mu": history["friction_mu"], "seconds": history["seconds"]}  # fmt: skip

@@ -280,6 +280,8 @@ def test_quarter_model_is_compared_with_standing_still(make_results):
 
 def test_a_carried_artist_stage_is_said_in_the_training_section(make_results):
     summary = {"seconds": 60.0, "stages": {"artist": {"seconds": 5.0}}}
-    text = "\n".join(make_results.training_section(summary, "s.json", {"run_id": "819415a1ff"}))
-    assert "carried unchanged from the set of run `819415a1…`" in text
+    carried = {"run_id": "819415a1ff", "sha256": "d79476748d7ae906f265"}
+    text = "\n".join(make_results.training_section(summary, "s.json", carried))
+    assert "carried unchanged from another model set (network `d79476748d7a…`" in text
+    assert "trained onto a set of run `819415a1…`" in text
     assert "carried" not in "\n".join(make_results.training_section(summary, "s.json"))

@@ -2,6 +2,7 @@
 and its place in a model set."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,9 +20,12 @@ from ldp_core.training.train_artist import ARTIST_PHYSICS  # noqa: E402
 pytestmark = [pytest.mark.torch]
 
 
-def random_artist(seed=0, hidden=16):
+PUSH_PHYSICS = replace(ARTIST_PHYSICS, push_input=True)
+
+
+def random_artist(seed=0, hidden=16, features=9):
     torch.manual_seed(seed)
-    nets = ArtistNets(hidden)
+    nets = ArtistNets(hidden, features=features)
     for p in nets.self_force.parameters():
         torch.nn.init.normal_(p, std=0.2)
     return nets
@@ -89,6 +93,39 @@ def test_onnx_rollout_matches_torch(tmp_path):
     assert np.abs(ours.q[0, 0, -1, :2]).max() > 0.01  # the push moved the person
 
 
+def test_the_push_input_keeps_rest_exact_and_runs_in_onnx(tmp_path):
+    """With the push's size as a 10th input: an unpushed person still stays exactly still,
+    the exported graph takes 10 features and its rollout matches torch's, and the input
+    changes the reaction (the same push, another answer than the 9-feature network's)."""
+    nets = random_artist(1, features=10)
+    with torch.no_grad():
+        still = rollout(artist_input("torch", push=False), 90,
+                        TorchArtistForces(nets.double()), PUSH_PHYSICS)  # fmt: skip
+    q0 = torch.tensor(artist_input("numpy", push=False).q0)
+    assert float((still.q - q0[:, :, None]).abs().max()) < 1e-12
+    export_artist(nets.float(), tmp_path, {"data_hash": "test"})
+    sidecar = json.loads((tmp_path / "ipm_artist_self_force.json").read_text())
+    assert sidecar["inputs"][0]["shape"] == ["batch", 10]
+    forces = OnnxLearnedForces.load(tmp_path, "ipm_artist", float(nets.mu().detach()),
+                                    ("self_force",))  # fmt: skip
+    ours = rollout(artist_input("numpy"), 90, forces, PUSH_PHYSICS)
+    with torch.no_grad():
+        ref = rollout(artist_input("torch"), 90, TorchArtistForces(nets.double()), PUSH_PHYSICS)
+        blind = nets.double()
+        blind.self_force.cell.weight_ih.data[:, 9] = 0.0  # the push's size ignored
+        other = rollout(artist_input("torch"), 90, TorchArtistForces(blind), PUSH_PHYSICS)
+    assert np.abs(ours.q[..., :2] - ref.q[..., :2].numpy()).max() < 1e-3
+    assert float((ref.q[..., :2] - other.q[..., :2]).abs().max()) > 1e-5  # exactly 0 if unused
+
+
+def test_gradients_are_finite_with_the_push_input():
+    nets = random_artist(3, features=10).double()
+    out = rollout(artist_input("torch", n=2), 60, TorchArtistForces(nets), PUSH_PHYSICS)
+    out.q[..., -1, :2].sum().backward()
+    grads = [p.grad for p in nets.self_force.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+
+
 def test_model_set_with_artist_stage_is_checked(tmp_path, data_dir):
     """A set extended by the artist stage loads; edited presets are refused."""
     import shutil
@@ -124,6 +161,20 @@ def test_the_no_cliff_penalty_counts_jumps_and_drops_only():
     assert worst == pytest.approx((0.6 - 0.03) / 0.15)
     drop = torch.tensor([[0.3, 0.25]])
     assert float(cliff_penalty(drop, 1.8)[0]) == pytest.approx(0.05)
+
+
+def test_the_sway_and_cap_bounds_cost_only_their_excess():
+    """``bound_penalty``: a nudge within the sway bound and pushes within the cap cost
+    nothing; beyond them each costs its excess; None turns a bound off."""
+    from ldp_core.training.train_artist import bound_penalty
+
+    within = torch.tensor([[0.01, 0.3, 1.5], [0.02, 0.5, 1.9]])
+    assert float(bound_penalty(within, 0.02, 2.0)) == 0.0
+    beyond = torch.tensor([[0.05, 0.4, 2.5], [0.01, 2.2, 3.0]])
+    expected = (0.03 + 0.0) / 2 + (0.5 + (0.2 + 1.0)) / 2
+    assert float(bound_penalty(beyond, 0.02, 2.0)) == pytest.approx(expected)
+    assert float(bound_penalty(beyond, None, None)) == 0.0
+    assert float(bound_penalty(beyond, 0.02, None)) == pytest.approx(0.015)
 
 
 def test_the_sweep_term_reaches_the_network(data_dir):

@@ -132,12 +132,34 @@ def summarise_one(label: str, report: dict) -> dict:
     return out
 
 
+GATE_TESTS = "tests/core/test_plausibility.py tests/core/test_artist_dynamics.py"
+
+
+def gate_result(log_text: str) -> dict:
+    """The gate of the rule from a pytest log of ``GATE_TESTS`` run on a variant's set:
+    ``{"passed": bool, "failed": [test ids], "better": [test ids]}``. A strict xfail that
+    passes (the variant does better than the shipped set's known miss) is reported by
+    pytest as failed; it is listed under ``better`` and does not fail the gate."""
+    import re
+
+    failed = re.findall(r"^FAILED (.+?)(?: - .*)?$", log_text, re.M)
+    heads = list(re.finditer(r"^_{2,} (.+?) _{2,}$", log_text, re.M))
+    better = set()
+    for k, head in enumerate(heads):
+        end = heads[k + 1].start() if k + 1 < len(heads) else len(log_text)
+        if "[XPASS(strict)]" in log_text[head.end() : end]:
+            better.add(head.group(1))
+    real = [f for f in failed if f.split("::")[-1] not in better]
+    return {"passed": bool(re.search(r"\d+ passed", log_text)) and not real, "failed": real,
+            "better": sorted(f for f in failed if f not in real)}  # fmt: skip
+
+
 def markdown(rows: list[dict]) -> str:
     lines = [
         "| variant | options | passed | single / group MPJPE m | single travel m (rec.) | "
         "0.25 s m (rec.) | pushed ≥ 0.8× | line5 travels m | continuity cm, line5 / others | "
-        "side-push hops | built-in strong push m |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "side-push hops | built-in strong push m | gate |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         opts = ", ".join(f"{k} {v}" for k, v in r.get("options", {}).items()) or "–"
@@ -149,12 +171,32 @@ def markdown(rows: list[dict]) -> str:
             f"{r['travel_025']['artist']:.3f} ({r['travel_025']['recording']:.3f}) | "
             f"{r['pushed_ge_08']} | {', '.join(f'{t:.2f}' for t in r['line5_travel_m'])} | "
             f"{r['continuity_line5_cm']:.2f} / {r['continuity_other_cm']:.1f} | "
-            f"{r['side_hops']} | {r['builtin_strong_travel_m']:.2f} |"
+            f"{r['side_hops']} | {r['builtin_strong_travel_m']:.2f} | {_gate_cell(r)} |"
         )
     return "\n".join(lines)
 
 
+def _gate_cell(row: dict) -> str:
+    gate = row.get("gate")
+    if gate is None:
+        return "–"
+
+    def short(ids):  # test names without their file, parametrised ones counted
+        names = [i.split("::")[-1].split("[")[0] for i in ids]
+        return ", ".join(n + (f" ×{names.count(n)}" if names.count(n) > 1 else "")
+                         for n in dict.fromkeys(names))  # fmt: skip
+
+    text = "pass" if gate["passed"] else f"fail: {short(gate['failed'])}"
+    return text + (f"; passes the strict xfails {short(gate['better'])}" if gate["better"] else "")
+
+
 def summarise(args) -> int:
+    gates = {}
+    for item in args.gate or []:
+        label, _, path = item.partition("=")
+        if not path:
+            raise SystemExit(f"give LABEL=PYTEST.log, got {item!r}")
+        gates[label] = gate_result(Path(path).read_text())
     rows = []
     for item in args.reports:
         label, _, path = item.partition("=")
@@ -165,7 +207,13 @@ def summarise(args) -> int:
             raise SystemExit(f"{path}: split {report.get('split')!r}; variants are compared "
                              "on validation only")  # fmt: skip
         rows.append(summarise_one(label, report))
-    best = min(rows, key=lambda r: (-r["passed"], r["single_mpjpe"] + r["group_mpjpe"]))
+        if label in gates:
+            rows[-1]["gate"] = gates[label]
+    # with gate logs given, only variants whose log passed are candidates
+    candidates = [r for r in rows if r.get("gate", {}).get("passed")] if gates else rows
+    if not candidates:
+        raise SystemExit("no variant passed the gate")
+    best = min(candidates, key=lambda r: (-r["passed"], r["single_mpjpe"] + r["group_mpjpe"]))
     for r in rows:
         r["chosen"] = r is best
     print(markdown(rows))
@@ -191,6 +239,9 @@ def main(argv=None) -> int:
     s = sub.add_parser("summarise", help="compare the variants' realism reports")
     s.add_argument("reports", nargs="+", help="LABEL=REPORT.json (realism_report.py --json)")
     s.add_argument("--json", help="write the rows to this file")
+    s.add_argument("--gate", action="append", metavar="LABEL=PYTEST.log",
+                   help=f"a pytest log of {GATE_TESTS} run on that variant's set; with any "
+                   "given, only variants whose log passed can be chosen")  # fmt: skip
     args = parser.parse_args(argv)
     return train(args) if args.command == "train" else summarise(args)
 

@@ -76,3 +76,44 @@ def test_the_eval_split_is_refused(tmp_path):
     path.write_text(json.dumps(report))
     with pytest.raises(SystemExit, match="validation only"):
         variants.main(["summarise", f"a={path}"])
+
+
+GATE_LOG = """\
+_ test_travel_grows[0.0] _
+
+>       assert stats[0]["travel_m"] < 0.05
+E       AssertionError: a light nudge is a sway, not a walk
+__ test_a_small_change[push 1 % weaker] __
+[XPASS(strict)] a first step 5 ms later: 1.04 cm
+=========================== short test summary info ============================
+FAILED tests/core/test_plausibility.py::test_travel_grows[0.0] - AssertionError: a light
+FAILED tests/core/test_artist_dynamics.py::test_a_small_change[push 1 % weaker]
+2 failed, 18 passed, 1 xfailed in 60.00s
+"""
+
+
+def test_the_gate_reads_failures_and_counts_passing_strict_xfails_as_better():
+    gate = variants.gate_result(GATE_LOG)
+    assert not gate["passed"]
+    assert gate["failed"] == ["tests/core/test_plausibility.py::test_travel_grows[0.0]"]
+    assert gate["better"] == [
+        "tests/core/test_artist_dynamics.py::test_a_small_change[push 1 % weaker]"
+    ]
+    plausibility = "FAILED tests/core/test_plausibility.py::test_travel_grows[0.0] - "
+    only_better = GATE_LOG.replace(plausibility + "AssertionError: a light\n", "")
+    assert variants.gate_result(only_better)["passed"]
+    assert variants.gate_result("20 passed, 3 xfailed in 100.31s")["passed"]
+
+
+def test_with_gate_logs_only_variants_that_passed_them_can_be_chosen(tmp_path):
+    _, a = _report(tmp_path, "a", mpjpe="0.120 / 0.08")
+    _, b = _report(tmp_path, "b", mpjpe="0.100 / 0.07")  # better, but fails its gate
+    (tmp_path / "a.log").write_text("20 passed in 1.0s")
+    (tmp_path / "b.log").write_text(GATE_LOG)
+    out = tmp_path / "summary.json"
+    args = ["summarise", f"a={a}", f"b={b}", "--json", str(out),
+            "--gate", f"a={tmp_path / 'a.log'}", "--gate", f"b={tmp_path / 'b.log'}"]  # fmt: skip
+    assert variants.main(args) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["label"] for r in rows if r["chosen"]] == ["a"]
+    assert rows[1]["gate"]["failed"] and not rows[0]["gate"]["failed"]

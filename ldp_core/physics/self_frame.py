@@ -59,7 +59,7 @@ PUSH_SOFTENING = 1.0  # N: the push's size is √(|F|² + s²) − s, smooth at 
 def balance_inputs(config) -> int:
     """Number of network inputs under a ``rollout.PhysicsConfig``: 9, or 10 with the push's
     size (``push_input``)."""
-    return NUM_FEATURES + (1 if getattr(config, "push_input", False) else 0)
+    return NUM_FEATURES + (1 if config.push_input else 0)
 
 
 def with_push(features, push_force):
@@ -72,7 +72,7 @@ def with_push(features, push_force):
     else:
         s = PUSH_SOFTENING
         size = xp.sqrt(xp.sum(push_force * push_force, axis=-1)[..., None] + s * s) - s
-    return xp.concat([features, size + 0 * features[..., :1]], axis=-1)
+    return xp.concat([features, size], axis=-1)
 
 
 def mirror(x, signs):

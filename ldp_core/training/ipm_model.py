@@ -19,6 +19,7 @@ import torch
 from torch import nn
 
 from ..physics import constants as K
+from ..physics.self_frame import NUM_FEATURES
 
 SELF_SCALE = (0.1, 0.1, 1.0, 1.0, 1.0, 1.0, 100.0)  # rad, rad, m/s, m/s, rad/s, rad/s, kg
 FORCE_SCALE = (100.0, 100.0, 100.0, 100.0)  # N, N, N·m, N·m
@@ -158,14 +159,15 @@ class BalanceLSTM(nn.Module):
 
     def __init__(self, hidden: int = 128, features: int = 9):
         super().__init__()
-        if features not in (9, 10):
-            raise ValueError(f"the balance LSTM takes 9 or 10 features, not {features}")
+        if features not in (NUM_FEATURES, NUM_FEATURES + 1):
+            raise ValueError(f"the balance LSTM takes {NUM_FEATURES} or {NUM_FEATURES + 1} "
+                             f"features, not {features}")  # fmt: skip
         self.hidden = hidden
         self.features = features
         self.cell = nn.LSTMCell(features, hidden)
         self.head = mlp([hidden, hidden, 6])
         _zero_last(self.head)
-        scale = BALANCE_SCALE + ((PUSH_SCALE,) if features == 10 else ())
+        scale = BALANCE_SCALE + ((PUSH_SCALE,) if features > NUM_FEATURES else ())
         self.register_buffer("in_scale", torch.tensor(scale))
         self.register_buffer("out_scale", torch.tensor(BALANCE_OUT_SCALE))
 

@@ -34,10 +34,11 @@ from pathlib import Path
 from ldp_core.fileio import write_atomic
 from ldp_core.provenance import script_command
 
+GATE_TESTS = "tests/core/test_plausibility.py tests/core/test_artist_dynamics.py"
 RULE = (
     "the most passed targets of the validation report (main table, 6 s shots, side pushes, "
     "continuity, the line); ties: the lower artist single + group MPJPE; the chosen variant "
-    "ships only if it also passes tests/core/test_plausibility.py"
+    f"ships only if it also passes {GATE_TESTS} (their non-xfail tests)"
 )
 
 
@@ -130,9 +131,6 @@ def summarise_one(label: str, report: dict) -> dict:
         out.update(options=record["options"], best_iteration=record["best_iteration"],
                    presets_N=record["presets_N"], friction_mu=record["friction_mu"])  # fmt: skip
     return out
-
-
-GATE_TESTS = "tests/core/test_plausibility.py tests/core/test_artist_dynamics.py"
 
 
 def gate_result(log_text: str) -> dict:

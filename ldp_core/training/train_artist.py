@@ -94,6 +94,10 @@ class ArtistTrainConfig:
     #: 1 m/s); None = no such bound. Penalised ``relu(d − bound)`` like the cliff terms
     sweep_sway_m: float | None = None
     sweep_cap_m: float | None = None
+    #: with the sweep and its cap on: the presets' own levels (``log_preset``, with their
+    #: gradient) pushed for the sweep's 0.2 s are bounded by ``sweep_cap_m`` too, so the
+    #: strong preset cannot grow past the cap where the fixed impulses stop
+    sweep_cap_presets: bool = False
     seed: int = 0
     #: weight of the squared end-travel error (m²) of each fit trial's pushed person once
     #: the horizon covers the recordings (the mean of the travels, where the L1 state loss
@@ -295,6 +299,21 @@ class SweepBatch:
         self.mass, self.height = rows(tb.inputs.mass), rows(tb.cart_height)
         self.force = conv(np.tile(np.asarray(impulses) / (SWEEP_FRAMES / 60.0), len(trials)))
         self.levels, self.steps = k, steps
+        self.people = len(trials)
+
+
+def _with_preset_rows(nets: ArtistNets, sweep: SweepBatch):
+    """The sweep's rows followed by one row per (person, preset) at the presets' learned
+    levels: (q0, rod0, mass, height, force) with P·(K + L) rows."""
+    presets = len(PRESET_LABELS)
+    first = torch.arange(sweep.people) * sweep.levels  # each person's first row
+
+    def extend(a):
+        return torch.cat([a, a[first].repeat_interleave(presets, dim=0)])
+
+    force = torch.cat([sweep.force, torch.exp(nets.log_preset).repeat(sweep.people)])
+    return (extend(sweep.q0), extend(sweep.rod0), extend(sweep.mass), extend(sweep.height),
+            force)  # fmt: skip
 
 
 def sweep_loss(nets: ArtistNets, sweep: SweepBatch, cfg: ArtistTrainConfig):
@@ -302,14 +321,26 @@ def sweep_loss(nets: ArtistNets, sweep: SweepBatch, cfg: ArtistTrainConfig):
     end of the sweep's rollouts; penalised ``relu(d_(k+1) − g·d_k − 0.03) + relu(d_k −
     d_(k+1))`` (m) for consecutive impulses, g = ``sweep_growth``, plus the bounds
     ``sweep_sway_m`` (the lightest push) and ``sweep_cap_m`` (every push) where set.
+    With ``sweep_cap_presets`` the presets' levels pushed for the same 0.2 s are bounded by
+    the cap as well (``relu(d − cap)`` summed per person, averaged).
     Returns (loss, worst growth (d_(k+1) − 0.03) / d_k)."""
-    active = torch.zeros((sweep.q0.shape[0], 1, sweep.steps))
+    q0, rod0, mass, height, force = sweep.q0, sweep.rod0, sweep.mass, sweep.height, sweep.force
+    capped = cfg.sweep_cap_presets and cfg.sweep_cap_m is not None
+    if capped:
+        q0, rod0, mass, height, force = _with_preset_rows(nets, sweep)
+    active = torch.zeros((q0.shape[0], 1, sweep.steps))
     active[..., :SWEEP_FRAMES] = 1.0
-    out = push_rollout(nets, sweep.q0, sweep.rod0, sweep.mass, sweep.height,
-                       torch.ones_like(sweep.mass), sweep.force, active, cfg.physics)  # fmt: skip
-    travel = end_travel(out.q[:, 0], out.rod[:, 0], sweep.height[:, 0]).reshape(-1, sweep.levels)
+    out = push_rollout(nets, q0, rod0, mass, height, torch.ones_like(mass), force, active,
+                       cfg.physics)  # fmt: skip
+    travel_all = end_travel(out.q[:, 0], out.rod[:, 0], height[:, 0])
+    rows = sweep.people * sweep.levels
+    travel = travel_all[:rows].reshape(-1, sweep.levels)
     loss, growth = cliff_penalty(travel, cfg.sweep_growth)
-    return loss + bound_penalty(travel, cfg.sweep_sway_m, cfg.sweep_cap_m), growth
+    loss = loss + bound_penalty(travel, cfg.sweep_sway_m, cfg.sweep_cap_m)
+    if capped:
+        at_presets = travel_all[rows:].reshape(sweep.people, -1)
+        loss = loss + bound_penalty(at_presets, None, cfg.sweep_cap_m)
+    return loss, growth
 
 
 def bound_penalty(travel, sway: float | None, cap: float | None):

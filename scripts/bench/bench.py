@@ -12,8 +12,9 @@ untimed warm-up. Printed per N: the median ms per frame of the whole prediction 
 restoration, foot contact, resampling) and its split — physics (the rollout without its
 networks), each network (onnxruntime ``run`` time), restoration (its numpy part), foot
 contact, the rest — reading the scene and writing the outputs (``write_outputs``), and
-the child's peak resident memory. Also: the whole ``ldp predict`` process for 13 people
-(start-up included, median of ``--repeats``); ``--threads-people`` (1000) predicted with
+the child's peak resident memory. Also: the whole ``ldp predict`` process for 13, 100 and
+1000 people, those of ``--people`` (start-up, model checks and writing the outputs included;
+``--repeats`` runs, ``--repeats-large`` from 1000 on); ``--threads-people`` (1000) predicted with
 one and two threads, with the speed-up and whether the outputs are bitwise identical; and
 the neighbour search (cell grid, dense pass, scipy's k-d tree when installed). With
 ``--docs`` it writes docs/PERFORMANCE.md (keeping its "Blender bake" section) and the plot
@@ -147,6 +148,10 @@ def worker(args) -> dict:
             del pred
         result["threads2"] = {"whole": times, "identical": all(d == digest for d in digests)}
     return result
+
+
+#: crowds whose whole ``ldp predict`` process is timed (those of ``--people`` among them)
+PROCESS_PEOPLE = (13, 100, 1000)
 
 
 def process_time(args, people: int, repeats: int) -> list[float]:
@@ -291,9 +296,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     args.models = args.models.resolve()
     load_before = os.getloadavg()
-    print("[bench] ldp predict processes ...", file=sys.stderr, flush=True)
-    proc_people = 13 if 13 in people else people[0]
-    proc = process_time(args, proc_people, args.repeats)
+    process = []
+    for n in [n for n in PROCESS_PEOPLE if n in people] or people[:1]:
+        print(f"[bench] ldp predict processes, {n} people ...", file=sys.stderr, flush=True)
+        repeats = args.repeats if n < 1000 else args.repeats_large
+        process.append({"people": n, "seconds": process_time(args, n, repeats)})
     search = neighbour_search([n for n in people if n >= 13] or people)
     command = [sys.executable, str(Path(__file__).resolve()), "--models", str(args.models),
                "--frames", str(args.frames), "--repeats", str(args.repeats),
@@ -310,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
               "command": script_command(__file__, argv or sys.argv[1:]),
               "machine": machine(), "frames": args.frames, "results": results,
               "summary": {str(r["people"]): summarise(r) for r in results},
-              "process": {"people": proc_people, "seconds": proc},
+              "process": process,
               "neighbour_search": search,
               "load_average": [round(x, 2) for x in (*load_before, *os.getloadavg())]}  # fmt: skip
 

@@ -66,6 +66,16 @@ def _md_table(head: list[str], rows: list[list[str]]) -> list[str]:
     return out + ["| " + " | ".join(r) + " |" for r in rows]
 
 
+#: the whole ``ldp predict`` process of N people × 300 frames (issue 14's speed targets)
+PROCESS_TARGETS_S = {13: 3.0, 100: 8.0, 1000: 60.0}
+
+
+def _processes(report: dict) -> list[dict]:
+    """The timed ``ldp predict`` processes: a list (older reports: one dict)."""
+    proc = report["process"]
+    return [proc] if isinstance(proc, dict) else list(proc)
+
+
 def targets(report: dict) -> list[tuple[str, str, str, bool | None]]:
     """(what, target, measured, met) for the issue's targets that this run measured."""
     summary, out = report["summary"], []
@@ -74,11 +84,12 @@ def targets(report: dict) -> list[tuple[str, str, str, bool | None]]:
         out.append(("13 people, whole prediction per frame", "≤ 2 ms",
                     f"{ms:.2f} ms ({PAPER_MS_13 / ms:.0f}× the paper's 190 ms GPU figure)",
                     ms <= 2.0))  # fmt: skip
-    proc = report["process"]
-    if proc["people"] == 13 and report["frames"] == 300:
-        sec = statistics.median(proc["seconds"])
-        out.append(("`ldp predict` of 13 people × 300 frames, whole process", "≤ 3 s",
-                    f"{sec:.2f} s", sec <= 3.0))  # fmt: skip
+    for proc in _processes(report):
+        bound = PROCESS_TARGETS_S.get(proc["people"])
+        if bound is not None and report["frames"] == 300:
+            sec = statistics.median(proc["seconds"])
+            out.append((f"`ldp predict` of {proc['people']} people × 300 frames, whole process",
+                        f"≤ {bound:g} s", f"{sec:.2f} s", sec <= bound))  # fmt: skip
     if "1000" in summary:
         ms = summary["1000"]["whole"]
         out.append(("1000 people, per frame", "≤ 150 ms", f"{ms:.0f} ms", ms <= 150.0))
@@ -203,9 +214,11 @@ def render_markdown(report: dict, old_page: str = "") -> str:
         "",
         "## Whole process",
         "",
-        f"`ldp predict` of {report['process']['people']} people × {report['frames']} frames "
-        "(start-up, model checks, scene load, prediction, writing the outputs), wall seconds "
-        "of each run: " + ", ".join(f"{t:.2f}" for t in report["process"]["seconds"]) + ".",
+        "`ldp predict` of the crowd (start-up, model checks, scene load, prediction, writing "
+        "the outputs), wall seconds of each run:",
+        "",
+        *(f"* {p['people']} people × {report['frames']} frames: "
+          + ", ".join(f"{t:.2f}" for t in p["seconds"]) for p in _processes(report)),
         "",
     ]
     kept = _kept_section(old_page)

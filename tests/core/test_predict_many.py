@@ -110,7 +110,8 @@ def test_bench_smoke_writes_its_report_and_keeps_the_bake_section(tmp_path):
         assert row["whole"] > 0 and row["physics"] > 0 and row["lower_decoder"] > 0
     threads = [r for r in report["results"] if "threads2" in r]
     assert len(threads) == 1 and threads[0]["threads2"]["identical"] is True
-    assert report["process"]["people"] == 13 and len(report["process"]["seconds"]) == 1
+    assert [p["people"] for p in report["process"]] == [13]  # the timed crowds among N
+    assert len(report["process"][0]["seconds"]) == 1
     page = (tmp_path / "PERFORMANCE.md").read_text()
     assert "## Targets" in page and "| 60 |" in page and "old text" not in page
     assert page.rstrip().endswith("## Blender bake\n\nbake numbers 1.23 s")

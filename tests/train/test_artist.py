@@ -196,6 +196,42 @@ def test_the_sweep_term_reaches_the_network(data_dir):
     assert all(torch.isfinite(g).all() for g in grads)
 
 
+def test_the_presets_own_pushes_are_capped_with_their_gradient(data_dir):
+    """``sweep_cap_presets``: each sweep person is also pushed at the three learned preset
+    levels; their travels beyond ``sweep_cap_m`` add to the loss and reach ``log_preset``
+    (the fixed impulses alone never do); under a cap nobody reaches, nothing is added."""
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import (
+        ArtistTrainConfig,
+        SweepBatch,
+        _with_preset_rows,
+        sweep_loss,
+    )
+
+    trials = load_trials(data_dir, "single", "train")[:2]
+    nets = random_artist(hidden=8)
+    with torch.no_grad():
+        nets.log_preset.fill_(float(np.log(2000.0)))  # far beyond any cap
+    base = replace(ArtistTrainConfig(), sweep_steps=40, sweep_impulses=(3.0, 4.5))
+    sweep = SweepBatch(trials, base.sweep_impulses, base.sweep_steps)
+    q0, _, mass, _, force = _with_preset_rows(nets, sweep)
+    assert q0.shape[0] == 2 * (2 + 3) and force.shape[0] == 10
+    torch.testing.assert_close(q0[4:7], q0[:1].repeat(3, 1, 1))  # person 0 at every preset
+    torch.testing.assert_close(mass[7:], mass[2:3].repeat(3, 1))  # person 1
+    tight = replace(base, sweep_cap_m=0.001, sweep_cap_presets=True)
+    loss, _ = sweep_loss(nets, sweep, tight)
+    loss.backward()
+    assert nets.log_preset.grad is not None and float(nets.log_preset.grad.abs().sum()) > 0
+    plain, _ = sweep_loss(nets, sweep, replace(tight, sweep_cap_presets=False))
+    assert float(loss.detach()) > float(plain.detach())
+    loose = replace(tight, sweep_cap_m=1e6)
+    same, _ = sweep_loss(nets, sweep, loose)
+    ref, _ = sweep_loss(nets, sweep, replace(loose, sweep_cap_presets=False))
+    assert float(same.detach()) == pytest.approx(float(ref.detach()))
+
+
 def test_the_line_prior_builds_lines_and_reaches_the_network(data_dir):
     """``LineBatch``: fit poses standing along +x at each spacing, the back one pushed with
     each preset; ``line_loss`` is finite and differentiable, and it is zero exactly when

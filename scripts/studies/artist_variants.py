@@ -160,7 +160,7 @@ def markdown(rows: list[dict]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        opts = ", ".join(f"{k} {v}" for k, v in r.get("options", {}).items()) or "–"
+        opts = ", ".join(_option(k, v) for k, v in r.get("options", {}).items()) or "–"
         mark = " (chosen)" if r.get("chosen") else ""
         lines.append(
             f"| {r['label']}{mark} | {opts} | {r['passed']} / {r['checks']} | "
@@ -172,6 +172,15 @@ def markdown(rows: list[dict]) -> str:
             f"{r['side_hops']} | {r['builtin_strong_travel_m']:.2f} | {_gate_cell(r)} |"
         )
     return "\n".join(lines)
+
+
+def _option(key: str, value) -> str:
+    """One option as the table shows it; a geometric sweep 3·1.5^k N·s written as such."""
+    if key == "sweep_impulses" and len(value) > 2:
+        ratio = value[1] / value[0]
+        if all(abs(v - value[0] * ratio**k) < 1e-3 * v for k, v in enumerate(value)):
+            return f"{key} {value[0]:g}·{ratio:g}^k N·s, k ≤ {len(value) - 1}"
+    return f"{key} {value}"
 
 
 def _gate_cell(row: dict) -> str:

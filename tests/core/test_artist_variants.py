@@ -117,3 +117,10 @@ def test_with_gate_logs_only_variants_that_passed_them_can_be_chosen(tmp_path):
     rows = json.loads(out.read_text())["rows"]
     assert [r["label"] for r in rows if r["chosen"]] == ["a"]
     assert rows[1]["gate"]["failed"] and not rows[0]["gate"]["failed"]
+
+
+def test_a_geometric_sweep_is_written_as_its_rule_and_other_options_as_given():
+    sweep = [3.0 * 1.5**k for k in range(10)]
+    assert variants._option("sweep_impulses", sweep) == "sweep_impulses 3·1.5^k N·s, k ≤ 9"
+    assert variants._option("sweep_impulses", [3.0, 4.5, 9.0]) == "sweep_impulses [3.0, 4.5, 9.0]"
+    assert variants._option("sweep_people", 4) == "sweep_people 4"

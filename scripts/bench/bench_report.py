@@ -217,8 +217,11 @@ def render_markdown(report: dict, old_page: str = "") -> str:
         "`ldp predict` of the crowd (start-up, model checks, scene load, prediction, writing "
         "the outputs), wall seconds of each run:",
         "",
-        *(f"* {p['people']} people × {report['frames']} frames: "
-          + ", ".join(f"{t:.2f}" for t in p["seconds"]) for p in _processes(report)),
+        *(
+            f"* {p['people']} people × {report['frames']} frames: "
+            + ", ".join(f"{t:.2f}" for t in p["seconds"])
+            for p in _processes(report)
+        ),
         "",
     ]
     kept = _kept_section(old_page)

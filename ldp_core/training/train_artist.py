@@ -54,6 +54,7 @@ ARTIST_PHYSICS = PhysicsConfig(
     contact=True,
 )
 PUSH_HEIGHT = 1.3  # m above the floor: the protocol's contact point (upper back)
+LURCH_STEPS = 15  # 0.25 s at 60 fps: the issue's early-travel check
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,20 @@ class ArtistTrainConfig:
     line_spacings: tuple[float, ...] = (0.33, 0.45)
     line_duration: int = 12
     line_steps: int = 180
+    #: the line ladder (continuity of the chain): the same lines pushed at the weak preset's
+    #: level × each factor of ``line_ladder`` (the level detached: the ladder shapes the
+    #: network, not the presets), and ``cliff_penalty`` on every person's travel over the
+    #: rungs with growth ``sweep_growth`` — a bumped person's travel may grow with the push,
+    #: not jump from standing to walking between neighbouring levels. Weight
+    #: ``line_ladder_weight``; () or 0 = off (needs ``line_weight`` > 0 for the lines)
+    line_ladder: tuple[float, ...] = ()
+    line_ladder_weight: float = 0.0
+    #: weight of the early-travel ("lurch") error: the mean over the trials' pushed people
+    #: of |hip travel ``LURCH_STEPS`` after the onset − the recorded| (m), in the loss once
+    #: the horizon covers it (``lurch_weight``) and in the checkpoint score
+    #: (``checkpoint_lurch_weight``); 0 = off
+    lurch_weight: float = 0.0
+    checkpoint_lurch_weight: float = 0.0
     #: ground friction μ (N·s/m) the stage starts from (learned with the network); with
     #: the PD's velocity gain it is the viscous damper the learned reaction must overcome
     #: to keep stepping
@@ -226,7 +241,17 @@ def artist_loss(nets: ArtistNets, batch: ArtistBatch, horizon: int, cfg: ArtistT
         end = hip.gather(2, last)[:, 0, 0, :2] - hip[:, 0, 0, :2]
         end_true = hip_t.gather(2, last)[:, 0, 0, :2] - hip_t[:, 0, 0, :2]
         loss = loss + cfg.travel_weight * ((end - end_true) ** 2).sum(-1).mean()
+    if cfg.lurch_weight > 0 and tt > LURCH_STEPS:
+        loss = loss + cfg.lurch_weight * lurch_error(hip, hip_t)
     return loss, hip_err
+
+
+def lurch_error(hip, hip_t):
+    """Mean |travel − recorded travel| (m) of person 0's hip ``LURCH_STEPS`` after frame 0,
+    from hip points (B, N, T, 3) of the rollout and the recording."""
+    travel = torch.linalg.norm(hip[:, 0, LURCH_STEPS, :2] - hip[:, 0, 0, :2], dim=-1)
+    travel_t = torch.linalg.norm(hip_t[:, 0, LURCH_STEPS, :2] - hip_t[:, 0, 0, :2], dim=-1)
+    return torch.abs(travel - travel_t).mean()
 
 
 def end_travel(q, rod, height):
@@ -240,42 +265,62 @@ class LineBatch:
     """Lines for the line prior (``ArtistTrainConfig.line_weight``): the first poses and
     masses of the first ``people`` fit trials' pushed people, standing along +x
     ``spacing`` m apart (person 0 at the back, x = 0), one row per (spacing, preset);
-    person 0 is pushed from behind for ``duration`` steps."""
+    person 0 is pushed from behind for ``duration`` steps. With ``ladder`` factors, rows per
+    (spacing, factor) follow, pushed at the weak preset's level × the factor
+    (``ArtistTrainConfig.line_ladder``); ``scale`` (R,) holds 1 for the preset rows."""
 
-    def __init__(self, trials, people: int, spacings, duration: int, steps: int):
+    def __init__(self, trials, people: int, spacings, duration: int, steps: int, ladder=()):
         if len(trials) < people:
             raise ValueError(f"the line prior needs {people} fit trials, got {len(trials)}")
         tb = batch_trials(list(trials)[:people])
         q0 = np.asarray(tb.inputs.q0)[:, 0].copy()  # (P, 4)
         q0[:, 1] = 0.0
-        rows = len(spacings) * len(PRESET_LABELS)
+        preset_rows = len(spacings) * len(PRESET_LABELS)
+        rows = preset_rows + len(spacings) * len(ladder)
 
         def line(a):  # (P, ...) → (rows, P, ...)
             a = torch.as_tensor(np.asarray(a), dtype=torch.float32)
             return a[None].repeat(rows, *([1] * a.dim()))
 
         self.q0 = line(q0)
-        self.q0[..., 0] = torch.tensor([s * k for s in spacings for _ in PRESET_LABELS
+        gaps = [s for s in spacings for _ in PRESET_LABELS] + [s for s in spacings for _ in ladder]
+        self.q0[..., 0] = torch.tensor([s * k for s in gaps
                                         for k in range(people)]).reshape(rows, people)  # fmt: skip
         self.rod0 = line(np.asarray(tb.inputs.rod0)[:, 0])
         self.mass = line(np.asarray(tb.inputs.mass)[:, 0])
         self.height = line(np.asarray(tb.cart_height)[:, 0])
         self.present = torch.ones_like(self.mass)
-        self.label = torch.arange(len(PRESET_LABELS)).repeat(len(spacings))
+        weak = PRESET_LABELS.index("weak")
+        self.label = torch.cat([torch.arange(len(PRESET_LABELS)).repeat(len(spacings)),
+                                torch.full((rows - preset_rows,), weak)])  # fmt: skip
+        factors = torch.tensor([float(f) for f in ladder]).repeat(len(spacings))
+        self.scale = torch.cat([torch.ones(preset_rows), factors])
+        self.preset_rows, self.ladder, self.spacings = preset_rows, len(ladder), len(spacings)
         self.active = torch.zeros((rows, people, steps))
         self.active[:, 0, :duration] = 1.0
 
 
 def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
     """The line prior: hip travels d_i (m) at the end of the lines' rollouts; penalised
-    ``Σ_(i>0) relu(d_i − d_0)`` per line, averaged. Returns (loss, worst ratio max d_i / d_0)."""
-    force = torch.exp(nets.log_preset)[lines.label]
+    ``Σ_(i>0) relu(d_i − d_0)`` per line, averaged; with a ladder, ``line_ladder_weight`` ×
+    ``cliff_penalty`` of every person's travels over the rungs is added. Returns (loss, worst
+    ratio max d_i / d_0 over the preset rows)."""
+    level = torch.exp(nets.log_preset)
+    preset = torch.arange(lines.label.shape[0]) < lines.preset_rows
+    force = torch.where(preset, level[lines.label], level[lines.label].detach()) * lines.scale
     out = push_rollout(nets, lines.q0, lines.rod0, lines.mass, lines.height, lines.present,
                        force, lines.active, cfg.physics)  # fmt: skip
-    travel = end_travel(out.q, out.rod, lines.height)  # (R, P)
+    travel_all = end_travel(out.q, out.rod, lines.height)  # (R, P)
+    travel = travel_all[: lines.preset_rows]
     excess = torch.relu(travel[:, 1:] - travel[:, :1])
     worst = (travel[:, 1:].max(dim=1).values / travel[:, 0].clamp(min=1e-3)).max()
-    return excess.sum(dim=1).mean(), float(worst.detach())
+    loss = excess.sum(dim=1).mean()
+    if lines.ladder > 1 and cfg.line_ladder_weight > 0:
+        rungs = travel_all[lines.preset_rows :].reshape(lines.spacings, lines.ladder, -1)
+        per_person = rungs.transpose(1, 2).reshape(-1, lines.ladder)  # (S·P, K)
+        cliff, _ = cliff_penalty(per_person, cfg.sweep_growth)
+        loss = loss + cfg.line_ladder_weight * cliff
+    return loss, float(worst.detach())
 
 
 SWEEP_FRAMES = 12  # 0.2 s pushes of the sweep (the plausibility sweep's duration)
@@ -388,13 +433,16 @@ def artist_validation(nets: ArtistNets, batch: ArtistBatch, cfg: ArtistTrainConf
     travel_error = float(torch.linalg.norm(end_pred - end_true, dim=-1).mean())
     speed = _hip_speed(out.q, out.qd, out.rod) * batch.present[..., None]
     tail = float(speed[..., -60:].sum() / (60 * batch.present.sum())) if batch.steps >= 60 else 0.0
+    lurch = float(lurch_error(hip, hip_t)) if tt > LURCH_STEPS else 0.0
+    score = ade + tail + cfg.checkpoint_travel_weight * travel_error
     return {
         "hip_ade": ade,
         "travel_pred": float(travel_pred.mean()),
         "travel_true": float(travel_true.mean()),
         "end_speed": tail,
         "travel_error": travel_error,
-        "score": ade + tail + cfg.checkpoint_travel_weight * travel_error,
+        "lurch_error": lurch,
+        "score": score + cfg.checkpoint_lurch_weight * lurch,
     }
 
 
@@ -439,7 +487,7 @@ def train_artist(fit, val, cfg: ArtistTrainConfig = ArtistTrainConfig(), log=pri
     lines = worst_line = None
     if cfg.line_weight > 0:
         lines = LineBatch(fit, cfg.line_people, cfg.line_spacings, cfg.line_duration,
-                          cfg.line_steps)  # fmt: skip
+                          cfg.line_steps, cfg.line_ladder)  # fmt: skip
     val_batches = {"single": ArtistBatch(val, max(cfg.extra_steps, 60))}
     if group_val:
         val_batches["group"] = ArtistBatch(list(group_val), max(cfg.extra_steps, 60))

@@ -10,6 +10,9 @@ reports (validation trials only; never the eval split).
     # the table of every variant, with the selection rule applied
     python scripts/studies/artist_variants.py summarise --json docs/artist_variants.json \\
         shipped=docs/realism.json mu50=runs/artist/mu50.json ...
+    # a later round: the earlier rows kept, the new reports added
+    python scripts/studies/artist_variants.py summarise --keep docs/artist_variants.json \\
+        --json docs/artist_variants.json pK28=runs/artist/pK28.json ...
 
 ``train`` copies the model set (without ``fraction_25``), trains
 ``ArtistTrainConfig(**options)`` (``"physics": {...}`` switches of ``PhysicsConfig`` over
@@ -204,7 +207,11 @@ def summarise(args) -> int:
         if not path:
             raise SystemExit(f"give LABEL=PYTEST.log, got {item!r}")
         gates[label] = gate_result(Path(path).read_text())
-    rows = []
+    rows, earlier = [], None
+    if args.keep:  # the rows of an earlier summary (their reports need not be on disk)
+        earlier = json.loads(Path(args.keep).read_text())
+        new_labels = {item.partition("=")[0] for item in args.reports}
+        rows = [r for r in earlier["rows"] if r["label"] not in new_labels]
     for item in args.reports:
         label, _, path = item.partition("=")
         if not path:
@@ -217,7 +224,8 @@ def summarise(args) -> int:
         if label in gates:
             rows[-1]["gate"] = gates[label]
     # with gate logs given, only variants whose log passed are candidates
-    candidates = [r for r in rows if r.get("gate", {}).get("passed")] if gates else rows
+    gated = bool(gates) or any("gate" in r for r in rows)
+    candidates = [r for r in rows if r.get("gate", {}).get("passed")] if gated else rows
     if not candidates:
         raise SystemExit("no variant passed the gate")
     best = min(candidates, key=lambda r: (-r["passed"], r["single_mpjpe"] + r["group_mpjpe"]))
@@ -227,8 +235,10 @@ def summarise(args) -> int:
     print(f"\nchosen ({RULE}): {best['label']}")
     if args.json:
         command = script_command(__file__, sys.argv[1:])
-        write_atomic(Path(args.json), json.dumps({"command": command, "rule": RULE,
-                                                  "rows": rows}, indent=1) + "\n")  # fmt: skip
+        record = {"command": command, "rule": RULE, "rows": rows}
+        if earlier is not None:  # where the kept rows came from, back to the first run
+            record["kept_from"] = [earlier["command"], *earlier.get("kept_from", [])]
+        write_atomic(Path(args.json), json.dumps(record, indent=1) + "\n")
     return 0
 
 
@@ -246,6 +256,9 @@ def main(argv=None) -> int:
     s = sub.add_parser("summarise", help="compare the variants' realism reports")
     s.add_argument("reports", nargs="+", help="LABEL=REPORT.json (realism_report.py --json)")
     s.add_argument("--json", help="write the rows to this file")
+    s.add_argument("--keep", metavar="SUMMARY.json",
+                   help="start from the rows of an earlier summary (--json output); a report "
+                   "given again under the same label replaces its row")  # fmt: skip
     s.add_argument("--gate", action="append", metavar="LABEL=PYTEST.log",
                    help=f"a pytest log of {GATE_TESTS} run on that variant's set; with any "
                    "given, only variants whose log passed can be chosen")  # fmt: skip

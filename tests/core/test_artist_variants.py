@@ -124,3 +124,25 @@ def test_a_geometric_sweep_is_written_as_its_rule_and_other_options_as_given():
     assert variants._option("sweep_impulses", sweep) == "sweep_impulses 3·1.5^k N·s, k ≤ 9"
     assert variants._option("sweep_impulses", [3.0, 4.5, 9.0]) == "sweep_impulses [3.0, 4.5, 9.0]"
     assert variants._option("sweep_people", 4) == "sweep_people 4"
+
+
+def test_a_later_round_keeps_the_earlier_rows_and_replaces_a_label_given_again(tmp_path):
+    _, a = _report(tmp_path, "a", mpjpe="0.120 / 0.08")
+    _, b = _report(tmp_path, "b", mpjpe="0.100 / 0.07")
+    (tmp_path / "a.log").write_text("20 passed in 1.0s")
+    (tmp_path / "b.log").write_text(GATE_LOG)
+    first = tmp_path / "first.json"
+    gates = ["--gate", f"a={tmp_path / 'a.log'}", "--gate", f"b={tmp_path / 'b.log'}"]
+    variants.main(["summarise", f"a={a}", f"b={b}", "--json", str(first), *gates])
+    _, c = _report(tmp_path, "c", mpjpe="0.090 / 0.07")
+    _, b2 = _report(tmp_path, "b2", mpjpe="0.130 / 0.09")
+    later = tmp_path / "later.json"
+    args = ["summarise", "--keep", str(first), f"c={c}", f"b={b2}", "--json", str(later)]
+    assert variants.main(args) == 0
+    record = json.loads(later.read_text())
+    rows = record["rows"]
+    assert [r["label"] for r in rows] == ["a", "c", "b"]
+    assert rows[2]["single_mpjpe"] == pytest.approx(0.130) and "gate" not in rows[2]
+    # the kept rows carry their gates: c and the new b have none, so only a can be chosen
+    assert [r["label"] for r in rows if r["chosen"]] == ["a"]
+    assert record["kept_from"] == [json.loads(first.read_text())["command"]]

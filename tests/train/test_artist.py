@@ -281,3 +281,70 @@ def test_the_friction_start_and_the_travel_checkpoint_score(data_dir):
     assert plain["travel_error"] > 0
     assert plain["score"] == pytest.approx(plain["hip_ade"] + plain["end_speed"])
     assert weighted["score"] == pytest.approx(plain["score"] + 2.0 * plain["travel_error"])
+
+
+def test_the_line_ladder_pushes_the_lines_harder_and_penalises_cliffs(data_dir):
+    """``line_ladder``: after the preset rows, one row per (spacing, factor) pushed at the
+    weak level × the factor (the level detached); the ladder's cliff term adds to the line
+    loss only with its weight, and the worst ratio reads the preset rows alone."""
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import ArtistTrainConfig, LineBatch, line_loss
+
+    trials = load_trials(data_dir, "single", "train")[:3]
+    cfg = replace(ArtistTrainConfig(), line_people=3, line_spacings=(0.4, 0.6), line_steps=40,
+                  line_ladder=(1.0, 2.0, 4.0))  # fmt: skip
+    lines = LineBatch(trials, 3, (0.4, 0.6), 12, 40, cfg.line_ladder)
+    assert lines.q0.shape == (12, 3, 4) and lines.preset_rows == 6
+    assert lines.label[6:].tolist() == [0] * 6  # the weak preset
+    np.testing.assert_allclose(lines.scale.numpy(), [1] * 6 + [1, 2, 4, 1, 2, 4])
+    np.testing.assert_allclose(lines.q0[9, :, 0].numpy(), [0.0, 0.6, 1.2], atol=1e-6)
+    plain_lines = LineBatch(trials, 3, (0.4, 0.6), 12, 40)
+    nets = random_artist(hidden=8)
+    off, worst_off = line_loss(nets, lines, cfg)
+    plain, worst_plain = line_loss(nets, plain_lines, cfg)
+    assert float(off.detach()) == pytest.approx(float(plain.detach()), abs=1e-6)
+    assert worst_off == pytest.approx(worst_plain)
+    on, _ = line_loss(nets, lines, replace(cfg, line_ladder_weight=1.0, sweep_growth=0.5))
+    assert float(on.detach()) > float(off.detach())  # growth 0.5: a harder push is a cliff
+    nets.zero_grad()
+    (on - off).backward()  # the ladder's part alone: it moves the network, no preset
+    assert float(nets.log_preset.grad.abs().max()) == pytest.approx(0.0, abs=1e-6)
+    grads = [p.grad for p in nets.self_force.parameters() if p.grad is not None]
+    assert grads and all(torch.isfinite(g).all() for g in grads)
+
+
+def test_the_lurch_error_enters_the_loss_and_the_checkpoint_score(data_dir):
+    """The travel 0.25 s after the onset against the recorded: ``lurch_error`` is that mean
+    absolute difference; ``lurch_weight`` adds it to the loss, ``checkpoint_lurch_weight``
+    to the score."""
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import (
+        LURCH_STEPS,
+        ArtistBatch,
+        ArtistTrainConfig,
+        artist_loss,
+        artist_validation,
+        lurch_error,
+    )
+
+    hip = torch.zeros((2, 1, LURCH_STEPS + 1, 3))
+    hip_t = hip.clone()
+    hip[0, 0, LURCH_STEPS, 0] = 0.1
+    hip_t[1, 0, LURCH_STEPS, 1] = 0.3
+    assert float(lurch_error(hip, hip_t)) == pytest.approx((0.1 + 0.3) / 2)
+    trials = load_trials(data_dir, "single", "train")[:2]
+    batch = ArtistBatch(trials, 20)
+    nets = random_artist(hidden=8)
+    cfg = ArtistTrainConfig()
+    plain = artist_validation(nets, batch, cfg)
+    weighted = artist_validation(nets, batch, replace(cfg, checkpoint_lurch_weight=2.0))
+    assert plain["lurch_error"] > 0
+    assert weighted["score"] == pytest.approx(plain["score"] + 2.0 * plain["lurch_error"])
+    base, _ = artist_loss(nets, batch, 10_000, cfg)
+    more, _ = artist_loss(nets, batch, 10_000, replace(cfg, lurch_weight=1.0))
+    assert float(more.detach()) == pytest.approx(float(base.detach()) + plain["lurch_error"],
+                                                 rel=1e-4)  # fmt: skip

@@ -126,6 +126,13 @@ class ArtistTrainConfig:
     #: ``line_ladder_weight``; () or 0 = off (needs ``line_weight`` > 0 for the lines)
     line_ladder: tuple[float, ...] = ()
     line_ladder_weight: float = 0.0
+    #: the line twin (continuity near the presets): every preset row rolled again with the
+    #: push × (1 + ``line_twin``); per person ``relu(|d' − d| − 3·ln(1 + line_twin)·max(d,
+    #: d') − 0.005)`` (m) on the end travels d, d' (a travel growing like the push³ passes;
+    #: a flip from standing to walking does not), summed over the people, averaged, times
+    #: ``line_twin_weight``; 0 = off (needs ``line_weight`` > 0)
+    line_twin: float = 0.0
+    line_twin_weight: float = 0.0
     #: weight of the early-travel ("lurch") error: the mean over the trials' pushed people
     #: of |hip travel ``LURCH_STEPS`` after the onset − the recorded| (m), in the loss once
     #: the horizon covers it (``lurch_weight``) and in the checkpoint score
@@ -304,23 +311,42 @@ def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
     """The line prior: hip travels d_i (m) at the end of the lines' rollouts; penalised
     ``Σ_(i>0) relu(d_i − d_0)`` per line, averaged; with a ladder, ``line_ladder_weight`` ×
     ``cliff_penalty`` of every person's travels over the rungs is added. Returns (loss, worst
-    ratio max d_i / d_0 over the preset rows)."""
+    ratio max d_i / d_0 over the preset rows). With ``line_twin`` the preset rows' twins
+    pushed harder add the continuity term (``ArtistTrainConfig.line_twin``)."""
     level = torch.exp(nets.log_preset)
     preset = torch.arange(lines.label.shape[0]) < lines.preset_rows
     force = torch.where(preset, level[lines.label], level[lines.label].detach()) * lines.scale
-    out = push_rollout(nets, lines.q0, lines.rod0, lines.mass, lines.height, lines.present,
-                       force, lines.active, cfg.physics)  # fmt: skip
-    travel_all = end_travel(out.q, out.rod, lines.height)  # (R, P)
+    q0, rod0, mass, height = lines.q0, lines.rod0, lines.mass, lines.height
+    twin = cfg.line_twin > 0 and cfg.line_twin_weight > 0
+    if twin:  # the preset rows again, pushed (1 + line_twin)× as hard
+        k = lines.preset_rows
+        q0, rod0, mass, height = (torch.cat([a, a[:k]]) for a in (q0, rod0, mass, height))
+        force = torch.cat([force, force[:k] * (1.0 + cfg.line_twin)])
+    active = lines.active if not twin else torch.cat([lines.active, lines.active[:k]])
+    out = push_rollout(nets, q0, rod0, mass, height, torch.ones_like(mass), force, active,
+                       cfg.physics)  # fmt: skip
+    travel_all = end_travel(out.q, out.rod, height)  # (R [+ preset rows], P)
     travel = travel_all[: lines.preset_rows]
     excess = torch.relu(travel[:, 1:] - travel[:, :1])
     worst = (travel[:, 1:].max(dim=1).values / travel[:, 0].clamp(min=1e-3)).max()
     loss = excess.sum(dim=1).mean()
     if lines.ladder > 1 and cfg.line_ladder_weight > 0:
-        rungs = travel_all[lines.preset_rows :].reshape(lines.spacings, lines.ladder, -1)
+        rows = lines.label.shape[0]  # the twins, where any, come after the rungs
+        rungs = travel_all[lines.preset_rows : rows].reshape(lines.spacings, lines.ladder, -1)
         per_person = rungs.transpose(1, 2).reshape(-1, lines.ladder)  # (S·P, K)
         cliff, _ = cliff_penalty(per_person, cfg.sweep_growth)
         loss = loss + cfg.line_ladder_weight * cliff
+    if twin:
+        harder = travel_all[-lines.preset_rows :]
+        loss = loss + cfg.line_twin_weight * twin_penalty(travel, harder, cfg.line_twin)
     return loss, float(worst.detach())
+
+
+def twin_penalty(travel, harder, twin: float):
+    """The line twin's term: travels (R, P) m at the presets and (1 + ``twin``)× harder;
+    per person ``relu(|d' − d| − 3·ln(1 + twin)·max(d, d') − 0.005)``, summed, averaged."""
+    slack = 3.0 * float(np.log1p(twin)) * torch.maximum(travel, harder) + 0.005
+    return torch.relu(torch.abs(harder - travel) - slack).sum(dim=1).mean()
 
 
 SWEEP_FRAMES = 12  # 0.2 s pushes of the sweep (the plausibility sweep's duration)

@@ -348,3 +348,35 @@ def test_the_lurch_error_enters_the_loss_and_the_checkpoint_score(data_dir):
     more, _ = artist_loss(nets, batch, 10_000, replace(cfg, lurch_weight=1.0))
     assert float(more.detach()) == pytest.approx(float(base.detach()) + plain["lurch_error"],
                                                  rel=1e-4)  # fmt: skip
+
+
+def test_the_line_twin_costs_only_a_jump_beyond_the_smooth_growth(data_dir):
+    """``line_twin``: the preset rows rolled again with the push (1 + twin)× as hard; the
+    term is 0 unless a travel changes by more than 3·ln(1 + twin)·travel + 5 mm (a flip
+    from standing to walking), and the ratio still reads the preset rows only."""
+    import math
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import (
+        ArtistTrainConfig,
+        LineBatch,
+        line_loss,
+        twin_penalty,
+    )
+
+    base = torch.tensor([[0.50, 0.10, 0.00]])
+    smooth = base * 1.01**3  # travel growing like the push³: free
+    assert float(twin_penalty(base, smooth, 0.01)) == 0.0
+    flip = torch.tensor([[0.50, 0.10, 0.40]])  # the front person starts walking
+    slack = 3 * math.log1p(0.01) * 0.40 + 0.005
+    assert float(twin_penalty(base, flip, 0.01)) == pytest.approx(0.40 - slack, rel=1e-5)
+    trials = load_trials(data_dir, "single", "train")[:3]
+    cfg = replace(ArtistTrainConfig(), line_people=3, line_spacings=(0.4,), line_steps=60,
+                  line_ladder=(1.0, 1.5))  # fmt: skip
+    lines = LineBatch(trials, 3, (0.4,), 12, 60, cfg.line_ladder)
+    nets = random_artist(hidden=8)
+    off, worst = line_loss(nets, lines, cfg)
+    on, worst_on = line_loss(nets, lines, replace(cfg, line_twin=0.01, line_twin_weight=1.0))
+    assert worst_on == pytest.approx(worst)
+    assert float(on.detach()) >= float(off.detach()) and np.isfinite(float(on.detach()))

@@ -316,15 +316,14 @@ def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
     level = torch.exp(nets.log_preset)
     preset = torch.arange(lines.label.shape[0]) < lines.preset_rows
     force = torch.where(preset, level[lines.label], level[lines.label].detach()) * lines.scale
-    q0, rod0, mass, height = lines.q0, lines.rod0, lines.mass, lines.height
+    inputs = (lines.q0, lines.rod0, lines.mass, lines.height, lines.present, lines.active)
     twin = cfg.line_twin > 0 and cfg.line_twin_weight > 0
     if twin:  # the preset rows again, pushed (1 + line_twin)× as hard
         k = lines.preset_rows
-        q0, rod0, mass, height = (torch.cat([a, a[:k]]) for a in (q0, rod0, mass, height))
+        inputs = tuple(torch.cat([a, a[:k]]) for a in inputs)
         force = torch.cat([force, force[:k] * (1.0 + cfg.line_twin)])
-    active = lines.active if not twin else torch.cat([lines.active, lines.active[:k]])
-    out = push_rollout(nets, q0, rod0, mass, height, torch.ones_like(mass), force, active,
-                       cfg.physics)  # fmt: skip
+    q0, rod0, mass, height, present, active = inputs
+    out = push_rollout(nets, q0, rod0, mass, height, present, force, active, cfg.physics)
     travel_all = end_travel(out.q, out.rod, height)  # (R [+ preset rows], P)
     travel = travel_all[: lines.preset_rows]
     excess = torch.relu(travel[:, 1:] - travel[:, :1])

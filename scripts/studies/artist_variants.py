@@ -7,6 +7,8 @@ reports (validation trials only; never the eval split).
     # its realism report on the validation trials (the shipped set's command, --model DIR)
     python scripts/reports/realism_report.py --model runs/artist/mu50 --no-figures \\
         --out runs/artist/mu50.md --json runs/artist/mu50.json
+    # the shipped stage with its presets scaled (a recalibration without retraining)
+    python scripts/studies/artist_variants.py presets --out runs/artist/x1.15 --scale 1.15
     # the table of every variant, with the selection rule applied
     python scripts/studies/artist_variants.py summarise --json docs/artist_variants.json \\
         shipped=docs/realism.json mu50=runs/artist/mu50.json ...
@@ -20,7 +22,9 @@ reports (validation trials only; never the eval split).
 (``train_artist.add_to_model_set``), and writes ``variant.json`` (the options, the best
 validation score and iteration, the presets and μ) next to the set's files, with the stage's
 own ``training_log_artist.txt`` and ``training_summary_artist.json`` in place of the copied
-set's. ``summarise``
+set's. ``presets`` copies a set with its artist presets (``presets_N``, in the
+stage's sidecar and the manifest) times ``--scale`` and ``variant.json`` recording the scale.
+``summarise``
 reads realism reports (``realism_report.py --json``) and, where a ``variant.json`` sits
 beside the report's model folder, the training record, and prints one Markdown row per
 variant. The rule (``RULE``) is the one fixed before the first variant's report was read.
@@ -76,6 +80,35 @@ def train(args) -> int:
               "friction_mu": history["friction_mu"], "seconds": history["seconds"]}  # fmt: skip
     write_atomic(out / "variant.json", json.dumps(record, indent=1) + "\n")
     print(f"wrote {out}")
+    return 0
+
+
+def presets(args) -> int:
+    from ldp_core.models_cli import previous_settings
+    from ldp_core.runtime.model_set import read_model_set, write_manifest
+
+    if not args.scale > 0:
+        raise SystemExit(f"--scale must be > 0, got {args.scale}")
+    out = Path(args.out)
+    if out.exists():
+        raise SystemExit(f"{out} exists; give a new folder")
+    prefix = read_model_set(args.models)["ipm"]["artist"]["prefix"]  # checks the set first
+    tmp = out.with_name(out.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(args.models, tmp, ignore=shutil.ignore_patterns("fraction_25"))
+    sidecar = tmp / f"{prefix}_self_force.json"
+    meta = json.loads(sidecar.read_text())
+    scaled = {k: round(v * args.scale, 3) for k, v in meta["meta"]["presets_N"].items()}
+    meta["meta"]["presets_N"] = scaled
+    write_atomic(sidecar, json.dumps(meta, indent=1) + "\n")
+    settings = previous_settings(tmp)
+    write_manifest(tmp, settings)  # the presets from the sidecar
+    record = {"options": {"presets_scale": args.scale}, "best_iteration": None, "best": None,
+              "presets_N": scaled, "friction_mu": settings["artist"]["friction_mu"]}  # fmt: skip
+    write_atomic(tmp / "variant.json", json.dumps(record, indent=1) + "\n")
+    read_model_set(tmp)
+    tmp.rename(out)
+    print(f"wrote {out}: presets N {scaled}")
     return 0
 
 
@@ -253,6 +286,10 @@ def main(argv=None) -> int:
         "--options", default="{}", help="ArtistTrainConfig options as JSON (default: %(default)s)"
     )
     t.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    r = sub.add_parser("presets", help="copy a set with its artist presets scaled")
+    r.add_argument("--models", default="models/", help="set to copy (default: %(default)s)")
+    r.add_argument("--out", required=True, help="new folder for the variant's set")
+    r.add_argument("--scale", type=float, required=True, help="factor on every preset")
     s = sub.add_parser("summarise", help="compare the variants' realism reports")
     s.add_argument("reports", nargs="+", help="LABEL=REPORT.json (realism_report.py --json)")
     s.add_argument("--json", help="write the rows to this file")
@@ -263,7 +300,7 @@ def main(argv=None) -> int:
                    help=f"a pytest log of {GATE_TESTS} run on that variant's set; with any "
                    "given, only variants whose log passed can be chosen")  # fmt: skip
     args = parser.parse_args(argv)
-    return train(args) if args.command == "train" else summarise(args)
+    return {"train": train, "presets": presets, "summarise": summarise}[args.command](args)
 
 
 if __name__ == "__main__":

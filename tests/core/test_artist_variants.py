@@ -146,3 +146,24 @@ def test_a_later_round_keeps_the_earlier_rows_and_replaces_a_label_given_again(t
     # the kept rows carry their gates: c and the new b have none, so only a can be chosen
     assert [r["label"] for r in rows if r["chosen"]] == ["a"]
     assert record["kept_from"] == [json.loads(first.read_text())["command"]]
+
+
+def test_presets_copies_the_set_with_its_presets_scaled_and_a_valid_manifest(tmp_path):
+    from ldp_core.predict import ScenePredictor
+
+    from ..conftest import REPO_ROOT
+
+    shipped = ScenePredictor(REPO_ROOT / "models").presets()["force_N"]
+    out = tmp_path / "x1.2"
+    assert variants.main(["presets", "--models", str(REPO_ROOT / "models"), "--out", str(out),
+                          "--scale", "1.2"]) == 0  # fmt: skip
+    scaled = ScenePredictor(out).presets()["force_N"]  # reads the manifest, checks it
+    assert scaled == pytest.approx({k: 1.2 * v for k, v in shipped.items()}, abs=1e-3)
+    assert json.loads((out / "variant.json").read_text())["options"] == {"presets_scale": 1.2}
+    assert not (out / "fraction_25").exists()
+    with pytest.raises(SystemExit, match="exists"):
+        variants.main(["presets", "--models", str(REPO_ROOT / "models"), "--out", str(out),
+                       "--scale", "1.2"])  # fmt: skip
+    with pytest.raises(SystemExit, match="must be > 0"):
+        variants.main(["presets", "--out", str(tmp_path / "bad"), "--scale", "0"])
+    assert not (tmp_path / "bad").exists()

@@ -28,6 +28,8 @@ stage's sidecar and the manifest) times ``--scale`` and ``variant.json`` recordi
 reads realism reports (``realism_report.py --json``) and, where a ``variant.json`` sits
 beside the report's model folder, the training record, and prints one Markdown row per
 variant. The rule (``RULE``) is the one fixed before the first variant's report was read.
+Rows whose options differ only in ``seed`` are also summed up as one recipe (mean ± std
+over the seeds, gates passed), beside the rule, not part of it.
 """
 
 from __future__ import annotations
@@ -210,6 +212,49 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def recipes(rows: list[dict]) -> list[dict]:
+    """Rows that differ only in ``seed`` grouped as one recipe (those with ≥ 2 seeds):
+    ``{"labels", "seeds", "passed", "single_mpjpe", "group_mpjpe": (mean, sample std),
+    "gates": "k / n"}``, in the order of their first row."""
+    import statistics
+
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        if "options" not in r:
+            continue
+        options = {k: v for k, v in r["options"].items() if k != "seed"}
+        groups.setdefault(json.dumps(options, sort_keys=True), []).append(r)
+    out = []
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+
+        def stat(key, members=members):
+            values = [float(m[key]) for m in members]
+            return statistics.mean(values), statistics.stdev(values)
+
+        gated = [m for m in members if "gate" in m]
+        out.append({
+            "labels": [m["label"] for m in members],
+            "seeds": [m["options"].get("seed", 0) for m in members],
+            "passed": stat("passed"), "single_mpjpe": stat("single_mpjpe"),
+            "group_mpjpe": stat("group_mpjpe"),
+            "gates": f"{sum(m['gate']['passed'] for m in gated)} / {len(gated)}",
+        })  # fmt: skip
+    return out
+
+
+def recipes_markdown(groups: list[dict]) -> str:
+    lines = ["| recipe (rows) | seeds | passed, mean ± std | single MPJPE m | group MPJPE m | "
+             "gates passed |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for g in groups:
+        cells = [f"{m:.{d}f} ± {s:.{d}f}" for (m, s), d in
+                 ((g["passed"], 1), (g["single_mpjpe"], 3), (g["group_mpjpe"], 3))]  # fmt: skip
+        lines.append(f"| {', '.join(g['labels'])} | {', '.join(map(str, g['seeds']))} | "
+                     f"{' | '.join(cells)} | {g['gates']} |")  # fmt: skip
+    return "\n".join(lines)
+
+
 def _option(key: str, value) -> str:
     """One option as the table shows it; a geometric sweep 3·1.5^k N·s written as such."""
     if key == "sweep_impulses" and len(value) > 2:
@@ -266,6 +311,10 @@ def summarise(args) -> int:
         r["chosen"] = r is best
     print(markdown(rows))
     print(f"\nchosen ({RULE}): {best['label']}")
+    groups = recipes(rows)
+    if groups:  # the same options over several seeds (reported, not part of the rule)
+        print("\nRecipes over seeds (rows whose options differ only in seed):\n")
+        print(recipes_markdown(groups))
     if args.json:
         command = script_command(__file__, sys.argv[1:])
         record = {"command": command, "rule": RULE, "rows": rows}

@@ -167,3 +167,28 @@ def test_presets_copies_the_set_with_its_presets_scaled_and_a_valid_manifest(tmp
     with pytest.raises(SystemExit, match="must be > 0"):
         variants.main(["presets", "--out", str(tmp_path / "bad"), "--scale", "0"])
     assert not (tmp_path / "bad").exists()
+
+
+def test_rows_differing_only_in_seed_are_summed_up_as_one_recipe(capsys):
+    def row(label, options, passed, single, gate=None):
+        r = {"label": label, "options": options, "passed": passed, "single_mpjpe": single,
+             "group_mpjpe": 0.1}  # fmt: skip
+        if gate is not None:
+            r["gate"] = {"passed": gate}
+        return r
+
+    rows = [
+        {"label": "shipped", "passed": 19, "single_mpjpe": 0.11, "group_mpjpe": 0.1},
+        row("a", {"w": 1}, 19, 0.10, gate=False),
+        row("b", {"w": 2}, 18, 0.12),
+        row("a1", {"w": 1, "seed": 1}, 17, 0.12, gate=True),
+        row("a2", {"seed": 2, "w": 1}, 18, 0.11),
+    ]
+    (group,) = variants.recipes(rows)  # b has one seed, shipped no options
+    assert group["labels"] == ["a", "a1", "a2"] and group["seeds"] == [0, 1, 2]
+    assert group["passed"] == pytest.approx((18.0, 1.0))
+    assert group["single_mpjpe"] == pytest.approx((0.11, 0.01))
+    assert group["gates"] == "1 / 2"
+    assert "| a, a1, a2 | 0, 1, 2 | 18.0 ± 1.0 | 0.110 ± 0.010 |" in variants.recipes_markdown(
+        [group]
+    )

@@ -133,6 +133,14 @@ class ArtistTrainConfig:
     #: ``line_twin_weight``; 0 = off (needs ``line_weight`` > 0)
     line_twin: float = 0.0
     line_twin_weight: float = 0.0
+    #: the line shift (continuity under a small move): every preset row rolled again with
+    #: person 1 moved ``line_shift`` m aside (+y); per person ``relu(max_t |Δhip_t| −
+    #: line_shift_gain·line_shift)`` (m; person 1's own shift taken out), summed over the
+    #: people, averaged, times ``line_shift_weight`` — a smooth reaction moves with the
+    #: shift, a flip of a step does not. 0 = off (needs ``line_weight`` > 0)
+    line_shift: float = 0.0
+    line_shift_weight: float = 0.0
+    line_shift_gain: float = 10.0  # issue 14: 1 mm → ≤ 1 cm
     #: weight of the early-travel ("lurch") error: the mean over the trials' pushed people
     #: of |hip travel ``LURCH_STEPS`` after the onset − the recorded| (m), in the loss once
     #: the horizon covers it (``lurch_weight``) and in the checkpoint score
@@ -312,33 +320,57 @@ def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
     ``Σ_(i>0) relu(d_i − d_0)`` per line, averaged; with a ladder, ``line_ladder_weight`` ×
     ``cliff_penalty`` of every person's travels over the rungs is added. Returns (loss, worst
     ratio max d_i / d_0 over the preset rows). With ``line_twin`` the preset rows' twins
-    pushed harder add the continuity term (``ArtistTrainConfig.line_twin``)."""
+    pushed harder add the continuity term (``ArtistTrainConfig.line_twin``), with
+    ``line_shift`` their twins with person 1 moved aside (``shift_penalty``)."""
     level = torch.exp(nets.log_preset)
     preset = torch.arange(lines.label.shape[0]) < lines.preset_rows
     force = torch.where(preset, level[lines.label], level[lines.label].detach()) * lines.scale
     inputs = (lines.q0, lines.rod0, lines.mass, lines.height, lines.present, lines.active)
+    k, rows = lines.preset_rows, lines.label.shape[0]
     twin = cfg.line_twin > 0 and cfg.line_twin_weight > 0
     if twin:  # the preset rows again, pushed (1 + line_twin)× as hard
-        k = lines.preset_rows
         inputs = tuple(torch.cat([a, a[:k]]) for a in inputs)
         force = torch.cat([force, force[:k] * (1.0 + cfg.line_twin)])
+    shift = cfg.line_shift > 0 and cfg.line_shift_weight > 0
+    if shift:  # the preset rows again, person 1 moved line_shift m aside
+        moved = lines.q0[:k].clone()
+        moved[:, 1, 1] += cfg.line_shift
+        inputs = (torch.cat([inputs[0], moved]),
+                  *(torch.cat([a, a[:k]]) for a in inputs[1:]))  # fmt: skip
+        force = torch.cat([force, force[:k]])
     q0, rod0, mass, height, present, active = inputs
     out = push_rollout(nets, q0, rod0, mass, height, present, force, active, cfg.physics)
-    travel_all = end_travel(out.q, out.rod, height)  # (R [+ preset rows], P)
+    # rows: R (presets, rungs), then k twins, then k shifted, where on
+    travel_all = end_travel(out.q, out.rod, height)
     travel = travel_all[: lines.preset_rows]
     excess = torch.relu(travel[:, 1:] - travel[:, :1])
     worst = (travel[:, 1:].max(dim=1).values / travel[:, 0].clamp(min=1e-3)).max()
     loss = excess.sum(dim=1).mean()
     if lines.ladder > 1 and cfg.line_ladder_weight > 0:
-        rows = lines.label.shape[0]  # the twins, where any, come after the rungs
         rungs = travel_all[lines.preset_rows : rows].reshape(lines.spacings, lines.ladder, -1)
         per_person = rungs.transpose(1, 2).reshape(-1, lines.ladder)  # (S·P, K)
         cliff, _ = cliff_penalty(per_person, cfg.sweep_growth)
         loss = loss + cfg.line_ladder_weight * cliff
     if twin:
-        harder = travel_all[-lines.preset_rows :]
+        harder = travel_all[rows : rows + k]
         loss = loss + cfg.line_twin_weight * twin_penalty(travel, harder, cfg.line_twin)
+    if shift:
+        hip = pendulum_to_hip(out.q, out.rod, height[..., None])  # (rows', P, T, 3)
+        loss = loss + cfg.line_shift_weight * shift_penalty(
+            hip[:k], hip[-k:], cfg.line_shift, cfg.line_shift_gain
+        )
     return loss, float(worst.detach())
+
+
+def shift_penalty(hip, moved, shift: float, gain: float):
+    """The line shift's term: hip paths (R, P, T, ≥ 2) m of the lines and of the same lines
+    with person 1 moved ``shift`` m along +y; per person ``relu(max_t |Δ_t| − gain·shift)``
+    with person 1's own shift taken out, summed over the people, averaged over the rows."""
+    own = torch.zeros(hip.shape[1], 2, dtype=hip.dtype)
+    own[1, 1] = shift
+    delta = moved[..., :2] - hip[..., :2] - own[:, None, :]
+    change = torch.sqrt((delta**2).sum(dim=-1) + 1e-12).amax(dim=-1)  # (R, P)
+    return torch.relu(change - gain * shift).sum(dim=1).mean()
 
 
 def twin_penalty(travel, harder, twin: float):

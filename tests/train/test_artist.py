@@ -380,3 +380,44 @@ def test_the_line_twin_costs_only_a_jump_beyond_the_smooth_growth(data_dir):
     on, worst_on = line_loss(nets, lines, replace(cfg, line_twin=0.01, line_twin_weight=1.0))
     assert worst_on == pytest.approx(worst)
     assert float(on.detach()) >= float(off.detach()) and np.isfinite(float(on.detach()))
+
+
+def test_the_line_shift_costs_only_a_path_change_beyond_its_gain(data_dir):
+    """``line_shift``: the preset rows rolled again with person 1 moved aside; the term is
+    0 while every hip path moves by ≤ gain × the shift (person 1's own shift taken out),
+    and it adds to the twin's rows without disturbing them."""
+    from dataclasses import replace
+
+    from ldp_core.data import load_trials
+    from ldp_core.training.train_artist import (
+        ArtistTrainConfig,
+        LineBatch,
+        line_loss,
+        shift_penalty,
+    )
+
+    hip = torch.zeros((1, 3, 4, 3))
+    moved = hip.clone()
+    moved[:, 1, :, 1] = 0.002  # person 1 carried by their own 2 mm shift: free
+    moved[:, 2, 2, 0] = 0.015  # the front person 1.5 cm ahead at one frame
+    assert float(shift_penalty(hip, moved, 0.002, 10.0)) == 0.0
+    moved[:, 2, 3, 0] = 0.300  # ... and a step flipped at the end: 30 cm
+    assert float(shift_penalty(hip, moved, 0.002, 10.0)) == pytest.approx(0.28, rel=1e-4)
+    moved[:, 0, 3, 1] = 0.05  # the pushed person 5 cm aside at the end
+    assert float(shift_penalty(hip, moved, 0.002, 10.0)) == pytest.approx(0.31, rel=1e-4)
+
+    trials = load_trials(data_dir, "single", "train")[:3]
+    cfg = replace(ArtistTrainConfig(), line_people=3, line_spacings=(0.4,), line_steps=60)
+    lines = LineBatch(trials, 3, (0.4,), 12, 60)
+    nets = random_artist(hidden=8)
+    twin = replace(cfg, line_twin=0.01, line_twin_weight=1.0)
+    off, worst = line_loss(nets, lines, twin)
+    on, worst_on = line_loss(nets, lines, replace(twin, line_shift=0.002, line_shift_weight=1.0))
+    assert worst_on == pytest.approx(worst)
+    assert float(on.detach()) >= float(off.detach()) and np.isfinite(float(on.detach()))
+    zero_gain = replace(twin, line_shift=0.002, line_shift_weight=1.0, line_shift_gain=0.0)
+    strict, _ = line_loss(nets, lines, zero_gain)  # every path change costs: > 0
+    assert float(strict.detach()) > float(off.detach())
+    strict.backward()
+    grads = [p.grad for p in nets.parameters() if p.grad is not None]
+    assert grads and all(torch.isfinite(g).all() for g in grads)

@@ -414,12 +414,14 @@ def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -
         shifts.append(None)
     positions = predict_scenes(predictor, [s for _, s in variants])
     reference = positions[0]
-    changes = {}
+    changes, hip_changes = {}, {}
     for (name, _), pos, shift in zip(variants[1:], positions[1:], shifts[1:], strict=True):
         pos = pos.copy()
         if shift is not None:
             pos[shift[0]] -= shift[1]
-        changes[name] = float(np.linalg.norm(pos - reference, axis=-1).max())
+        change = np.linalg.norm(pos - reference, axis=-1)  # (N, T, 22)
+        changes[name] = float(change.max())
+        hip_changes[name] = float(change[..., 0].max())
     worst = max(changes, key=changes.get)
     push = base["pushes"][0]
     pushed = [p["name"] for p in base["people"]].index(push["person"])
@@ -433,7 +435,8 @@ def continuity(predictor: ScenePredictor, scene_path: Path = CONTINUITY_SCENE) -
     )
     line["travel_m"] = [realism.hip_travel(p) for p in reference]
     return {"scene": str(scene_path.relative_to(REPO)), "changes_m": changes,
-            "max_change_m": changes[worst], "worst": worst, "line": line}  # fmt: skip
+            "hip_changes_m": hip_changes, "max_change_m": changes[worst], "worst": worst,
+            "line": line}  # fmt: skip
 
 
 def bystanders(predictor: ScenePredictor) -> dict:
@@ -865,10 +868,17 @@ def render(record: dict) -> str:
             f"largest joint change of anybody is **{c['max_change_m'] * 100:.2f} cm** "
             f"({c['worst']}); target ≤ 1 cm: {_verdict(ok)}.",
             "",
-            "| change | max joint change cm |",
-            "|---|---|",
+            "The hip column is the largest change of any hip (the pendulums' cart path); where "
+            "the joints change by more, the body stage (steps, leg IK) amplifies it.",
+            "",
+            "| change | max joint change cm | max hip change cm |",
+            "|---|---|---|",
         ]
-        lines += [f"| {k} | {v * 100:.2f} |" for k, v in c["changes_m"].items()] + [""]
+        hips = c.get("hip_changes_m", {})
+        lines += [
+            f"| {k} | {v * 100:.2f} | " + (f"{hips[k] * 100:.2f}" if k in hips else "–") + " |"
+            for k, v in c["changes_m"].items()
+        ] + [""]
         other = c.get("other_scenes", {})
         if other:
             worst = max(v["max_change_m"] for row in other.values() for v in row.values())

@@ -136,10 +136,26 @@ class StandStill:
         return [self._Prediction(s) for s in scenes]
 
 
+class LimbsAmplify(StandStill):
+    """Everybody stands still, their limbs (not the hip) placed 2 m further per m of
+    their hip's xy: a person moved by 1 mm moves their limbs by 3 mm, their hip by 1."""
+
+    def predict_many(self, scenes):
+        out = super().predict_many(scenes)
+        for prediction in out:
+            for pos in prediction._pos.values():
+                pos[:, 1:, :2] += 2.0 * pos[:1, :1, :2]
+        return out
+
+
 def test_continuity_and_bystanders_on_people_who_stand_still():
     result = report.continuity(StandStill())
     assert len(result["changes_m"]) == 5 * 2 + 2
+    assert set(result["hip_changes_m"]) == set(result["changes_m"])
     assert result["max_change_m"] == pytest.approx(0.0, abs=1e-12)
+    amplified = report.continuity(LimbsAmplify())
+    assert amplified["max_change_m"] == pytest.approx(2 * report.CONTINUITY_MOVE_M, rel=1e-6)
+    assert max(amplified["hip_changes_m"].values()) == pytest.approx(0.0, abs=1e-9)
     assert result["line"]["travel_m"] == [0.0] * 5 and not result["line"]["front_moves"]
     other = report.push_continuity(StandStill(), ("line4.json",))
     assert set(other["examples/line4.json"]) == {"push ×1.01", "push ×0.99"}

@@ -68,10 +68,10 @@ def line5(predictor, scale=1.0, moved=0.0):
 
 
 #: Measured (REALISM.md, (c)): with the push 1 % weaker the third person's first step
-#: starts 0.29 frames (5 ms) later — their reaction, the integral of their activity, comes
-#: later — and their foot, 1.3 m/s mid-swing, is 1.02 cm from where it was. The landings
-#: themselves move ≤ 2× as far as the capture point (``StepConfig.catch_gain``).
-STEP_TIMING = pytest.mark.xfail(strict=True, reason="a first step 5 ms later: 1.04 cm")
+#: starts 0.30 frames (5 ms) later — their reaction, the integral of their activity, comes
+#: later — and their toe moves 1.04 cm; the fifth person's hand 1.12 cm (their hip 0.53 cm).
+#: The landings themselves move ≤ 2× as far as the capture point (``StepConfig.catch_gain``).
+STEP_TIMING = pytest.mark.xfail(strict=True, reason="a first step 5 ms later; a hand 1.12 cm")
 #: Measured since the artist network sees the standing lean along the fall
 #: (``self_frame.lean_aligned``): with the push 1 % stronger the second person ends 1.15 cm
 #: shorter (their travel over 0.98-1.02x: 0.325, 0.332, 0.335 at 1.00x, 0.324, 0.317 m — a

@@ -84,7 +84,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--models", default=None, help="model folder (default: models/)")
     parser.add_argument("--person", type=int, default=None, help="steps of this person only")
-    parser.add_argument("--move-m", type=float, default=0.001, help="person 1's shift (m)")
+    parser.add_argument("--move-m", type=float, default=0.001,
+                        help="person 1's shift (m; default 0.001)")  # fmt: skip
     args = parser.parse_args(argv)
     predictor = ScenePredictor(args.models) if args.models else ScenePredictor()
     base, base_rec = run(predictor, 0.0)

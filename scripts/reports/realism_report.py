@@ -874,9 +874,8 @@ def render(record: dict) -> str:
             "| change | max joint change cm | max hip change cm |",
             "|---|---|---|",
         ]
-        hips = c.get("hip_changes_m", {})
         lines += [
-            f"| {k} | {v * 100:.2f} | " + (f"{hips[k] * 100:.2f}" if k in hips else "–") + " |"
+            f"| {k} | {v * 100:.2f} | {c['hip_changes_m'][k] * 100:.2f} |"
             for k, v in c["changes_m"].items()
         ] + [""]
         other = c.get("other_scenes", {})

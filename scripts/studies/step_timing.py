@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ldp_core.predict import ScenePredictor
+from ldp_core.predict import ScenePredictor, preset_force
 from ldp_core.runtime import body_stage, steps
 from ldp_core.scene import load_scene
 
@@ -65,10 +65,15 @@ def _crossing(person: dict, step) -> tuple:
 
 
 def line5(predictor: ScenePredictor, moved: float) -> dict:
+    """examples/line5.json with its preset as the model set's own force (``preset_force``)
+    and person 1 moved ``moved`` m along +y."""
     scene = json.loads((REPO / "examples" / "line5.json").read_text())
-    push = scene["pushes"][0]
-    push["force_N"] = [predictor.presets()["force_N"][push.pop("preset")], 0.0, 0.0]
-    push.pop("direction_deg", None)
+    push = load_scene(scene).pushes[0]
+    spec = scene["pushes"][0]
+    spec["force_N"] = [float(v) for v in preset_force(push, scene.get("fps", 60),
+                                                      predictor.presets())]  # fmt: skip
+    spec.pop("preset")
+    spec.pop("direction_deg", None)
     scene["people"][1]["position_m"][1] += moved
     return scene
 

@@ -272,7 +272,11 @@ def lurch_error(hip, hip_t):
 def end_travel(q, rod, height):
     """Horizontal hip distance (m) from the first to the last frame of rollouts ``q``
     (..., T, 4), ``rod`` (..., T) of people with cart heights ``height`` (...)."""
-    hip = pendulum_to_hip(q, rod, height[..., None])
+    return path_travel(pendulum_to_hip(q, rod, height[..., None]))
+
+
+def path_travel(hip):
+    """Horizontal distance (m) from the first to the last frame of hip paths (..., T, ≥ 2)."""
     return torch.linalg.norm(hip[..., -1, :2] - hip[..., 0, :2], dim=-1)
 
 
@@ -341,7 +345,8 @@ def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
     q0, rod0, mass, height, present, active = inputs
     out = push_rollout(nets, q0, rod0, mass, height, present, force, active, cfg.physics)
     # rows: R (presets, rungs), then k twins, then k shifted, where on
-    travel_all = end_travel(out.q, out.rod, height)
+    hip = pendulum_to_hip(out.q, out.rod, height[..., None])  # (rows', P, T, 3)
+    travel_all = path_travel(hip)
     travel = travel_all[: lines.preset_rows]
     excess = torch.relu(travel[:, 1:] - travel[:, :1])
     worst = (travel[:, 1:].max(dim=1).values / travel[:, 0].clamp(min=1e-3)).max()
@@ -355,7 +360,6 @@ def line_loss(nets: ArtistNets, lines: LineBatch, cfg: ArtistTrainConfig):
         harder = travel_all[rows : rows + k]
         loss = loss + cfg.line_twin_weight * twin_penalty(travel, harder, cfg.line_twin)
     if shift:
-        hip = pendulum_to_hip(out.q, out.rod, height[..., None])  # (rows', P, T, 3)
         loss = loss + cfg.line_shift_weight * shift_penalty(
             hip[:k], hip[-k:], cfg.line_shift, cfg.line_shift_gain
         )
